@@ -1,0 +1,240 @@
+"""What every dispersion method shares: evaluation with failure accounting, the output
+transform (scaling + metric weights), progress, and the convergence trace."""
+from __future__ import annotations
+
+import sys
+import traceback
+from dataclasses import dataclass, field
+from typing import Callable
+
+import numpy as np
+
+from ..metrics import Metric, OutputScaling
+
+__all__ = ["DispersionResult", "Run"]
+
+
+@dataclass
+class DispersionResult:
+    """The outcome of :func:`designgallery.disperse`.
+
+    Attributes
+    ----------
+    inputs : array (n, d_in)
+        The chosen input vectors, native units.
+    outputs : array (n, d_out)
+        Their output vectors exactly as the mapping returned them.
+    scaled_outputs : array (n, d_out)
+        The outputs after the fitted :class:`~designgallery.OutputScaling` (equal to
+        ``outputs`` when ``scale`` is None): what the metric measured.
+    trace : dict of lists
+        ``"evaluations"``, ``"min_nn"``, ``"mean_nn"``: minimum and mean nearest-neighbour
+        distance of the current set against mapping evaluations so far (the paper's fig. 6).
+    n_evaluations, n_invalid, n_rejected : int
+        Mapping evaluations made (every row sent to the mapping, valid or not), those that
+        were invalid (NaN/inf row or the mapping raised), and valid ones refused by ``reject``.
+    first_error : str or None
+        The first failure's message.
+    scaling : OutputScaling or None
+    metric : Metric
+    method : str
+    seed : int
+    info : dict
+        Method-specific facts (accept counts, final step size, …), JSON-able.
+    """
+
+    inputs: np.ndarray
+    outputs: np.ndarray
+    scaled_outputs: np.ndarray
+    trace: dict
+    n_evaluations: int
+    n_invalid: int
+    n_rejected: int
+    first_error: str | None
+    scaling: OutputScaling | None
+    metric: Metric
+    method: str
+    seed: int
+    info: dict = field(default_factory=dict)
+
+    @property
+    def n(self) -> int:
+        return len(self.inputs)
+
+    def nearest_neighbor_distances(self) -> np.ndarray:
+        """``(n,)`` distance from each chosen output to its nearest other one (brute force)."""
+        D = self.metric.pairwise(self.scaled_outputs)
+        np.fill_diagonal(D, np.inf)
+        return D.min(axis=1)
+
+    @property
+    def min_nn(self) -> float:
+        return float(self.nearest_neighbor_distances().min())
+
+    @property
+    def mean_nn(self) -> float:
+        return float(self.nearest_neighbor_distances().mean())
+
+    def summary(self) -> dict:
+        """A JSON-able summary (for provenance)."""
+        return {"method": self.method, "n": self.n, "seed": self.seed, "n_evaluations": self.n_evaluations,
+                "n_invalid": self.n_invalid, "n_rejected": self.n_rejected, "first_error": self.first_error,
+                "metric": self.metric.to_dict(),
+                "scaling": None if self.scaling is None else self.scaling.to_dict(),
+                "min_nn": self.min_nn, "mean_nn": self.mean_nn, "info": self.info}
+
+    def __repr__(self):
+        return (f"<DispersionResult {self.method}: n={self.n}, {self.n_evaluations} evaluations "
+                f"({self.n_invalid} invalid), min NN {self.min_nn:.4g}, mean NN {self.mean_nn:.4g}>")
+
+
+class Run:
+    """Evaluation bookkeeping for one dispersion run.
+
+    ``evaluate(X)`` returns ``(Y, ok)``: raw outputs and a mask of rows that are valid and
+    not rejected. A mapping that raises on a batch through an evaluator that cannot yet
+    mark rows invalid (it has never seen a valid output) is bisected down to single rows, so
+    only the raising rows are lost; each row counts once.
+    """
+
+    def __init__(self, evaluator, *, total: int, metric: Metric, scaling: OutputScaling | None,
+                 reject: Callable | None, progress, trace_points: int = 256):
+        self.ev = evaluator
+        self.total = int(total)
+        self.metric = metric
+        self.scaling = scaling
+        self.reject = reject
+        self.n_evaluations = 0
+        self.n_invalid = 0
+        self.n_rejected = 0
+        self.first_error: str | None = None
+        self.trace = {"evaluations": [], "min_nn": [], "mean_nn": []}
+        self._marks = self._trace_marks(trace_points)
+        self._next_mark = 0
+        self._bar = None
+        self._cb = None
+        if progress is True:
+            from tqdm.auto import tqdm
+            self._bar = tqdm(total=self.total, file=sys.stderr, unit="eval", desc="dispersion",
+                             dynamic_ncols=True, smoothing=0.05)
+        elif callable(progress):
+            self._cb = progress
+
+    # -- trace ----------------------------------------------------------------------
+    def _trace_marks(self, k: int) -> np.ndarray:
+        """Evaluation counts at which to record: ~k/2 linear and ~k/2 geometric points."""
+        t = max(self.total, 2)
+        return np.unique(np.concatenate([np.linspace(1, t, k // 2), np.geomspace(1, t, k // 2)]).round())
+
+    def record(self, members, force: bool = False, at: int | None = None) -> None:
+        """Append the current set's min/mean NN if a trace mark was passed (or ``force``),
+        at ``at`` evaluations (default: the evaluations made so far)."""
+        e = self.n_evaluations if at is None else int(at)
+        if not force and (self._next_mark >= len(self._marks) or e < self._marks[self._next_mark]):
+            return
+        while self._next_mark < len(self._marks) and self._marks[self._next_mark] <= e:
+            self._next_mark += 1
+        tr = self.trace
+        if tr["evaluations"] and tr["evaluations"][-1] == e:
+            tr["min_nn"][-1], tr["mean_nn"][-1] = members.min_nn(), members.mean_nn()
+            return
+        tr["evaluations"].append(int(e))
+        tr["min_nn"].append(members.min_nn())
+        tr["mean_nn"].append(members.mean_nn())
+
+    # -- outputs --------------------------------------------------------------------
+    def fit_scaling(self, Y: np.ndarray) -> None:
+        if self.scaling is not None and not self.scaling.fitted:
+            self.scaling.fit(Y)
+
+    def scaled(self, Y: np.ndarray) -> np.ndarray:
+        return Y if self.scaling is None else self.scaling.transform(Y)
+
+    def transform(self, Y: np.ndarray) -> np.ndarray:
+        """Raw outputs → the vectors the numba kernels measure (scaled, weight-premultiplied)."""
+        return np.ascontiguousarray(self.metric.premultiply(self.scaled(Y)))
+
+    # -- evaluation -------------------------------------------------------------------
+    def _call(self, X: np.ndarray) -> np.ndarray:
+        try:
+            return np.asarray(self.ev(X), float)
+        except Exception as e:
+            if self.first_error is None:
+                self.first_error = "".join(traceback.format_exception_only(type(e), e)).strip()
+            if len(X) == 1:
+                return np.full((1, getattr(self.ev, "d_out", None) or 1), np.nan)
+            h = len(X) // 2
+            a, b = self._call(X[:h]), self._call(X[h:])
+            w = max(a.shape[1], b.shape[1])
+            pad = lambda A: A if A.shape[1] == w else np.full((len(A), w), np.nan)  # noqa: E731
+            return np.vstack([pad(a), pad(b)])
+
+    def evaluate(self, X: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        X = np.atleast_2d(np.asarray(X, float))
+        Y = self._call(X)
+        if Y.ndim == 1:
+            Y = Y[:, None]
+        if Y.shape[0] != X.shape[0]:
+            raise ValueError(f"the mapping returned {Y.shape[0]} rows for a batch of {X.shape[0]} inputs")
+        ok = np.all(np.isfinite(Y), axis=1)
+        Y = np.where(ok[:, None], Y, np.nan)
+        self.n_evaluations += len(X)
+        self.n_invalid += int((~ok).sum())
+        if self.first_error is None:
+            self.first_error = getattr(self.ev, "first_error", None)
+        if (~ok).any() and self.first_error is None:
+            self.first_error = f"mapping returned a non-finite output for input {X[np.argmax(~ok)].tolist()}"
+        if self.reject is not None and ok.any():
+            rej = np.zeros(len(X), bool)
+            r = np.asarray(self.reject(Y[ok]), bool).ravel()
+            if r.shape != (int(ok.sum()),):
+                raise ValueError(f"reject(outputs) must return one boolean per row ({int(ok.sum())}), "
+                                 f"got shape {r.shape}")
+            rej[ok] = r
+            self.n_rejected += int(rej.sum())
+            ok &= ~rej
+        self._tick(len(X))
+        return Y, ok
+
+    def _tick(self, k: int) -> None:
+        if self._bar is not None:
+            self._bar.update(k)
+        elif self._cb is not None:
+            self._cb(self.n_evaluations, self.total)
+
+    def close(self) -> None:
+        if self._bar is not None:
+            self._bar.close()
+            self._bar = None
+
+    def first_valid(self, space, n: int, rng, *, chunk: int, max_factor: int = 20):
+        """Draw random inputs (``chunk`` at a time) until ``n`` valid ones: ``(X, Y)`` of those.
+
+        Raises ValueError when ``max_factor · n`` draws gave fewer than ``n`` valid outputs.
+        """
+        Xs, Ys, got, drawn = [], [], 0, 0
+        while got < n:
+            if drawn >= max_factor * n:
+                raise ValueError(f"only {got} of {drawn} random input vectors mapped to valid outputs "
+                                 f"(need {n}); first error: {self.first_error}")
+            need = n - got
+            if drawn:  # top up, expecting the valid fraction seen so far
+                need = int(np.ceil(need * drawn / max(got, 1)))
+            k = max(1, min(need, max(chunk, n - got), max_factor * n - drawn))
+            X = space.sample(k, rng)
+            Y, ok = self.evaluate(X)
+            drawn += k
+            Xs.append(X[ok])
+            Ys.append(Y[ok])
+            got += int(ok.sum())
+        return np.vstack(Xs), np.vstack(Ys)
+
+    def result(self, X, Y, *, method: str, seed: int, info: dict) -> DispersionResult:
+        self.close()
+        return DispersionResult(inputs=np.asarray(X, float), outputs=np.asarray(Y, float),
+                                scaled_outputs=np.asarray(self.scaled(Y), float), trace=self.trace,
+                                n_evaluations=self.n_evaluations, n_invalid=self.n_invalid,
+                                n_rejected=self.n_rejected, first_error=self.first_error,
+                                scaling=self.scaling, metric=self.metric, method=method, seed=int(seed),
+                                info=info)
+

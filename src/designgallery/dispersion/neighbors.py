@@ -1,0 +1,376 @@
+"""Incremental nearest-neighbour bookkeeping shared by the dispersion heuristics.
+
+:class:`NeighborSet` holds ``n`` output vectors ``Z (n, d)`` (already scaled and
+weight-premultiplied, so the plain L1/L2 distance is the metric) and maintains, for every
+member ``i``:
+
+- ``nn[i]``: the distance to its nearest other member, and ``nn_idx[i]`` that member;
+- ``sums[i]``: the sum of its distances to all other members (the tie-breaker of the paper's
+  ``worst_index`` and ``is_better``, Marks et al. 1997, fig. 4);
+
+plus the full distance matrix ``D (n, n)``. Replacing one member ``k`` by a new vector costs
+one distance row (``O(n·d)``), an ``O(n)`` update of ``sums`` and of the ``nn`` of members
+whose new distance to ``k`` is smaller, and an ``O(n)`` rescan of ``D``'s row only for the few
+members whose nearest neighbour *was* ``k`` and moved away — instead of the ``O(n²·d)`` of
+recomputing everything.
+
+:func:`trial` runs one whole step of fig. 4's accept rules in a single compiled call.
+:func:`farthest_point` is fig. 1's greedy selection with an incremental min-distance array.
+:class:`Pool` keeps every valid evaluated point with its distance to the nearest member, for
+the ``hybrid`` method's swaps.
+"""
+from __future__ import annotations
+
+import numpy as np
+from numba import njit
+
+__all__ = ["NeighborSet", "farthest_point", "Pool", "distance_row", "distance_matrix", "trial",
+           "brute_force"]
+
+EUCLIDEAN, MANHATTAN = 0, 1
+NONE, REPLACED_WORST, REPLACED_PARENT = 0, 1, 2
+
+
+@njit(cache=True, fastmath=False)
+def _dist(a, b, kind):
+    s = 0.0
+    if kind == 0:
+        for t in range(a.shape[0]):
+            x = a[t] - b[t]
+            s += x * x
+        return np.sqrt(s)
+    for t in range(a.shape[0]):
+        s += abs(a[t] - b[t])
+    return s
+
+
+@njit(cache=True)
+def distance_row(Z, v, kind):
+    """Distances ``(n,)`` from each row of ``Z (n, d)`` to ``v (d,)``."""
+    n = Z.shape[0]
+    r = np.empty(n)
+    for i in range(n):
+        r[i] = _dist(Z[i], v, kind)
+    return r
+
+
+@njit(cache=True)
+def distance_matrix(Z, kind):
+    """The full symmetric distance matrix ``(n, n)`` of the rows of ``Z``."""
+    n = Z.shape[0]
+    D = np.zeros((n, n))
+    for i in range(n):
+        for j in range(i + 1, n):
+            x = _dist(Z[i], Z[j], kind)
+            D[i, j] = x
+            D[j, i] = x
+    return D
+
+
+@njit(cache=True)
+def _init_stats(D, nn, nn_idx, sums):
+    n = D.shape[0]
+    for i in range(n):
+        best, bj, s = np.inf, -1, 0.0
+        for j in range(n):
+            if j != i:
+                x = D[i, j]
+                s += x
+                if x < best:
+                    best, bj = x, j
+        nn[i], nn_idx[i], sums[i] = best, bj, s
+
+
+@njit(cache=True)
+def _worst(nn, sums):
+    """Index with the minimum nearest-neighbour distance; ties: the smaller sum of distances."""
+    k = 0
+    for i in range(1, nn.shape[0]):
+        if nn[i] < nn[k] or (nn[i] == nn[k] and sums[i] < sums[k]):
+            k = i
+    return k
+
+
+@njit(cache=True)
+def _is_better(r, k, nn, sums):
+    """Paper's is_better(v, O[k], O): v's nearest neighbour in O \\ {O[k]} is further than O[k]'s
+    nearest neighbour in O; ties broken by the mean distance to the same sets."""
+    n = r.shape[0]
+    a, s = np.inf, 0.0
+    for i in range(n):
+        if i != k:
+            s += r[i]
+            if r[i] < a:
+                a = r[i]
+    if a > nn[k]:
+        return True
+    if a == nn[k]:
+        return s > sums[k]  # both means are over the same n-1 vectors
+    return False
+
+
+@njit(cache=True)
+def _replace(Z, D, nn, nn_idx, sums, k, v, r):
+    """Replace member k by vector v whose distances to the current members are r (r[k] ignored)."""
+    n = Z.shape[0]
+    Z[k, :] = v
+    best, bj, s = np.inf, -1, 0.0
+    for i in range(n):
+        if i == k:
+            continue
+        new = r[i]
+        old = D[i, k]
+        D[i, k] = new
+        D[k, i] = new
+        sums[i] += new - old
+        s += new
+        if new < best:
+            best, bj = new, i
+        if nn_idx[i] == k:
+            if new <= nn[i]:
+                nn[i] = new
+            else:  # its nearest neighbour moved away: rescan its row
+                b2, j2 = np.inf, -1
+                for j in range(n):
+                    if j != i and D[i, j] < b2:
+                        b2, j2 = D[i, j], j
+                nn[i], nn_idx[i] = b2, j2
+        elif new < nn[i]:
+            nn[i], nn_idx[i] = new, k
+    D[k, k] = 0.0
+    nn[k], nn_idx[k], sums[k] = best, bj, s
+
+
+@njit(cache=True)
+def trial(Z, D, nn, nn_idx, sums, v, j, kind):
+    """One step of fig. 4 after ``map(u, v)``: returns ``(action, slot, r)``.
+
+    ``k = worst_index(O)``; if ``is_better(v, O[k], O)`` replace ``k`` (action 1); else if
+    ``j >= 0`` and ``is_better(v, O[j], O)`` replace the parent ``j`` (action 2); else 0.
+    """
+    r = distance_row(Z, v, kind)
+    k = _worst(nn, sums)
+    if _is_better(r, k, nn, sums):
+        _replace(Z, D, nn, nn_idx, sums, k, v, r)
+        return 1, k
+    if j >= 0 and j != k and _is_better(r, j, nn, sums):
+        _replace(Z, D, nn, nn_idx, sums, j, v, r)
+        return 2, j
+    return 0, -1
+
+
+class NeighborSet:
+    """A set of ``n`` output vectors with incrementally maintained nearest-neighbour data.
+
+    Parameters
+    ----------
+    Z : array (n, d)
+        Output vectors, already scaled/premultiplied (copied).
+    kind : int
+        0 Euclidean, 1 Manhattan (``Metric.code``).
+    """
+
+    def __init__(self, Z, kind: int):
+        Z = np.ascontiguousarray(Z, dtype=np.float64)
+        if Z.ndim != 2 or Z.shape[0] < 2:
+            raise ValueError(f"a neighbour set needs at least 2 vectors (n, d), got shape {Z.shape}")
+        self.kind = int(kind)
+        self.Z = Z.copy()
+        self.D = distance_matrix(self.Z, self.kind)
+        n = Z.shape[0]
+        self.nn = np.empty(n)
+        self.nn_idx = np.empty(n, np.int64)
+        self.sums = np.empty(n)
+        _init_stats(self.D, self.nn, self.nn_idx, self.sums)
+
+    @property
+    def n(self) -> int:
+        return self.Z.shape[0]
+
+    def distances_to(self, v) -> np.ndarray:
+        return distance_row(self.Z, np.ascontiguousarray(v, dtype=np.float64), self.kind)
+
+    def worst_index(self) -> int:
+        return int(_worst(self.nn, self.sums))
+
+    def is_better(self, r, k: int) -> bool:
+        return bool(_is_better(np.asarray(r, float), int(k), self.nn, self.sums))
+
+    def replace(self, k: int, v, r=None) -> None:
+        v = np.ascontiguousarray(v, dtype=np.float64)
+        if r is None:
+            r = self.distances_to(v)
+        _replace(self.Z, self.D, self.nn, self.nn_idx, self.sums, int(k), v, np.asarray(r, float))
+
+    def trial(self, v, j: int = -1) -> tuple[int, int]:
+        """Fig. 4's accept rules for a new vector ``v`` perturbed from member ``j``."""
+        a, s = trial(self.Z, self.D, self.nn, self.nn_idx, self.sums,
+                     np.ascontiguousarray(v, dtype=np.float64), int(j), self.kind)
+        return int(a), int(s)
+
+    def min_nn(self) -> float:
+        return float(self.nn.min())
+
+    def mean_nn(self) -> float:
+        return float(self.nn.mean())
+
+
+def brute_force(Z, kind: int):
+    """Reference: ``(nn, nn_idx, sums)`` recomputed from scratch (``O(n²·d)``)."""
+    D = distance_matrix(np.ascontiguousarray(Z, dtype=np.float64), int(kind))
+    n = D.shape[0]
+    nn, nn_idx, sums = np.empty(n), np.empty(n, np.int64), np.empty(n)
+    _init_stats(D, nn, nn_idx, sums)
+    return nn, nn_idx, sums
+
+
+# ----------------------------------------------------------------------------------------
+# fig. 1: greedy farthest-point selection
+# ----------------------------------------------------------------------------------------
+@njit(cache=True)
+def _farthest_point(Z, n, first, kind):
+    N = Z.shape[0]
+    mind = np.full(N, np.inf)
+    chosen = np.empty(n, np.int64)
+    score = np.empty(n)
+    p = first
+    score[0] = np.inf
+    for m in range(n):
+        if m > 0:
+            p, best = -1, -np.inf
+            for q in range(N):
+                if mind[q] > best:  # strict: the first maximum wins, as in fig. 1
+                    best, p = mind[q], q
+            score[m] = best
+        chosen[m] = p
+        zp = Z[p]
+        for q in range(N):
+            if mind[q] >= 0.0:
+                x = _dist(Z[q], zp, kind)
+                if x < mind[q]:
+                    mind[q] = x
+        mind[p] = -1.0  # never chosen twice
+    return chosen, score
+
+
+def farthest_point(Z, n: int, kind: int, first: int = 0):
+    """Fig. 1's greedy selection: indices ``(n,)`` into ``Z (N, d)`` and each pick's score.
+
+    Starts from ``first`` (fig. 1 as printed picks the first candidate, since every score is
+    ∞ while the selected set is empty); then repeatedly adds the candidate whose distance to
+    its closest already-selected vector is largest (ties: the lowest index), keeping that
+    min-distance for every candidate in one array updated in ``O(N·d)`` per pick.
+    """
+    Z = np.ascontiguousarray(Z, dtype=np.float64)
+    if not 1 <= n <= Z.shape[0]:
+        raise ValueError(f"cannot select {n} of {Z.shape[0]} candidates")
+    return _farthest_point(Z, int(n), int(first), int(kind))
+
+
+# ----------------------------------------------------------------------------------------
+# the hybrid method's pool of evaluated points
+# ----------------------------------------------------------------------------------------
+@njit(cache=True)
+def _pool_add(P, pnn, pidx, m, z, Zs, kind):
+    P[m, :] = z
+    best, bj = np.inf, -1
+    for i in range(Zs.shape[0]):
+        x = _dist(z, Zs[i], kind)
+        if x < best:
+            best, bj = x, i
+    pnn[m], pidx[m] = best, bj
+
+
+@njit(cache=True)
+def _pool_add_many(P, pnn, pidx, m, Znew, Zs, kind):
+    for t in range(Znew.shape[0]):
+        _pool_add(P, pnn, pidx, m + t, Znew[t], Zs, kind)
+
+
+@njit(cache=True)
+def _pool_member_replaced(P, pnn, pidx, m, Zs, k, kind):
+    """Members' row k now holds a new vector: update every pool point's nearest member."""
+    zk = Zs[k]
+    for p in range(m):
+        x = _dist(P[p], zk, kind)
+        if pidx[p] == k:
+            if x <= pnn[p]:
+                pnn[p] = x
+            else:
+                best, bj = np.inf, -1
+                for i in range(Zs.shape[0]):
+                    y = x if i == k else _dist(P[p], Zs[i], kind)
+                    if y < best:
+                        best, bj = y, i
+                pnn[p], pidx[p] = best, bj
+        elif x < pnn[p]:
+            pnn[p], pidx[p] = x, k
+
+
+@njit(cache=True)
+def _pool_best_without(P, pnn, pidx, m, Zs, k, kind):
+    """The pool point farthest from the members other than k: (index, its distance)."""
+    bestp, bests = -1, -1.0
+    for p in range(m):
+        if pidx[p] != k:
+            s = pnn[p]
+        else:
+            s = np.inf
+            for i in range(Zs.shape[0]):
+                if i != k:
+                    y = _dist(P[p], Zs[i], kind)
+                    if y < s:
+                        s = y
+        if s > bests:
+            bests, bestp = s, p
+    return bestp, bests
+
+
+class Pool:
+    """Every valid evaluated point (scaled output and input), with its nearest member.
+
+    Holds at most ``capacity`` points; when full, the half nearest to the current members
+    (least useful for swaps) is dropped, keeping the order of the rest.
+    """
+
+    def __init__(self, capacity: int, d_out: int, d_in: int, kind: int):
+        self.capacity = int(max(capacity, 4))
+        self.kind = int(kind)
+        self.P = np.empty((self.capacity, d_out))
+        self.X = np.empty((self.capacity, d_in))
+        self.Y = np.empty((self.capacity, 0))  # raw outputs, allocated on first add
+        self.pnn = np.empty(self.capacity)
+        self.pidx = np.empty(self.capacity, np.int64)
+        self.m = 0
+
+    def add(self, Z, X, Y, members: NeighborSet) -> None:
+        """Add rows ``Z (b, d_out)`` (scaled), ``X (b, d_in)``, ``Y (b, d_out)`` (raw)."""
+        Z = np.ascontiguousarray(np.atleast_2d(Z), dtype=np.float64)
+        b = Z.shape[0]
+        if b == 0:
+            return
+        if self.Y.shape[1] != np.shape(Y)[1]:
+            self.Y = np.empty((self.capacity, np.shape(Y)[1]))
+        if self.m + b > self.capacity:
+            self._compact()
+        if b > self.capacity - self.m:  # a batch larger than the room left: keep its tail
+            Z, X, Y = Z[-(self.capacity - self.m):], X[-(self.capacity - self.m):], Y[-(self.capacity - self.m):]
+            b = Z.shape[0]
+        _pool_add_many(self.P, self.pnn, self.pidx, self.m, Z, members.Z, self.kind)
+        self.X[self.m:self.m + b] = X
+        self.Y[self.m:self.m + b] = Y
+        self.m += b
+
+    def _compact(self) -> None:
+        keep = np.sort(np.argsort(-self.pnn[:self.m], kind="stable")[: self.m // 2])
+        k = keep.size
+        for arr in (self.P, self.X, self.Y, self.pnn, self.pidx):
+            arr[:k] = arr[keep]
+        self.m = k
+
+    def member_replaced(self, members: NeighborSet, k: int) -> None:
+        _pool_member_replaced(self.P, self.pnn, self.pidx, self.m, members.Z, int(k), self.kind)
+
+    def best_without(self, members: NeighborSet, k: int) -> tuple[int, float]:
+        p, s = _pool_best_without(self.P, self.pnn, self.pidx, self.m, members.Z, int(k), self.kind)
+        return int(p), float(s)
