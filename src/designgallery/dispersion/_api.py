@@ -5,7 +5,7 @@ import numpy as np
 
 from ..metrics import OutputScaling, as_metric
 from ..space import Space
-from ._run import DispersionResult, Run
+from ._run import DispersionResult, RowIsolating, Run
 
 __all__ = ["disperse", "METHODS"]
 
@@ -22,12 +22,12 @@ _OPTIONS = {
 def _evaluator(mapping):
     from ..evaluation import Evaluator
     if isinstance(mapping, Evaluator):
-        return mapping
+        return mapping  # as is: the runtime's executors, store and failure handling
     if hasattr(mapping, "map") and callable(mapping.map) and not callable(mapping):
-        return Evaluator(mapping.map)
+        mapping = mapping.map  # a System
     if not callable(mapping):
         raise TypeError(f"mapping must be a callable on a (batch, d_in) array or an Evaluator, got {mapping!r}")
-    return Evaluator(mapping)
+    return Evaluator(RowIsolating(mapping))
 
 
 def _positive_int(name, v, minimum=1):

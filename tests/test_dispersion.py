@@ -1,0 +1,272 @@
+"""Dispersion: bookkeeping against brute force, the paper's rules, failures, determinism."""
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+import designgallery as dg
+from designgallery.dispersion.neighbors import NeighborSet, Pool, brute_force, distance_matrix, farthest_point
+from designgallery.evaluation import Evaluator
+from designgallery.metrics import Metric, OutputScaling
+
+
+def _brute_nn(Z, kind):
+    D = Metric("euclidean" if kind == 0 else "manhattan").pairwise(Z)
+    np.fill_diagonal(D, np.inf)
+    return D.min(axis=1)
+
+
+@pytest.mark.parametrize("kind", [0, 1])
+def test_incremental_bookkeeping_equals_brute_force(kind):
+    rng = np.random.default_rng(kind)
+    n, d = 40, 5
+    # coarse grid values make exact ties and duplicates common
+    Z = rng.integers(0, 4, size=(n, d)).astype(float)
+    S = NeighborSet(Z, kind)
+    for step in range(3000):
+        k = int(rng.integers(n))
+        v = rng.integers(0, 4, size=d).astype(float) if step % 2 else rng.normal(size=d)
+        S.replace(k, v)
+        if step % 100 == 99 or step > 2990:
+            nn, idx, sums = brute_force(S.Z, kind)
+            assert np.allclose(S.nn, nn, rtol=1e-12, atol=1e-12)
+            assert np.allclose(S.sums, sums, rtol=1e-9)
+            assert np.allclose(S.D, distance_matrix(S.Z, kind))
+            # the stored index really is at the nearest distance
+            assert np.allclose(S.D[np.arange(n), S.nn_idx], S.nn)
+            assert np.all(S.nn_idx != np.arange(n))
+            assert np.allclose(S.nn, _brute_nn(S.Z, kind))
+
+
+def test_worst_index_and_is_better_follow_the_paper():
+    # the pair (1, 0)-(1.5, 0) is closest; the tie breaks by mean distance: member 1's
+    # distances sum to 1 + 0.5 + 3.0104, member 2's to 1.5 + 0.5 + 3.0104
+    Z = np.array([[0.0, 0.0], [1.0, 0.0], [1.5, 0.0], [1.25, 3.0]])
+    S = NeighborSet(Z, 0)
+    assert S.worst_index() == 1
+    k = 1
+    assert S.is_better(S.distances_to([0.0, 1.5]), k)  # NN in O \ {O[k]}: (0, 0) at 1.5 > 0.5
+    assert not S.is_better(S.distances_to([1.3, 0.0]), k)  # NN at 0.2 < 0.5
+    # an exact tie in NN distance is broken by the mean distance to the same set
+    assert S.is_better(S.distances_to([2.0, 0.0]), k)  # NN 0.5 (tie), mean (2 + .5 + 3.09)/3 larger
+    assert not S.is_better(S.distances_to([1.0, 0.0]), k)  # itself: equal NN, equal mean
+
+
+def test_trial_never_lowers_min_nn_brute_force_each_step():
+    rng = np.random.default_rng(7)
+    S = NeighborSet(rng.random((30, 3)), 1)
+    prev = _brute_nn(S.Z, 1).min()
+    accepted = 0
+    for _ in range(2000):
+        j = int(rng.integers(30))
+        v = S.Z[j] + rng.normal(scale=0.05, size=3)
+        action, slot = S.trial(v, j)
+        accepted += action > 0
+        cur = _brute_nn(S.Z, 1).min()
+        assert cur >= prev - 1e-12
+        prev = cur
+    assert accepted > 20  # the test exercised replacements
+
+
+def test_farthest_point_matches_a_brute_force_greedy():
+    rng = np.random.default_rng(3)
+    Z = rng.random((300, 4))
+    chosen, _ = farthest_point(Z, 25, 0, first=0)
+    D = Metric("euclidean").pairwise(Z)
+    ref = [0]
+    for _ in range(24):
+        score = D[:, ref].min(axis=1)
+        score[ref] = -1
+        ref.append(int(np.argmax(score)))
+    assert chosen.tolist() == ref
+
+
+def test_pool_tracks_nearest_member_like_brute_force():
+    rng = np.random.default_rng(5)
+    S = NeighborSet(rng.random((20, 3)), 0)
+    pool = Pool(500, 3, 2, 0)
+    pool.add(rng.random((300, 3)), rng.random((300, 2)), rng.random((300, 3)), S)
+    for _ in range(200):
+        k = int(rng.integers(20))
+        S.replace(k, rng.random(3))
+        pool.member_replaced(S, k)
+    D = Metric("euclidean").pairwise(pool.P[:pool.m], S.Z)
+    assert np.allclose(pool.pnn[:pool.m], D.min(axis=1))
+    k = 4
+    p, s = pool.best_without(S, k)
+    Dk = np.delete(D, k, axis=1).min(axis=1)
+    assert s == pytest.approx(Dk.max()) and Dk[p] == pytest.approx(s)
+
+
+# --------------------------------------------------------------------------------------
+# disperse()
+# --------------------------------------------------------------------------------------
+SPACE = dg.Space([dg.Real("a", 0.0, 1.0), dg.Real("b", 0.0, 1.0)])
+
+
+def curve(X):
+    X = np.asarray(X, float)
+    return np.column_stack([np.sin(3 * X[:, 0]) * X[:, 1], X[:, 0] ** 2, X[:, 1]])
+
+
+def test_selection_picks_the_expected_points():
+    space = dg.Space([dg.Real("x", 0.0, 20.0)])
+    L = np.array([[0.0], [1.0], [2.0], [10.0], [5.0], [9.5]])
+    ident = lambda X: np.asarray(X, float)  # noqa: E731
+    res = dg.disperse(space, ident, n=3, method="selection", candidates=L)
+    # first candidate (fig. 1), then the farthest from it (10), then the farthest from both (5)
+    assert res.inputs[:, 0].tolist() == [0.0, 10.0, 5.0]
+    # a reject predicate drops candidates before selection
+    res = dg.disperse(space, ident, n=3, method="selection", candidates=L, reject=lambda Y: Y[:, 0] < 0.5)
+    assert res.inputs[:, 0].tolist() == [1.0, 10.0, 5.0]
+    assert res.n_rejected == 1 and res.n_evaluations == 6
+
+
+@pytest.mark.parametrize("method,kw", [("evolution", {"trials": 600}), ("evolution", {"trials": 600, "batch": 7}),
+                                       ("hybrid", {"trials": 600}), ("hybrid", {"trials": 600, "batch": 8})])
+def test_min_nn_never_decreases(method, kw):
+    res = dg.disperse(SPACE, curve, n=24, method=method, seed=1, **kw)
+    tr = res.trace
+    assert len(tr["min_nn"]) >= 3 and tr["evaluations"] == sorted(tr["evaluations"])
+    start = 1 if method == "hybrid" else 0  # hybrid's first point is its explore sample's selection
+    assert np.all(np.diff(tr["min_nn"][start:]) >= -1e-12)
+    assert tr["min_nn"][-1] == pytest.approx(res.min_nn)  # trace agrees with a brute-force recomputation
+    assert tr["mean_nn"][-1] == pytest.approx(res.mean_nn)
+    assert tr["evaluations"][-1] == res.n_evaluations == 624
+    assert np.allclose(curve(res.inputs), res.outputs)  # inputs and outputs stay paired
+
+
+def test_evolution_beats_random_and_uses_the_budget():
+    rnd = dg.disperse(SPACE, curve, n=24, method="random", seed=2)
+    evo = dg.disperse(SPACE, curve, n=24, method="evolution", trials=800, seed=2)
+    assert rnd.n_evaluations == 24 and evo.n_evaluations == 824
+    assert evo.min_nn > 2 * rnd.min_nn
+    # evolution starts from the same n random inputs the random method returns
+    assert evo.trace["min_nn"][0] == pytest.approx(rnd.min_nn)
+
+
+@pytest.mark.parametrize("method,kw", [("evolution", {"trials": 300}), ("selection", {"samples": 300}),
+                                       ("hybrid", {"trials": 300, "batch": 4}), ("random", {})])
+def test_same_seed_same_result(method, kw):
+    a = dg.disperse(SPACE, curve, n=16, method=method, seed=3, **kw)
+    b = dg.disperse(SPACE, curve, n=16, method=method, seed=3, **kw)
+    c = dg.disperse(SPACE, curve, n=16, method=method, seed=4, **kw)
+    assert np.array_equal(a.inputs, b.inputs) and np.array_equal(a.outputs, b.outputs)
+    assert a.trace == b.trace
+    assert not np.array_equal(a.inputs, c.inputs)
+
+
+class Recorder:
+    """A mapping that is invalid for a > 0.6, either by NaN rows or by raising; it records
+    every distinct bad input it was asked about."""
+
+    def __init__(self, mode, cut=0.6):
+        self.mode, self.bad, self.cut = mode, set(), cut
+
+    def __call__(self, X):
+        X = np.asarray(X, float)
+        bad = X[:, 0] > self.cut
+        self.bad |= {tuple(x) for x in X[bad]}
+        if self.mode == "raise" and bad.any():
+            raise RuntimeError("simulation blew up")
+        Y = curve(X)
+        Y[bad] = np.nan
+        return Y
+
+
+@pytest.mark.parametrize("mode", ["nan", "raise"])
+@pytest.mark.parametrize("method,kw", [("evolution", {"trials": 400}), ("selection", {"samples": 400}),
+                                       ("hybrid", {"trials": 400})])
+def test_invalid_outputs_never_enter_and_are_counted(mode, method, kw):
+    f = Recorder(mode)
+    res = dg.disperse(SPACE, f, n=16, method=method, seed=5, **kw)
+    assert np.all(res.inputs[:, 0] <= 0.6)
+    assert np.all(np.isfinite(res.outputs))
+    assert res.n_invalid == len(f.bad) > 0
+    assert res.first_error is not None
+    if mode == "raise":
+        assert "blew up" in res.first_error
+
+
+def test_a_raising_mapping_inside_an_evaluator_never_enters():
+    # a plain Evaluator invalidates a whole raising batch; disperse still keeps only valid rows
+    f = Recorder("raise", cut=0.9)
+    res = dg.disperse(SPACE, Evaluator(f), n=16, method="evolution", trials=300, seed=8)
+    assert np.all(res.inputs[:, 0] <= 0.9) and np.all(np.isfinite(res.outputs))
+    assert res.n_invalid >= len(f.bad) > 0 and "blew up" in res.first_error
+
+
+def test_an_evaluator_is_used_as_is_and_counts_every_row():
+    ev = Evaluator(curve)
+    res = dg.disperse(SPACE, ev, n=10, method="evolution", trials=50, batch=5)
+    assert ev.n_evaluations == res.n_evaluations == 60
+
+
+def test_always_failing_mapping_is_one_clear_error():
+    def boom(X):
+        raise ValueError("no licence")
+    with pytest.raises(ValueError, match="no licence"):
+        dg.disperse(SPACE, boom, n=4, method="evolution", trials=5)
+
+
+def test_scaling_is_fitted_on_the_initial_random_sample_and_used_for_distances():
+    f = lambda X: np.column_stack([1000 * X[:, 0], np.exp(10 * X[:, 1])])  # noqa: E731
+    res = dg.disperse(SPACE, f, n=12, method="evolution", trials=100, seed=6, scale={"log": [1]})
+    X0 = SPACE.sample(12, np.random.default_rng(6))  # the initial random sample, reproduced
+    ref = OutputScaling(log=[1]).fit(f(X0))
+    assert np.allclose(res.scaling.center, ref.center) and np.allclose(res.scaling.spread, ref.spread)
+    assert np.allclose(res.scaled_outputs, res.scaling.transform(res.outputs))
+    # the same dispersion as on a mapping that applies the fitted scaling itself
+    pre = dg.disperse(SPACE, lambda X: ref.transform(f(X)), n=12, method="evolution", trials=100, seed=6)
+    assert np.array_equal(pre.inputs, res.inputs)
+    # a fitted scaling is used as is, not refitted
+    again = dg.disperse(SPACE, f, n=12, method="evolution", trials=100, seed=7, scale=ref.to_dict())
+    assert np.array_equal(again.scaling.center, ref.center)
+
+
+def test_unscaled_outputs_are_measured_as_returned():
+    res = dg.disperse(SPACE, curve, n=8, method="selection", samples=100, metric="manhattan")
+    assert res.scaling is None and np.array_equal(res.scaled_outputs, res.outputs)
+    D = np.abs(res.outputs[:, None] - res.outputs[None]).sum(-1)
+    np.fill_diagonal(D, np.inf)
+    assert res.min_nn == pytest.approx(D.min())
+
+
+def test_progress_callable_reaches_the_total():
+    seen = []
+    dg.disperse(SPACE, curve, n=8, method="evolution", trials=40, batch=4, progress=lambda d, t: seen.append((d, t)))
+    assert seen[-1] == (48, 48) and [d for d, _ in seen] == sorted(d for d, _ in seen)
+
+
+def test_paper_schedule_is_available():
+    res = dg.disperse(SPACE, curve, n=8, method="evolution", trials=40, schedule="paper", sigma0=0.2)
+    assert res.info["schedule"] == "paper" and res.info["final_sigma"] == pytest.approx(0.2 / 40)
+
+
+@pytest.mark.parametrize("kwargs,match", [
+    ({"method": "annealing"}, "unknown dispersion method"),
+    ({"n": 1}, "n must be"),
+    ({"trials": -3}, "trials must be"),
+    ({"batch": 0}, "batch must be"),
+    ({"metric": "cosine"}, "unknown metric"),
+    ({"method": "selection", "samples": 3}, "at least n"),
+    ({"candidates": np.zeros((20, 2))}, "for method=.selection. only"),
+])
+def test_bad_arguments_raise_clear_errors(kwargs, match):
+    kw = {"n": 8, **kwargs}
+    with pytest.raises(ValueError, match=match):
+        dg.disperse(SPACE, curve, **kw)
+
+
+def test_unknown_option_names_the_allowed_ones():
+    with pytest.raises(TypeError, match="allowed: schedule, sigma0"):
+        dg.disperse(SPACE, curve, n=8, trials=5, sigma_zero=0.1)
+
+
+def test_blobs_system_with_eq1_metric():
+    system = dg.system("blobs")
+    res = dg.disperse(system.space, system.map, n=12, method="hybrid", trials=300, batch=8,
+                      metric=system.metric, scale=system.scale)
+    assert res.outputs.shape == (12, 860) and res.min_nn > 0
+    rnd = dg.disperse(system.space, system.map, n=12, method="random", metric=system.metric)
+    assert res.min_nn > rnd.min_nn
