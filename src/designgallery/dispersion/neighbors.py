@@ -28,10 +28,12 @@ __all__ = ["NeighborSet", "farthest_point", "Pool", "distance_row", "distance_ma
            "brute_force"]
 
 EUCLIDEAN, MANHATTAN = 0, 1
+# distance loops may be reassociated (SIMD sums); no assumptions about NaN or inf anywhere
+_FAST = {"reassoc", "contract"}
 NONE, REPLACED_WORST, REPLACED_PARENT = 0, 1, 2
 
 
-@njit(cache=True, fastmath=False)
+@njit(cache=True, fastmath=_FAST)
 def _dist(a, b, kind):
     s = 0.0
     if kind == 0:
@@ -44,13 +46,24 @@ def _dist(a, b, kind):
     return s
 
 
-@njit(cache=True)
+@njit(cache=True, fastmath=_FAST)
 def distance_row(Z, v, kind):
     """Distances ``(n,)`` from each row of ``Z (n, d)`` to ``v (d,)``."""
-    n = Z.shape[0]
+    n, d = Z.shape
     r = np.empty(n)
-    for i in range(n):
-        r[i] = _dist(Z[i], v, kind)
+    if kind == 0:
+        for i in range(n):
+            s = 0.0
+            for t in range(d):
+                x = Z[i, t] - v[t]
+                s += x * x
+            r[i] = np.sqrt(s)
+    else:
+        for i in range(n):
+            s = 0.0
+            for t in range(d):
+                s += abs(Z[i, t] - v[t])
+            r[i] = s
     return r
 
 
