@@ -167,7 +167,7 @@ def _final(Z, metric: Metric):
     return float(nn.min()), float(nn.mean())
 
 
-def run_ribs(space, mapping, metric, scale, *, n, budget, seed, batch=8, sigma=0.1):
+def run_ribs(space, mapping, metric, scale, *, n, budget, seed, batch=8, sigma=0.1, threshold=0.5):
     """pyribs novelty search in unit coordinates; its archive reduced to n by farthest point."""
     from ribs.archives import ProximityArchive
     from ribs.emitters import GaussianEmitter
@@ -184,7 +184,7 @@ def run_ribs(space, mapping, metric, scale, *, n, budget, seed, batch=8, sigma=0
     tf = (lambda Y: metric.premultiply(Y)) if scaling is None else (lambda Y: metric.premultiply(scaling.transform(Y)))
     Z0 = tf(Y0[ok0])
     # novelty threshold: a fraction of the initial random set's mean NN distance
-    thr = 0.5 * _final(Z0, Metric("euclidean"))[1]
+    thr = threshold * _final(Z0, Metric("euclidean"))[1]
     archive = ProximityArchive(solution_dim=space.d, measure_dim=Z0.shape[1], k_neighbors=10,
                                novelty_threshold=thr, seed=seed)
     archive.add(U0[ok0], None, Z0)
@@ -215,7 +215,7 @@ def run_ribs(space, mapping, metric, scale, *, n, budget, seed, batch=8, sigma=0
     return _final(Za[chosen], metric), len(sols)
 
 
-def bench_case(name, case, *, n, budget, seeds, have_ribs):
+def bench_case(name, case, *, n, budget, seeds, have_ribs, ribs_thresholds=(0.5,)):
     space, mapping, metric, scale, label = case
     metric_obj = dg.Metric(metric) if isinstance(metric, str) else metric
     methods = [("random", dict(method="random")),
@@ -233,20 +233,21 @@ def bench_case(name, case, *, n, budget, seeds, have_ribs):
             t0 = time.perf_counter()
             r = dg.disperse(space, mapping, n=n, seed=s, metric=metric, scale=scale, **kw)
             secs.append(time.perf_counter() - t0)
-            a, b = _final(r.scaled_outputs, metric_obj) if False else (r.min_nn, r.mean_nn)
-            mins.append(a)
-            means.append(b)
+            mins.append(r.min_nn)
+            means.append(r.mean_nn)
             evals.append(r.n_evaluations)
         rows[label_m] = (np.mean(mins), np.mean(means), np.mean(secs), int(np.mean(evals)))
     if have_ribs:
-        mins, means, secs = [], [], []
-        for s in seeds:
-            t0 = time.perf_counter()
-            (a, b), size = run_ribs(space, mapping, metric_obj, scale, n=n, budget=budget, seed=s)
-            secs.append(time.perf_counter() - t0)
-            mins.append(a)
-            means.append(b)
-        rows["pyribs novelty search"] = (np.mean(mins), np.mean(means), np.mean(secs), budget)
+        for thr in ribs_thresholds:
+            mins, means, secs = [], [], []
+            for s in seeds:
+                t0 = time.perf_counter()
+                (a, b), size = run_ribs(space, mapping, metric_obj, scale, n=n, budget=budget, seed=s,
+                                        threshold=thr)
+                secs.append(time.perf_counter() - t0)
+                mins.append(a)
+                means.append(b)
+            rows[f"pyribs novelty thr={thr:g}"] = (np.mean(mins), np.mean(means), np.mean(secs), budget)
     ref_min, ref_mean = rows["evolution b=1 (fig. 4)"][:2]
     print(f"  {'method':26s} {'evals':>6s} {'min NN':>10s} {'÷ fig.4':>8s} {'mean NN':>10s} {'÷ fig.4':>8s} {'seconds':>8s}")
     for k, (a, b, t, e) in rows.items():
@@ -261,6 +262,9 @@ def main(argv=None):
     ap.add_argument("--seeds", type=int, default=2, help="seeds per method (default 2)")
     ap.add_argument("--case", choices=["both", "pendulum", "blobs"], default="both")
     ap.add_argument("--no-ribs", action="store_true", help="skip pyribs even if installed")
+    ap.add_argument("--ribs-thresholds", type=float, nargs="+", default=[0.5],
+                    help="pyribs novelty thresholds, as fractions of the initial random set's mean NN "
+                         "distance, each reported (default 0.5)")
     args = ap.parse_args(argv)
 
     inc, brute, acc = bench_bookkeeping()
@@ -277,9 +281,11 @@ def main(argv=None):
         print("(ribs not installed: pyribs novelty search skipped)")
     seeds = range(args.seeds)
     if args.case in ("both", "pendulum"):
-        bench_case("double pendulum", pendulum_case(), n=args.n, budget=args.budget, seeds=seeds, have_ribs=have_ribs)
+        bench_case("double pendulum", pendulum_case(), n=args.n, budget=args.budget, seeds=seeds, have_ribs=have_ribs,
+                   ribs_thresholds=args.ribs_thresholds)
     if args.case in ("both", "blobs"):
-        bench_case("image case", blobs_case(), n=args.n, budget=args.budget, seeds=seeds, have_ribs=have_ribs)
+        bench_case("image case", blobs_case(), n=args.n, budget=args.budget, seeds=seeds, have_ribs=have_ribs,
+                   ribs_thresholds=args.ribs_thresholds)
     print("\n(timings are wall-clock on a shared machine; distances are the benchmark's figures of merit)")
 
 

@@ -270,3 +270,9 @@ def test_blobs_system_with_eq1_metric():
     assert res.outputs.shape == (12, 860) and res.min_nn > 0
     rnd = dg.disperse(system.space, system.map, n=12, method="random", metric=system.metric)
     assert res.min_nn > rnd.min_nn
+
+
+def test_progress_bar_goes_to_stderr(capsys):
+    dg.disperse(SPACE, curve, n=8, method="hybrid", trials=40, batch=4, progress=True)
+    cap = capsys.readouterr()
+    assert cap.out == "" and "48/48" in cap.err

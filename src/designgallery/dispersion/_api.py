@@ -13,7 +13,7 @@ METHODS = ("evolution", "selection", "hybrid", "random")
 
 _OPTIONS = {
     "evolution": {"sigma0", "schedule"},
-    "hybrid": {"explore", "sigma0", "max_swaps", "pool_bytes"},
+    "hybrid": {"explore", "sigma0", "max_swaps", "crowd", "polish", "pool_bytes"},
     "selection": set(),
     "random": set(),
 }
@@ -80,8 +80,8 @@ def disperse(space: Space, mapping, *, n: int, method: str = "evolution", trials
         ``True``: a tqdm bar with ETA on stderr; a callable gets ``(done, total)`` evaluations.
     **options
         Method options: evolution ``sigma0`` (0.25), ``schedule`` ("hyperbolic" | "paper" |
-        "constant"); hybrid ``explore`` (0.35), ``sigma0`` (0.1), ``max_swaps`` (8),
-        ``pool_bytes``.
+        "constant"); hybrid ``explore`` (0.5), ``sigma0`` (0.1), ``max_swaps`` (8),
+        ``crowd`` (1/16), ``polish`` (True), ``pool_bytes`` (2.5e8: the pool's memory cap).
 
     Returns
     -------

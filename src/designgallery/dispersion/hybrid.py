@@ -2,7 +2,7 @@
 evaluated point. Not in the paper; it combines both of its heuristics (figs. 1 and 4) with
 what measured better on test mappings (FIELD-NOTES, "ideas that measured better").
 
-1. **Explore.** Spend a fraction ``explore`` (default 35 %) of the evaluation budget on
+1. **Explore.** Spend a fraction ``explore`` (default 50 %) of the evaluation budget on
    uniform random inputs; fit the output scaling on them; pick the initial n by fig. 1's
    greedy farthest-point selection.
 2. **Pool.** Keep every valid evaluated point, with its distance to the nearest current
@@ -17,6 +17,13 @@ what measured better on test mappings (FIELD-NOTES, "ideas that measured better"
 4. **Adaptive step.** The perturbation scale follows the 1/5 success rule (×e^{1/3} on an
    accepted perturbation, ×e^{-1/12} on a refused one, clamped to [1e-4, 0.5]), with a
    log-normal spread (×e^{0.5 N(0,1)}) per proposal.
+
+With ``polish=True`` the swaps are run to a local optimum once more at the end (no evaluations).
+
+Defaults were chosen on the benchmark's two cases (``benchmarks/dispersion.py``): exploring
+25 %, 35 %, 50 % and 65 % of the budget, σ₀ ∈ {0.03, 0.05, 0.1, 0.2} and crowd ∈ {1/32, 1/16,
+1/8} changed the final minimum NN distance by a few per cent; 50 % and σ₀ = 0.1 were best or
+within noise of best on both.
 
 Every rule only admits a point whose NN distance beats the member it evicts, so, as in fig. 4,
 the minimum NN distance never decreases after step 1.
@@ -51,8 +58,9 @@ def _swaps(S: NeighborSet, pool: Pool, X, Y, max_swaps: int) -> int:
     return done
 
 
-def hybrid(space, run, *, n: int, budget: int, batch: int, rng, explore: float = 0.35,
-           sigma0: float = 0.1, max_swaps: int = 8, pool_bytes: float = 2.5e8):
+def hybrid(space, run, *, n: int, budget: int, batch: int, rng, explore: float = 0.5,
+           sigma0: float = 0.1, max_swaps: int = 8, crowd: float = 1 / 16, polish: bool = True,
+           pool_bytes: float = 2.5e8):
     """Run the hybrid method with ``budget`` evaluations in all; returns ``(inputs, outputs, info)``."""
     if not 0 < explore <= 1:
         raise ValueError(f"explore must be in (0, 1], got {explore}")
@@ -85,7 +93,7 @@ def hybrid(space, run, *, n: int, budget: int, batch: int, rng, explore: float =
     tries = np.zeros(3)
     wins = np.zeros(3)
     counts = {"replaced_worst": 0, "replaced_parent": 0, "swaps_initial": swaps, "swaps": 0}
-    n_crowd = max(2, n // 16)
+    n_crowd = int(min(n, max(2, round(crowd * n))))
     while run.n_evaluations < budget:
         b = int(min(batch, budget - run.n_evaluations))
         rate = (wins + 1) / (tries + 2)
@@ -117,6 +125,8 @@ def hybrid(space, run, *, n: int, budget: int, batch: int, rng, explore: float =
             pool.add(Z[ok], U[ok], V[ok], S)
         counts["swaps"] += _swaps(S, pool, X, Y, max_swaps)
         run.record(S)
+    if polish:  # swaps cost no evaluations: run them to a local optimum at the end
+        counts["swaps_final"] = _swaps(S, pool, X, Y, max_swaps=4 * n)
     run.record(S, force=True)
     info = dict(counts, explore=explore, explore_evaluations=n_explore, final_sigma=sigma,
                 source_tries=dict(zip(_SOURCES, tries.astype(int).tolist())),
