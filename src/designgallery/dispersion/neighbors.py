@@ -339,6 +339,29 @@ def _pool_best_without(P, pnn, pidx, m, Zs, k, kind):
     return bestp, bests
 
 
+@njit(cache=True)
+def novelty_add(A, m, Znew, k, thr, kind, accepted):
+    """Sequential novelty-archive insertion (novelty search, Lehman & Stanley 2011): each row
+    of ``Znew`` whose mean distance to its ``k`` nearest archive rows ``A[:m]`` exceeds ``thr``
+    is appended to ``A`` while there is room; marks ``accepted`` and returns the new count."""
+    for t in range(Znew.shape[0]):
+        accepted[t] = False
+        if m >= A.shape[0]:
+            continue
+        if m == 0:
+            nov = np.inf
+        else:
+            r = distance_row(A[:m], Znew[t], kind)
+            kk = min(k, m)
+            r = np.sort(r)
+            nov = r[:kk].mean()
+        if nov > thr:
+            A[m, :] = Znew[t]
+            accepted[t] = True
+            m += 1
+    return m
+
+
 class Pool:
     """Every valid evaluated point (scaled output and input), with its nearest member.
 
@@ -354,10 +377,11 @@ class Pool:
         self.Y = np.empty((self.capacity, 0))  # raw outputs, allocated on first add
         self.pnn = np.empty(self.capacity)
         self.pidx = np.empty(self.capacity, np.int64)
+        self.tag = np.zeros(self.capacity, np.int64)  # caller's label per point (e.g. its source)
         self.m = 0
 
-    def add(self, Z, X, Y, members: NeighborSet) -> None:
-        """Add rows ``Z (b, d_out)`` (scaled), ``X (b, d_in)``, ``Y (b, d_out)`` (raw)."""
+    def add(self, Z, X, Y, members: NeighborSet, tag=0) -> None:
+        """Add rows ``Z (b, d_out)`` (scaled), ``X (b, d_in)``, ``Y (b, d_out)`` (raw), labelled ``tag``."""
         Z = np.ascontiguousarray(np.atleast_2d(Z), dtype=np.float64)
         b = Z.shape[0]
         if b == 0:
@@ -366,18 +390,21 @@ class Pool:
             self.Y = np.empty((self.capacity, np.shape(Y)[1]))
         if self.m + b > self.capacity:
             self._compact()
+        tag = np.broadcast_to(np.asarray(tag, np.int64), (b,))
         if b > self.capacity - self.m:  # a batch larger than the room left: keep its tail
-            Z, X, Y = Z[-(self.capacity - self.m):], X[-(self.capacity - self.m):], Y[-(self.capacity - self.m):]
+            room = self.capacity - self.m
+            Z, X, Y, tag = Z[-room:], X[-room:], Y[-room:], tag[-room:]
             b = Z.shape[0]
         _pool_add_many(self.P, self.pnn, self.pidx, self.m, Z, members.Z, self.kind)
         self.X[self.m:self.m + b] = X
         self.Y[self.m:self.m + b] = Y
+        self.tag[self.m:self.m + b] = tag
         self.m += b
 
     def _compact(self) -> None:
         keep = np.sort(np.argsort(-self.pnn[:self.m], kind="stable")[: self.m // 2])
         k = keep.size
-        for arr in (self.P, self.X, self.Y, self.pnn, self.pidx):
+        for arr in (self.P, self.X, self.Y, self.pnn, self.pidx, self.tag):
             arr[:k] = arr[keep]
         self.m = k
 
