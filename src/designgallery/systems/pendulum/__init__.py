@@ -1,0 +1,15 @@
+"""The actuated 2-D double pendulum (Marks et al. 1997, §4.1).
+
+``PendulumSystem`` is the Design Gallery system; ``simulate_statistics`` and
+``simulate_trajectory`` are the compiled batched integrator; ``trajectory_statistics`` is
+the output vector of a given trajectory; ``reference_solution`` an independent
+Cartesian-coordinate solution used as truth by the tests.
+"""
+from ._physics import deriv, energy, simulate_statistics, simulate_trajectory
+from ._reference import cartesian_rhs, reference_solution
+from ._stats import OUTPUT_NAMES, trajectory_statistics
+from ._system import DEFAULT_DT, PendulumSystem, pendulum_space
+
+__all__ = ["PendulumSystem", "pendulum_space", "DEFAULT_DT", "OUTPUT_NAMES", "simulate_statistics",
+           "simulate_trajectory", "trajectory_statistics", "energy", "deriv", "cartesian_rhs",
+           "reference_solution"]
