@@ -8,8 +8,8 @@ Cartesian-coordinate solution used as truth by the tests.
 from ._physics import deriv, energy, simulate_statistics, simulate_trajectory
 from ._reference import cartesian_rhs, reference_solution
 from ._stats import OUTPUT_NAMES, trajectory_statistics
-from ._system import DEFAULT_DT, PendulumSystem, pendulum_space
+from ._system import DEFAULT_DT, DEFAULT_DTHETA, MAX_SUBSTEPS, PendulumSystem, pendulum_space
 
-__all__ = ["PendulumSystem", "pendulum_space", "DEFAULT_DT", "OUTPUT_NAMES", "simulate_statistics",
+__all__ = ["PendulumSystem", "pendulum_space", "DEFAULT_DT", "DEFAULT_DTHETA", "MAX_SUBSTEPS", "OUTPUT_NAMES", "simulate_statistics",
            "simulate_trajectory", "trajectory_statistics", "energy", "deriv", "cartesian_rhs",
            "reference_solution"]

@@ -47,13 +47,40 @@ horizontal whatever the pendulum's size (see ``_system.py``).
 
 Integrator
 ----------
-Classical fixed-step RK4, one candidate per thread (``prange`` over the batch), no
-fast-math: every candidate is integrated by the same scalar arithmetic whatever batch it
-arrives in, so the result is bit-identical across batch sizes and thread counts. The
-sinusoids are advanced by exact rotation of their (sin, cos) pair by the half-step
-angle, which costs two multiplications instead of a ``sin`` per stage. The step was
-chosen by measurement (module ``designgallery.systems.pendulum`` docstring and
-docs/systems/pendulum.md).
+Classical RK4 with *velocity-adaptive sub-steps*: each output step ``dt`` (0.01 s; the
+statistics are sampled there) is split into ``m = 1 + floor(max(|w1|, |w2|) dt / dθ)``
+equal RK4 sub-steps (dθ = 0.1 rad, m ≤ 64), so no rod turns more than about dθ in one
+sub-step. Slow pendulums take one 0.01 s step; the rare fast whips of a light lower bob
+(|w| up to a few hundred rad/s), which dominate the error of any fixed step, get finer
+ones. One candidate per thread (``prange`` over the batch) and no fast-math: every
+candidate is integrated by the same scalar arithmetic whatever batch it arrives in, so
+results are bit-identical across batch sizes and thread counts. The motor sinusoids are
+advanced by rotating their (sin, cos) pair by the half-sub-step angle (no ``sin`` per
+stage).
+
+Measured (``benchmarks/pendulum_accuracy.py``, 200 candidates from the space, 24 against
+the Cartesian reference; energy drift = max over 20 s of |E(t) − E(0)| over the
+potential scale (m1 + m2) g r1 + m2 g r2, unforced; state error at t = 2 s, driven;
+sub-steps per 20 s evaluation):
+
+    ==================  ==========  =========  =========  ==========  =========
+    integrator          drift med   drift 99%  drift max  err(2 s)    sub-steps
+    ==================  ==========  =========  =========  ==========  =========
+    RK4 fixed 0.01 s    4.1e-05     0.97       1.2        4.7 rad     2000
+    RK4 fixed 0.005 s   1.3e-06     0.099      0.17       1.35 rad    4000
+    RK4 fixed 0.0025 s  6.7e-08     0.0068     0.012      0.041 rad   8000
+    0.01 s, dθ 0.1      1.5e-05     0.034      0.099      1.37 rad    3130
+    0.01 s, dθ 0.07     4.3e-06     0.0094     0.043      0.048 rad   4120
+    0.01 s, dθ 0.05     1.1e-06     0.0027     0.014      0.023 rad   5290
+    ==================  ==========  =========  =========  ==========  =========
+
+Fixed steps have a fat tail (a few whipping pendulums lose or gain their whole energy);
+the adaptive sub-steps cut it tenfold at equal cost. The default (0.01 s, dθ = 0.1) is
+the most accurate setting within the issue's budget (170,000 evaluations in ≤ 60 s on 2
+cores, ≈ 3,400 sub-steps per evaluation at ~10 M sub-steps/s): 99 % of unforced
+pendulums keep their energy within 3.4 % of m g r over 20 s, i.e. within about one
+pixel of swing height on the 256×200 full image. ``dtheta=0.05`` buys another tenfold
+for 1.7× the time.
 """
 from __future__ import annotations
 
@@ -139,8 +166,41 @@ def _rot(s, c, sh, ch):
     return s * ch + c * sh, c * ch - s * sh
 
 
+@njit(cache=True, inline="always")
+def _macro(th1, th2, w1, w2, S1, C1, S2, C2, msub, sh1, ch1, sh2, ch2,
+           A1, W1, A2, W2, m1, m2, r1, r2, g, dt, dtheta, max_sub):
+    """Advance one output step ``dt`` by ``m`` equal RK4 sub-steps.
+
+    ``m = 1 + floor(max(|w1|, |w2|) dt / dtheta)`` (at most ``max_sub``) so that no rod
+    turns more than about ``dtheta`` rad in one sub-step: a fixed step where the motion is
+    slow, finer ones through the fast whips of a light lower bob. (S, C) are the sin and
+    cos of each motor's phase; (sh, ch) the rotation by half a sub-step for the current
+    ``msub``.
+    """
+    wmax = max(abs(w1), abs(w2))
+    m = 1
+    q = wmax * dt / dtheta
+    if q >= max_sub - 1:
+        m = max_sub
+    elif q > 1.0:
+        m = 1 + int(q)
+    h = dt / m
+    if m != msub:
+        sh1 = math.sin(0.5 * W1 * h); ch1 = math.cos(0.5 * W1 * h)
+        sh2 = math.sin(0.5 * W2 * h); ch2 = math.cos(0.5 * W2 * h)
+    for j in range(m):
+        S1b, C1b = _rot(S1, C1, sh1, ch1)
+        S2b, C2b = _rot(S2, C2, sh2, ch2)
+        S1c, C1c = _rot(S1b, C1b, sh1, ch1)
+        S2c, C2c = _rot(S2b, C2b, sh2, ch2)
+        th1, th2, w1, w2 = _rk4(th1, th2, w1, w2, A1 * S1, A2 * S2, A1 * S1b, A2 * S2b,
+                                A1 * S1c, A2 * S2c, m1, m2, r1, r2, g, h)
+        S1 = S1c; C1 = C1c; S2 = S2c; C2 = C2c
+    return th1, th2, w1, w2, S1, C1, S2, C2, m, sh1, ch1, sh2, ch2
+
+
 @njit(cache=True, parallel=True)
-def simulate_statistics(P, n_steps, dt, g):
+def simulate_statistics(P, n_steps, dt, g, dtheta, max_sub):
     """Integrate every row of ``P`` and return its accumulated statistics.
 
     Parameters
@@ -149,11 +209,16 @@ def simulate_statistics(P, n_steps, dt, g):
         Input vectors in native units, columns as ``PendulumSystem.space`` (r1, r2, m1, m2,
         th1, th2, w1, w2, a1, f1, phi1, a2, f2, phi2).
     n_steps : int
-        Number of RK4 steps (duration = ``n_steps * dt`` s).
+        Number of output steps (duration = ``n_steps * dt`` s); statistics are sampled
+        after each.
     dt : float
-        Step (s).
+        Output step (s).
     g : float
         Gravity (m/s²).
+    dtheta : float
+        Largest angle (rad) a rod may turn in one RK4 sub-step (see ``_macro``).
+    max_sub : int
+        Cap on the sub-steps per output step.
 
     Returns
     -------
@@ -171,25 +236,25 @@ def simulate_statistics(P, n_steps, dt, g):
         sh1 = math.sin(0.5 * W1 * dt); ch1 = math.cos(0.5 * W1 * dt)
         sh2 = math.sin(0.5 * W2 * dt); ch2 = math.cos(0.5 * W2 * dt)
         ok = True
+        nsub = 0
+        msub = 1
         for k in range(n_steps):
-            S1b, C1b = _rot(S1, C1, sh1, ch1)
-            S2b, C2b = _rot(S2, C2, sh2, ch2)
-            S1c, C1c = _rot(S1b, C1b, sh1, ch1)
-            S2c, C2c = _rot(S2b, C2b, sh2, ch2)
-            th1, th2, w1, w2 = _rk4(th1, th2, w1, w2, A1 * S1, A2 * S2, A1 * S1b, A2 * S2b,
-                                    A1 * S1c, A2 * S2c, m1, m2, r1, r2, g, dt)
-            S1 = S1c; C1 = C1c; S2 = S2c; C2 = C2c
+            th1, th2, w1, w2, S1, C1, S2, C2, msub, sh1, ch1, sh2, ch2 = _macro(
+                th1, th2, w1, w2, S1, C1, S2, C2, msub, sh1, ch1, sh2, ch2,
+                A1, W1, A2, W2, m1, m2, r1, r2, g, dt, dtheta, max_sub)
+            nsub += msub
             if not (math.isfinite(w1) and math.isfinite(w2) and math.isfinite(th1) and math.isfinite(th2)):
                 ok = False
                 break
             accumulate(acc[i], th1, th2, w1, w2, r1, r2)
+        acc[i, N_ACC - 1] = nsub
         if not ok:
             acc[i, :] = np.nan
     return acc
 
 
 @njit(cache=True, parallel=True)
-def simulate_trajectory(P, n_steps, dt, g, every):
+def simulate_trajectory(P, n_steps, dt, g, every, dtheta, max_sub):
     """Integrate every row of ``P`` and record the state every ``every`` steps.
 
     Same arithmetic as :func:`simulate_statistics` (the same trajectory, bit for bit).
@@ -210,14 +275,11 @@ def simulate_trajectory(P, n_steps, dt, g, every):
         sh1 = math.sin(0.5 * W1 * dt); ch1 = math.cos(0.5 * W1 * dt)
         sh2 = math.sin(0.5 * W2 * dt); ch2 = math.cos(0.5 * W2 * dt)
         j = 1
+        msub = 1
         for k in range(n_steps):
-            S1b, C1b = _rot(S1, C1, sh1, ch1)
-            S2b, C2b = _rot(S2, C2, sh2, ch2)
-            S1c, C1c = _rot(S1b, C1b, sh1, ch1)
-            S2c, C2c = _rot(S2b, C2b, sh2, ch2)
-            th1, th2, w1, w2 = _rk4(th1, th2, w1, w2, A1 * S1, A2 * S2, A1 * S1b, A2 * S2b,
-                                    A1 * S1c, A2 * S2c, m1, m2, r1, r2, g, dt)
-            S1 = S1c; C1 = C1c; S2 = S2c; C2 = C2c
+            th1, th2, w1, w2, S1, C1, S2, C2, msub, sh1, ch1, sh2, ch2 = _macro(
+                th1, th2, w1, w2, S1, C1, S2, C2, msub, sh1, ch1, sh2, ch2,
+                A1, W1, A2, W2, m1, m2, r1, r2, g, dt, dtheta, max_sub)
             if (k + 1) % every == 0:
                 traj[i, j, 0] = th1; traj[i, j, 1] = th2; traj[i, j, 2] = w1; traj[i, j, 3] = w2
                 j += 1

@@ -29,7 +29,7 @@ from numba import njit, prange
 __all__ = ["N_ACC", "OUTPUT_NAMES", "init_acc", "accumulate", "finalize", "trajectory_statistics",
            "finalize_batch"]
 
-N_ACC = 15
+N_ACC = 16   # the last slot is left to the integrator (its count of RK4 sub-steps)
 TWO_PI = 2.0 * math.pi
 
 OUTPUT_NAMES = ["dr", "dm", "x1", "y1", "x2", "y2",

@@ -13,10 +13,13 @@ from .._base import System
 from ._physics import simulate_statistics, simulate_trajectory
 from ._stats import OUTPUT_NAMES, finalize_batch
 
-__all__ = ["PendulumSystem", "DEFAULT_DT", "pendulum_space"]
+__all__ = ["PendulumSystem", "DEFAULT_DT", "DEFAULT_DTHETA", "MAX_SUBSTEPS", "pendulum_space"]
 
-#: integration step (s), chosen by the measurement in docs/systems/pendulum.md
-DEFAULT_DT = 0.005
+#: output step (s) and largest rod turn per RK4 sub-step (rad), chosen by the measurement in
+#: docs/systems/pendulum.md (benchmarks/pendulum_accuracy.py)
+DEFAULT_DT = 0.01
+DEFAULT_DTHETA = 0.1
+MAX_SUBSTEPS = 64
 
 
 def pendulum_space() -> Space:
@@ -48,8 +51,11 @@ class PendulumSystem(System):
     duration : float
         Simulated time (s); the paper's 20 s.
     dt : float
-        RK4 step (s); the default 0.005 s was chosen by measured accuracy (see
-        ``docs/systems/pendulum.md``).
+        Output step (s): the statistics are sampled every ``dt``.
+    dtheta : float
+        Largest angle (rad) a rod may turn in one RK4 sub-step; each output step is split
+        into ``1 + floor(max|w| dt / dtheta)`` equal sub-steps. The defaults (0.01 s,
+        0.1 rad) were chosen by measured accuracy and cost (``docs/systems/pendulum.md``).
     gravity : float
         m/s².
     trail : float
@@ -79,20 +85,22 @@ class PendulumSystem(System):
     media_kinds = ("thumb", "full", "animation")
     export_formats = ("json", "params")
 
-    def __init__(self, *, duration: float = 20.0, dt: float = DEFAULT_DT, gravity: float = 9.81,
-                 trail: float = 3.0, fps: float = 10.0):
-        for key, v in (("duration", duration), ("dt", dt), ("gravity", gravity), ("trail", trail), ("fps", fps)):
+    def __init__(self, *, duration: float = 20.0, dt: float = DEFAULT_DT, dtheta: float = DEFAULT_DTHETA,
+                 gravity: float = 9.81, trail: float = 3.0, fps: float = 10.0):
+        for key, v in (("duration", duration), ("dt", dt), ("dtheta", dtheta), ("gravity", gravity),
+                       ("trail", trail), ("fps", fps)):
             if not (isinstance(v, (int, float)) and math.isfinite(v) and v > 0):
                 raise ValueError(f"pendulum: option {key!r} must be a positive number, got {v!r}")
         if dt > duration:
             raise ValueError(f"pendulum: dt ({dt}) must not exceed duration ({duration})")
         self.duration = float(duration)
         self.dt = float(dt)
+        self.dtheta = float(dtheta)
         self.gravity = float(gravity)
         self.trail = float(trail)
         self.fps = float(fps)
         self.n_steps = int(round(self.duration / self.dt))
-        self._options = {"duration": self.duration, "dt": self.dt, "gravity": self.gravity,
+        self._options = {"duration": self.duration, "dt": self.dt, "dtheta": self.dtheta, "gravity": self.gravity,
                          "trail": self.trail, "fps": self.fps}
         self.space = pendulum_space()
         self.output_names = list(OUTPUT_NAMES)
@@ -119,14 +127,15 @@ class PendulumSystem(System):
             return np.empty((0, 12))
         bad = ~np.all(np.isfinite(X), axis=1) | np.any(X[:, :4] <= 0, axis=1)
         Xs = np.where(bad[:, None], self.space.low[None] + 0 * X, X)   # keep the kernel safe
-        Y = finalize_batch(simulate_statistics(Xs, self.n_steps, self.dt, self.gravity), Xs)
+        Y = finalize_batch(simulate_statistics(Xs, self.n_steps, self.dt, self.gravity, self.dtheta, MAX_SUBSTEPS), Xs)
         Y[bad] = np.nan
         return Y
 
     def trajectory(self, X: np.ndarray, every: int = 1) -> tuple[np.ndarray, np.ndarray]:
         """States ``(b, T, 4)`` (th1, th2, w1, w2) every ``every`` steps, and the times ``(T,)``."""
         X = self._check(X)
-        traj = simulate_trajectory(X, self.n_steps, self.dt, self.gravity, int(every))
+        traj = simulate_trajectory(X, self.n_steps, self.dt, self.gravity, int(every), self.dtheta,
+                                   MAX_SUBSTEPS)
         t = np.arange(traj.shape[1]) * every * self.dt
         return traj, t
 
@@ -150,7 +159,8 @@ class PendulumSystem(System):
             "model": "planar double pendulum, massless rods, point bobs; angles absolute from the "
                      "downward vertical, counter-clockwise; tau_i(t) = amplitude_i sin(2 pi f_i t + phase_i); "
                      "motor 1 at the attachment point turns rod 1, motor 2 at bob 1 turns rod 2 against rod 1",
-            "gravity_m_s2": g, "duration_s": self.duration, "integrator": {"method": "rk4", "dt_s": self.dt},
+            "gravity_m_s2": g, "duration_s": self.duration, "integrator": {"method": "rk4", "output_step_s": self.dt,
+                                                                     "max_turn_per_substep_rad": self.dtheta},
             "rod_lengths_m": [r1, r2], "bob_masses_kg": [m1, m2],
             "initial_angles_rad": [th1, th2], "initial_angular_velocities_rad_s": [w1, w2],
             "motors": [
