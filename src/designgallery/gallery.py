@@ -1,0 +1,656 @@
+"""The gallery folder: write, read and validate (docs/gallery-format.md).
+
+A gallery is the product of a Design Gallery run (Marks et al. 1997): the chosen
+entries (input vector, output vector, media), their arrangement (a hierarchy, §2.3, or
+a 2-D map, §3.3), the dispersion's convergence trace and the provenance of the run. It
+lives in one folder — ``gallery.json`` plus media files — so that any program that
+writes the format can be browsed, and the viewer needs nothing outside it.
+
+:func:`read_gallery` validates everything the format promises and raises one
+:class:`GalleryError` naming the file, the key path (``entries[3].media.thumb``) and
+the problem. :meth:`Gallery.write` validates with the same rules before it writes, and
+writes atomically (a temporary file renamed over ``gallery.json``).
+"""
+from __future__ import annotations
+
+import datetime as _dt
+import json
+import math
+import os
+import platform
+import re
+from dataclasses import dataclass, field
+from pathlib import Path, PurePosixPath
+from typing import Any, Sequence
+
+import numpy as np
+
+from .space import Space
+
+__all__ = ["Gallery", "GalleryError", "read_gallery", "write_gallery", "make_entries",
+           "SCHEMA", "VERSION", "GALLERY_FILE"]
+
+SCHEMA = "designgallery/gallery"
+VERSION = 1
+GALLERY_FILE = "gallery.json"
+_ID = re.compile(r"[A-Za-z0-9_-]+\Z")
+_PATH_KINDS = ("thumb", "medium", "full", "detail")
+_RECORD_KINDS = {"linear": ("width", "height"),
+                 "animation": ("frames", "fps", "columns", "width", "height")}
+_TRACE_KEYS = ("evaluations", "min_nn", "mean_nn")
+_OUTPUT_DIGITS = 8
+
+
+class GalleryError(ValueError):
+    """A gallery folder or gallery.json that breaks the format.
+
+    Attributes
+    ----------
+    file : str
+        The file (or folder) concerned.
+    key : str
+        Key path inside gallery.json, e.g. ``entries[3].media.thumb`` ("" for the whole file).
+    problem : str
+        What is wrong, in one sentence.
+    """
+
+    def __init__(self, file, key: str, problem: str):
+        self.file, self.key, self.problem = str(file), key, problem
+        super().__init__(f"{self.file}: {key}: {problem}" if key else f"{self.file}: {problem}")
+
+
+# -- the gallery object --------------------------------------------------------------
+@dataclass
+class Gallery:
+    """A validated gallery folder (see docs/gallery-format.md for every field).
+
+    Attributes
+    ----------
+    folder : Path
+    title : str
+    system : dict
+        ``name``, ``options``, ``space``, ``output_names``, ``metric``, ``media_kinds``, ``palette``.
+    entries : list of dict
+        ``id``, ``input`` (by dimension name), ``output``, ``media``, optional ``detail``.
+    arrangement : dict
+        ``{"kind": "hierarchy", ...}`` or ``{"kind": "map", ...}``.
+    trace : dict
+        Convergence trace (lists ``evaluations``, ``min_nn``, ``mean_nn``); may be empty.
+    provenance : dict
+    """
+
+    folder: Path
+    title: str
+    system: dict
+    entries: list
+    arrangement: dict
+    trace: dict = field(default_factory=dict)
+    provenance: dict = field(default_factory=dict)
+
+    @property
+    def path(self) -> Path:
+        return self.folder / GALLERY_FILE
+
+    @property
+    def space(self) -> Space:
+        return Space.from_dict_list(self.system["space"])
+
+    @property
+    def ids(self) -> list[str]:
+        return [e["id"] for e in self.entries]
+
+    def __len__(self) -> int:
+        return len(self.entries)
+
+    def index(self, id: str) -> int:
+        """Position of entry ``id`` in :attr:`entries`."""
+        idx = self.__dict__.get("_index")
+        if idx is None or len(idx) != len(self.entries):
+            idx = self.__dict__["_index"] = {e["id"]: i for i, e in enumerate(self.entries)}
+        if id not in idx:
+            raise KeyError(f"{self.path}: no entry {id!r}")
+        return idx[id]
+
+    def entry(self, id: str) -> dict:
+        """The entry record with this id."""
+        return self.entries[self.index(id)]
+
+    def inputs_array(self) -> np.ndarray:
+        """Input vectors ``(n, d_in)`` in native units (a choice as its option index)."""
+        return self.space.from_dicts([e["input"] for e in self.entries])
+
+    def outputs_array(self) -> np.ndarray:
+        """Output vectors ``(n, d_out)``."""
+        return np.array([e["output"] for e in self.entries], dtype=float).reshape(len(self.entries), -1)
+
+    def media_path(self, id: str, kind: str = "thumb") -> Path | None:
+        """Absolute path of an entry's media file of ``kind`` (None when it has none)."""
+        m = self.entry(id)["media"].get(kind)
+        if m is None:
+            return None
+        return self.folder / (m["path"] if isinstance(m, dict) else m)
+
+    # -- writing ---------------------------------------------------------------------
+    @classmethod
+    def write(cls, folder, *, title: str, system, entries: Sequence[dict], arrangement,
+              trace: dict | None = None, provenance: dict | None = None) -> "Gallery":
+        """Validate and write ``<folder>/gallery.json`` atomically; return the :class:`Gallery`.
+
+        Parameters
+        ----------
+        folder : path
+            The gallery folder (created if missing); media files named by the entries
+            must already be in it.
+        title : str
+        system : dict or designgallery.System
+            A ``System`` instance is described by its name, options, space, output names,
+            metric, media kinds and ``palette`` attribute.
+        entries : sequence of dict
+            Gallery-format entries; ``input`` may also be a row ``(d_in,)`` in native
+            units, ``output`` an array (stored with 8 significant digits).
+        arrangement : dict, Hierarchy or MDSMap
+            An arrangement object is converted with ``to_json(ids)``.
+        trace : dict, optional
+            Lists of numbers; non-finite values are stored as ``null``.
+        provenance : dict, optional
+            ``created`` and ``versions`` are filled in when missing.
+        """
+        folder = Path(folder)
+        sysd = system_dict(system)
+        space = _space_or_none(sysd)
+        ents = []
+        for e in entries:
+            e = dict(e)
+            inp = e.get("input")
+            if space is not None and inp is not None and not isinstance(inp, dict):
+                try:
+                    row = np.asarray(inp, float).reshape(-1)
+                except (TypeError, ValueError):
+                    row = None                   # left as is: the validator names the problem
+                if row is not None and row.size == space.d:
+                    e["input"] = space.to_dicts(row[None])[0]
+            if "output" in e and isinstance(e["output"], (np.ndarray, list, tuple)):
+                try:
+                    e["output"] = [_round(v) for v in np.asarray(e["output"], float).reshape(-1).tolist()]
+                except (TypeError, ValueError):
+                    pass                         # left as is: the validator names the problem
+            ents.append(_plain(e))
+        if hasattr(arrangement, "to_json"):
+            arrangement = arrangement.to_json([e.get("id") for e in ents])
+        tr = {k: [_finite_or_none(v) for v in np.asarray(val, float).reshape(-1).tolist()]
+              if _is_numeric_sequence(val) else val
+              for k, val in (trace or {}).items()}
+        prov = dict(provenance or {})
+        prov.setdefault("created", _dt.datetime.now(_dt.timezone.utc).strftime("%Y-%m-%dT%H:%M:%SZ"))
+        prov["versions"] = {**_versions(), **dict(prov.get("versions") or {})}
+        data = {"schema": SCHEMA, "version": VERSION, "title": title, "system": sysd,
+                "entries": ents, "arrangement": _plain(arrangement),
+                "trace": _plain(tr), "provenance": _plain(prov)}
+        path = folder / GALLERY_FILE
+        _Validator(path, folder).gallery(data)
+        folder.mkdir(parents=True, exist_ok=True)
+        tmp = folder / f".{GALLERY_FILE}.{os.getpid()}.tmp"
+        try:
+            with open(tmp, "w", encoding="utf-8") as f:
+                f.write(_dumps(data))
+                f.flush()
+                os.fsync(f.fileno())
+            os.replace(tmp, path)
+        finally:
+            if tmp.exists():
+                tmp.unlink()
+        return cls(folder=folder, title=title, system=sysd, entries=ents, arrangement=data["arrangement"],
+                   trace=data["trace"], provenance=data["provenance"])
+
+
+def write_gallery(folder, **kwargs) -> Gallery:
+    """Same as :meth:`Gallery.write`."""
+    return Gallery.write(folder, **kwargs)
+
+
+def read_gallery(folder, *, check_media: bool = True) -> Gallery:
+    """Read and validate a gallery folder (or its gallery.json).
+
+    Raises
+    ------
+    GalleryError
+        Naming the file, the key path and the problem, for the first thing wrong.
+    """
+    folder = Path(folder)
+    if folder.name == GALLERY_FILE and folder.is_file():
+        folder = folder.parent
+    path = folder / GALLERY_FILE
+    if not folder.is_dir():
+        raise GalleryError(folder, "", "is not a folder (a gallery is a folder holding gallery.json)")
+    if not path.is_file():
+        raise GalleryError(path, "", "is missing: this folder is not a gallery")
+    try:
+        text = path.read_text(encoding="utf-8")
+    except UnicodeDecodeError as e:
+        raise GalleryError(path, "", f"is not UTF-8 text ({e.reason} at byte {e.start})") from None
+    try:
+        data = json.loads(text)
+    except json.JSONDecodeError as e:
+        raise GalleryError(path, "", f"is not valid JSON: {e.msg} at line {e.lineno} column {e.colno}") from None
+    _Validator(path, folder, check_media=check_media).gallery(data)
+    return Gallery(folder=folder, title=data["title"], system=data["system"], entries=data["entries"],
+                   arrangement=data["arrangement"], trace=data.get("trace") or {},
+                   provenance=data.get("provenance") or {})
+
+
+def make_entries(space: Space, inputs, outputs, media: Sequence[dict] | None = None,
+                 ids: Sequence[str] | None = None) -> list[dict]:
+    """Gallery-format entries from arrays and the media records ``System.render`` returns.
+
+    Parameters
+    ----------
+    space : Space
+    inputs : array_like, shape (n, d_in)
+        Native units.
+    outputs : array_like, shape (n, d_out)
+    media : sequence of dict, optional
+        One render record per entry; a ``"detail"`` that is a *dict* holds the pop-up's
+        key/values and becomes the entry's ``detail``; a ``"detail"`` that is a path stays
+        the media kind ``detail`` (the system's picture).
+    ids : sequence of str, optional
+        Default ``e0000``, ``e0001``, …
+    """
+    X = np.asarray(inputs, float).reshape(-1, space.d)
+    Y = np.asarray(outputs, float)
+    Y = Y.reshape(len(X), -1)
+    ids = list(ids) if ids is not None else [f"e{i:04d}" for i in range(len(X))]
+    out = []
+    for i, rec in enumerate(space.to_dicts(X)):
+        e = {"id": ids[i], "input": rec, "output": Y[i].tolist(), "media": {}}
+        if media is not None:
+            m = dict(media[i])
+            if isinstance(m.get("detail"), dict):
+                e["detail"] = m.pop("detail")
+            e["media"] = m
+        out.append(e)
+    return out
+
+
+def system_dict(system) -> dict:
+    """The gallery.json ``system`` dict of a ``System`` instance (dicts pass through)."""
+    if isinstance(system, dict):
+        return _plain(dict(system))
+    metric = getattr(system, "metric", "euclidean")
+    if not isinstance(metric, str):
+        metric = metric.to_dict() if hasattr(metric, "to_dict") else {"kind": str(getattr(metric, "kind", metric))}
+    return _plain({
+        "name": system.name,
+        "options": system.options() if hasattr(system, "options") else {},
+        "space": system.space.as_dicts(),
+        "output_names": list(system.output_names),
+        "metric": metric,
+        "media_kinds": list(getattr(system, "media_kinds", ("thumb",))),
+        "palette": bool(getattr(system, "palette", False)),
+    })
+
+
+# -- validation ------------------------------------------------------------------------
+def _is_num(v) -> bool:
+    return isinstance(v, (int, float)) and not isinstance(v, bool)
+
+
+def _is_int(v) -> bool:
+    return isinstance(v, int) and not isinstance(v, bool)
+
+
+def _kind_name(v) -> str:
+    return {dict: "an object", list: "a list", str: "a string", bool: "a boolean", type(None): "null",
+            int: "a number", float: "a number"}.get(type(v), type(v).__name__)
+
+
+class _Validator:
+    """Checks a parsed gallery.json; every failure is one GalleryError with a key path."""
+
+    def __init__(self, path: Path, folder: Path, check_media: bool = True):
+        self.path, self.folder, self.check_media = path, folder, check_media
+        self._root = None
+
+    def fail(self, key: str, problem: str):
+        raise GalleryError(self.path, key, problem)
+
+    def need(self, obj: dict, key: str, where: str, kinds: tuple, what: str):
+        full = f"{where}.{key}" if where else key
+        if key not in obj:
+            self.fail(full, f"is missing (expected {what})")
+        v = obj[key]
+        if not isinstance(v, kinds) or (isinstance(v, bool) and bool not in kinds):
+            self.fail(full, f"must be {what}, got {_kind_name(v)}")
+        return v
+
+    def number(self, v, key: str, *, allow_none=False, positive=False):
+        if v is None and allow_none:
+            return
+        if not _is_num(v):
+            self.fail(key, f"must be a number{' or null' if allow_none else ''}, got {_kind_name(v)}")
+        if not math.isfinite(v):
+            self.fail(key, f"must be finite, got {v}")
+        if positive and v <= 0:
+            self.fail(key, f"must be positive, got {v}")
+
+    def posint(self, v, key: str):
+        if not _is_int(v) or v < 1:
+            self.fail(key, f"must be a positive integer, got {v!r}")
+
+    # -- top level ------------------------------------------------------------------
+    def gallery(self, data):
+        if not isinstance(data, dict):
+            self.fail("", f"must hold a JSON object, got {_kind_name(data)}")
+        schema = data.get("schema")
+        if schema != SCHEMA:
+            self.fail("schema", f"must be {SCHEMA!r}, got {schema!r}" if "schema" in data else
+                      f"is missing (expected {SCHEMA!r}): this is not a designgallery gallery")
+        version = self.need(data, "version", "", (int,), "an integer")
+        if version > VERSION:
+            self.fail("version", f"is {version}, newer than this reader understands ({VERSION}); update designgallery")
+        if version < 1:
+            self.fail("version", f"must be >= 1, got {version}")
+        self.need(data, "title", "", (str,), "a string")
+        space = self.system(self.need(data, "system", "", (dict,), "an object"))
+        entries = self.need(data, "entries", "", (list,), "a list of entries")
+        if not entries:
+            self.fail("entries", "is empty: a gallery needs at least one entry")
+        ids = self.entries(entries, space, data["system"])
+        self.arrangement(self.need(data, "arrangement", "", (dict,), "an object (a hierarchy or a map)"), ids)
+        if data.get("trace") is not None:
+            self.trace(self.need(data, "trace", "", (dict,), "an object"))
+        if data.get("provenance") is not None:
+            self.provenance(self.need(data, "provenance", "", (dict,), "an object"))
+        self.finite_everywhere(data, "")
+
+    def system(self, s: dict) -> Space:
+        name = self.need(s, "name", "system", (str,), "a string")
+        if not name:
+            self.fail("system.name", "is empty")
+        if "options" in s:
+            self.need(s, "options", "system", (dict,), "an object")
+        dims = self.need(s, "space", "system", (list,), "a list of dimensions")
+        for i, rec in enumerate(dims):
+            if not isinstance(rec, dict):
+                self.fail(f"system.space[{i}]", f"must be an object, got {_kind_name(rec)}")
+            try:
+                Space.from_dict_list([rec])
+            except (ValueError, TypeError) as e:
+                self.fail(f"system.space[{i}]", str(e).replace("dimension 0: ", ""))
+        try:
+            space = Space.from_dict_list(dims)
+        except (ValueError, TypeError) as e:
+            self.fail("system.space", str(e))
+        names = self.need(s, "output_names", "system", (list,), "a list of strings")
+        for i, n in enumerate(names):
+            if not isinstance(n, str):
+                self.fail(f"system.output_names[{i}]", f"must be a string, got {_kind_name(n)}")
+        if "metric" in s:
+            m = s["metric"]
+            if isinstance(m, dict):
+                self.need(m, "kind", "system.metric", (str,), "a string")
+            elif not isinstance(m, str):
+                self.fail("system.metric", f"must be a string such as 'euclidean' or an object with 'kind', got {_kind_name(m)}")
+        if "media_kinds" in s:
+            for i, k in enumerate(self.need(s, "media_kinds", "system", (list,), "a list of strings")):
+                if not isinstance(k, str):
+                    self.fail(f"system.media_kinds[{i}]", f"must be a string, got {_kind_name(k)}")
+        if "palette" in s:
+            self.need(s, "palette", "system", (bool,), "true or false")
+        return space
+
+    # -- entries ----------------------------------------------------------------------
+    def entries(self, entries: list, space: Space, system: dict) -> set:
+        seen: dict[str, int] = {}
+        d_out = len(system["output_names"])
+        for i, e in enumerate(entries):
+            where = f"entries[{i}]"
+            if not isinstance(e, dict):
+                self.fail(where, f"must be an object, got {_kind_name(e)}")
+            eid = self.need(e, "id", where, (str,), "a string")
+            if not _ID.match(eid):
+                self.fail(f"{where}.id", f"{eid!r} may hold only letters, digits, '_' and '-'")
+            if eid in seen:
+                self.fail(f"{where}.id", f"{eid!r} is already the id of entries[{seen[eid]}]; ids must be unique")
+            seen[eid] = i
+            self.input(self.need(e, "input", where, (dict,), "an object {dimension name: value}"),
+                       space, f"{where}.input")
+            out = self.need(e, "output", where, (list,), "a list of numbers")
+            if len(out) != d_out:
+                self.fail(f"{where}.output", f"has {len(out)} values but system.output_names has {d_out}")
+            for j, v in enumerate(out):
+                if not (_is_num(v) and math.isfinite(v)):
+                    self.number(v, f"{where}.output[{j}]")
+            self.media(self.need(e, "media", where, (dict,), "an object of media paths"), f"{where}.media")
+            if "detail" in e and e["detail"] is not None:
+                self.need(e, "detail", where, (dict,), "an object of key/values for the pop-up")
+        return set(seen)
+
+    def input(self, rec: dict, space: Space, where: str):
+        for name in rec:
+            if name not in space.names:
+                self.fail(f"{where}.{name}", f"is not a dimension of system.space ({', '.join(space.names)})")
+        for dim in space.dimensions:
+            key = f"{where}.{dim.name}"
+            if dim.name not in rec:
+                self.fail(key, "is missing: every input dimension needs a value")
+            v = rec[dim.name]
+            if dim.kind == "choice":
+                opts = [o.item() if isinstance(o, np.generic) else o for o in dim.options]
+                if not any(o == v and isinstance(o, bool) == isinstance(v, bool) for o in opts):
+                    self.fail(key, f"{v!r} is not one of the options {opts}")
+                continue
+            self.number(v, key)
+            if dim.kind == "integer" and float(v) != int(v):
+                self.fail(key, f"must be an integer, got {v}")
+            tol = 1e-9 * (dim.high - dim.low)
+            if not (dim.low - tol <= v <= dim.high + tol):
+                self.fail(key, f"{v} is outside the dimension's range [{dim.low}, {dim.high}]")
+
+    def media(self, m: dict, where: str):
+        if "thumb" not in m:
+            self.fail(f"{where}.thumb", "is missing: every entry needs a thumbnail")
+        for kind, v in m.items():
+            key = f"{where}.{kind}"
+            if kind in _PATH_KINDS:
+                if not isinstance(v, str):
+                    self.fail(key, f"must be a path string, got {_kind_name(v)}")
+                self.media_file(v, key)
+            elif kind in _RECORD_KINDS or isinstance(v, dict):
+                if not isinstance(v, dict):
+                    self.fail(key, f"must be an object with 'path'{', ' + ', '.join(_RECORD_KINDS[kind])}, got {_kind_name(v)}")
+                self.media_file(self.need(v, "path", key, (str,), "a path string"), f"{key}.path")
+                for k in _RECORD_KINDS.get(kind, ()):
+                    if k not in v:
+                        self.fail(f"{key}.{k}", "is missing")
+                    if k == "fps":
+                        self.number(v[k], f"{key}.{k}", positive=True)
+                    else:
+                        self.posint(v[k], f"{key}.{k}")
+            elif isinstance(v, str):
+                self.media_file(v, key)
+            else:
+                self.fail(key, f"must be a path string or an object with 'path', got {_kind_name(v)}")
+
+    def media_file(self, p: str, key: str):
+        if not p:
+            self.fail(key, "is an empty path")
+        if "\\" in p or PurePosixPath(p).is_absolute() or re.match(r"[A-Za-z]:", p):
+            self.fail(key, f"{p!r} must be a relative path with '/' separators, inside the gallery folder")
+        if ".." in PurePosixPath(p).parts:
+            self.fail(key, f"{p!r} leaves the gallery folder ('..' is not allowed)")
+        if not self.check_media:
+            return
+        full = self.folder / p
+        try:
+            inside = full.resolve().is_relative_to(self.folder.resolve())
+        except OSError:
+            inside = False
+        if not inside:
+            self.fail(key, f"{p!r} points outside the gallery folder (through a link)")
+        if not full.is_file():
+            self.fail(key, f"file {p!r} does not exist in {self.folder}")
+
+    # -- arrangement --------------------------------------------------------------------
+    def arrangement(self, a: dict, ids: set):
+        kind = self.need(a, "kind", "arrangement", (str,), "'hierarchy' or 'map'")
+        if "on" in a:
+            self.need(a, "on", "arrangement", (str,), "a string ('outputs' or 'media')")
+        if kind == "hierarchy":
+            w = self.need(a, "branching", "arrangement", (int,), "an integer")
+            h = self.need(a, "height", "arrangement", (int,), "an integer")
+            self.posint(w, "arrangement.branching")
+            self.posint(h, "arrangement.height")
+            for k in ("cut_cost", "random_cut_cost"):
+                if k in a:
+                    self.number(a[k], f"arrangement.{k}", allow_none=True)
+            roots = self.need(a, "roots", "arrangement", (list,), "a list of nodes")
+            placed: dict[str, str] = {}
+            stack = [(roots, "arrangement.roots", 1)]
+            while stack:
+                nodes, where, depth = stack.pop()
+                if len(nodes) > w:
+                    self.fail(where, f"has {len(nodes)} nodes, more than the branching factor {w}")
+                if depth > h and nodes:
+                    self.fail(where, f"is at level {depth}, deeper than the height {h}")
+                for i, node in enumerate(nodes):
+                    nkey = f"{where}[{i}]"
+                    if not isinstance(node, dict):
+                        self.fail(nkey, f"must be an object {{'entry': id, 'children': [...]}}, got {_kind_name(node)}")
+                    eid = self.need(node, "entry", nkey, (str,), "an entry id")
+                    if eid not in ids:
+                        self.fail(f"{nkey}.entry", f"{eid!r} is not the id of any entry")
+                    if eid in placed:
+                        self.fail(f"{nkey}.entry", f"{eid!r} is already placed at {placed[eid]}; an entry appears at most once")
+                    placed[eid] = nkey
+                    stack.append((self.need(node, "children", nkey, (list,), "a list of nodes"),
+                                  f"{nkey}.children", depth + 1))
+        elif kind == "map":
+            coords = self.need(a, "coords", "arrangement", (dict,), "an object {entry id: [x, y]}")
+            for eid, xy in coords.items():
+                key = f"arrangement.coords.{eid}"
+                if eid not in ids:
+                    self.fail(key, f"{eid!r} is not the id of any entry")
+                if not isinstance(xy, list) or len(xy) != 2:
+                    self.fail(key, f"must be a list [x, y], got {xy!r}")
+                self.number(xy[0], f"{key}[0]")
+                self.number(xy[1], f"{key}[1]")
+            if "stress" in a:
+                self.number(a["stress"], "arrangement.stress", allow_none=True)
+        else:
+            self.fail("arrangement.kind", f"must be 'hierarchy' or 'map', got {kind!r}")
+
+    def trace(self, t: dict):
+        lengths = {}
+        for k, v in t.items():
+            key = f"trace.{k}"
+            if not isinstance(v, list):
+                self.fail(key, f"must be a list of numbers, got {_kind_name(v)}")
+            for j, x in enumerate(v):
+                self.number(x, f"{key}[{j}]", allow_none=True)
+            if k in _TRACE_KEYS:
+                lengths[k] = len(v)
+        if len(set(lengths.values())) > 1:
+            self.fail("trace", "lists " + ", ".join(f"{k} ({n})" for k, n in lengths.items()) +
+                      " must have equal lengths")
+
+    def provenance(self, p: dict):
+        types = {"config": ((dict,), "an object"), "versions": ((dict,), "an object"),
+                 "timings": ((dict,), "an object"), "created": ((str,), "a string")}
+        for k, (kinds, what) in types.items():
+            if k in p:
+                self.need(p, k, "provenance", kinds, what)
+        if "seed" in p and p["seed"] is not None and not _is_int(p["seed"]):
+            self.fail("provenance.seed", f"must be an integer or null, got {p['seed']!r}")
+        for k, v in (p.get("timings") or {}).items():
+            self.number(v, f"provenance.timings.{k}")
+        parent = p.get("parent")
+        if parent is not None:
+            par = self.need(p, "parent", "provenance", (dict,), "null or an object {gallery, entry, radius}")
+            self.need(par, "gallery", "provenance.parent", (str,), "a path string")
+            self.need(par, "entry", "provenance.parent", (str,), "an entry id")
+            if "radius" in par:
+                self.number(par["radius"], "provenance.parent.radius", positive=True)
+
+    def finite_everywhere(self, obj, where: str):
+        """No NaN or infinity anywhere (a browser's JSON.parse rejects them)."""
+        if isinstance(obj, float):
+            if not math.isfinite(obj):
+                self.fail(where, f"is {obj}; JSON numbers must be finite")
+        elif isinstance(obj, dict):
+            for k, v in obj.items():
+                if not isinstance(k, str):
+                    self.fail(where, f"has a non-string key {k!r}")
+                if where.startswith("entries[") and where.count(".") == 0 and k == "output":
+                    continue                                    # checked already, and long
+                self.finite_everywhere(v, f"{where}.{k}" if where else k)
+        elif isinstance(obj, list):
+            for i, v in enumerate(obj):
+                self.finite_everywhere(v, f"{where}[{i}]")
+        elif not isinstance(obj, (str, int, type(None))):
+            self.fail(where, f"holds a {type(obj).__name__}, which JSON cannot store")
+
+
+# -- helpers ----------------------------------------------------------------------------
+def _space_or_none(sysd: dict) -> Space | None:
+    try:
+        return Space.from_dict_list(sysd["space"])
+    except Exception:
+        return None                      # the validator reports it with its key path
+
+
+def _plain(o: Any):
+    """Convert numpy scalars/arrays and tuples to plain JSON types (recursively)."""
+    if isinstance(o, dict):
+        return {(k if isinstance(k, str) else str(k) if isinstance(k, (int, np.integer)) else k): _plain(v)
+                for k, v in o.items()}
+    if isinstance(o, (list, tuple)):
+        return [_plain(v) for v in o]
+    if isinstance(o, np.ndarray):
+        return _plain(o.tolist())
+    if isinstance(o, np.generic):
+        return o.item()
+    if isinstance(o, Path):
+        return o.as_posix()
+    return o
+
+
+def _round(v: float) -> float:
+    return float(f"{v:.{_OUTPUT_DIGITS}g}") if math.isfinite(v) else v
+
+
+def _finite_or_none(v: float):
+    return v if math.isfinite(v) else None
+
+
+def _is_numeric_sequence(v) -> bool:
+    if isinstance(v, np.ndarray):
+        return v.dtype.kind in "fiu"
+    return isinstance(v, (list, tuple)) and all(x is None or _is_num(x) or isinstance(x, np.number) for x in v)
+
+
+def _versions() -> dict:
+    from . import __version__
+    out = {"designgallery": __version__, "python": platform.python_version(), "numpy": np.__version__}
+    for mod in ("scipy", "pymetis"):
+        try:
+            m = __import__(mod)
+            v = getattr(m, "__version__", None) or getattr(m, "version", None)
+            if v:
+                out[mod] = str(v)
+        except Exception:
+            pass
+    return out
+
+
+def _dumps(data: dict) -> str:
+    """JSON with one top-level key per line and one entry per line (readable, compact)."""
+    def d(v):
+        return json.dumps(v, ensure_ascii=False, allow_nan=False, separators=(",", ":"))
+    parts = []
+    for k, v in data.items():
+        if k == "entries":
+            body = ",\n  ".join(d(e) for e in v)
+            parts.append(f'"entries": [\n  {body}\n ]')
+        else:
+            parts.append(f"{d(k)}: {d(v)}")
+    return "{\n " + ",\n ".join(parts) + "\n}\n"
