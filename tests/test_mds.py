@@ -53,6 +53,19 @@ def test_equals_pca_of_centred_points():
     assert np.allclose(m.eigenvalues, S[:2] ** 2, rtol=1e-9)
 
 
+def test_large_sets_use_lanczos_and_still_equal_pca():
+    rng = np.random.default_rng(8)
+    P = rng.normal(size=(700, 6)) * [5, 3, 1, 1, 0.5, 0.2]   # above the dense-solver limit
+    m = dg.arrange(P, kind="map")
+    Pc = P - P.mean(0)
+    U, S, _ = np.linalg.svd(Pc, full_matrices=False)
+    scores = U[:, :2] * S[:2]
+    for k in range(2):
+        s = np.sign(scores[:, k] @ m.coords[:, k])
+        assert np.allclose(m.coords[:, k], s * scores[:, k], atol=1e-8)
+    assert np.array_equal(dg.arrange(P, kind="map").coords, m.coords)   # deterministic
+
+
 def test_equals_sklearn_pca():
     PCA = pytest.importorskip("sklearn.decomposition").PCA
     rng = np.random.default_rng(3)

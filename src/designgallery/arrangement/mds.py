@@ -20,11 +20,14 @@ from typing import Sequence
 
 import numpy as np
 import scipy.linalg
+import scipy.sparse.linalg
 from scipy.spatial.distance import pdist
 
 from ._distances import distance_matrix
 
 __all__ = ["MDSMap", "classical_scaling", "kruskal_stress"]
+
+_DENSE_MAX = 400          # above this many points the top eigenpairs come from Lanczos iteration
 
 
 def classical_scaling(D: np.ndarray, dims: int = 2) -> tuple[np.ndarray, np.ndarray]:
@@ -52,7 +55,13 @@ def classical_scaling(D: np.ndarray, dims: int = 2) -> tuple[np.ndarray, np.ndar
     row = D2.mean(axis=1)
     B = -0.5 * (D2 - row[:, None] - row[None, :] + row.mean())
     k = min(dims, n)
-    lam, V = scipy.linalg.eigh(B, subset_by_index=[n - k, n - 1])
+    if n > _DENSE_MAX and k < n - 1:
+        # Lanczos (ARPACK) for the top k of a large matrix; a fixed start vector keeps it deterministic
+        lam, V = scipy.sparse.linalg.eigsh(B, k=k, which="LA", tol=0, v0=np.linspace(1.0, 2.0, n))
+        o = np.argsort(lam)
+        lam, V = lam[o], V[:, o]
+    else:
+        lam, V = scipy.linalg.eigh(B, subset_by_index=[n - k, n - 1], driver="evx")
     lam, V = lam[::-1], V[:, ::-1]                 # largest first
     lam = np.clip(lam, 0.0, None)
     # deterministic signs: the largest-|component| of each axis is positive
