@@ -1,0 +1,99 @@
+"""The command system: an external program per candidate, failures isolated."""
+from __future__ import annotations
+
+import json
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+import designgallery as dg
+from designgallery.systems.command import CommandSystem
+
+REPO = Path(__file__).resolve().parents[1]
+STAR = REPO / "examples" / "command" / "render_star.py"
+SPACE = [{"name": "x", "low": 0.25, "high": 0.75}, {"name": "y", "low": 0.25, "high": 0.75},
+         {"name": "radius", "low": 0.2, "high": 0.9}, {"name": "pinch", "low": 0.2, "high": 0.9},
+         {"name": "spin", "low": 0.0, "high": 1.2566}, {"name": "points", "kind": "integer", "low": 3, "high": 8},
+         {"name": "hue", "low": 0.0, "high": 1.0}]
+
+# A program that misbehaves according to its input: x < 0.2 fails, 0.2-0.4 hangs,
+# 0.4-0.6 prints garbage, 0.6-0.8 writes the wrong length, else a correct output of [x, 2x].
+MISBEHAVE = r'''
+import json, sys, time
+p = json.load(open(sys.argv[1])); x = p["x"]
+if x < 0.2: sys.stderr.write("boom: cannot render\n"); sys.exit(3)
+if x < 0.4: time.sleep(30)
+if x < 0.6: open(sys.argv[2], "w").write("{not json"); sys.exit(0)
+if x < 0.8: json.dump([x], open(sys.argv[2], "w")); sys.exit(0)
+json.dump({"output": [x, 2 * x]}, open(sys.argv[2], "w"))
+'''
+
+
+def test_example_star_program_maps_in_parallel(tmp_path):
+    s = CommandSystem(command=f"{sys.executable} {STAR} {{input}} {{output}} {{media}}", space=SPACE,
+                      outputs=120, workdir=tmp_path / "work", parallel=2, timeout=30)
+    X = s.space.sample(4, rng=1)
+    Y = s.map(X)
+    assert Y.shape == (4, 120) and np.isfinite(Y).all()
+    # independent truth: the script's output is the mean-preserving box-downsampled luminance,
+    # so the mean of the vector equals the mean luminance of the picture it wrote
+    from PIL import Image
+    for x, y in zip(X, Y):
+        img = np.asarray(Image.open(s._folder(x) / "media.png").convert("L"), float) / 255
+        assert abs(img.mean() - y.mean()) < 0.01
+    # different stars give different outputs
+    assert np.abs(Y[0] - Y[1]).sum() > 0.1
+
+
+def test_failing_hanging_and_garbage_programs_are_invalid_and_recorded(tmp_path):
+    prog = tmp_path / "misbehave.py"
+    prog.write_text(MISBEHAVE)
+    s = CommandSystem(command=f"{sys.executable} {prog} {{input}} {{output}}",
+                      space=[{"name": "x", "low": 0.0, "high": 1.0}], outputs=2,
+                      workdir=tmp_path / "work", parallel=5, timeout=1.5)
+    X = np.array([[0.1], [0.3], [0.5], [0.7], [0.9]])
+    t0 = time.perf_counter()
+    with pytest.warns(RuntimeWarning):
+        Y = s.map(X)
+    assert time.perf_counter() - t0 < 25  # the hanging one was killed, not waited for
+    assert np.isnan(Y[:4]).all()
+    np.testing.assert_allclose(Y[4], [0.9, 1.8])
+    failures = [json.loads(l) for l in (tmp_path / "work" / "failures.jsonl").read_text().splitlines()]
+    reasons = {round(f["input"]["x"], 1): f for f in failures}
+    assert "status 3" in reasons[0.1]["reason"] and "boom" in reasons[0.1]["stderr_tail"]
+    assert "timed out" in reasons[0.3]["reason"]
+    assert "garbled" in reasons[0.5]["reason"]
+    assert "expected 2" in reasons[0.7]["reason"]
+
+
+def test_finished_candidates_are_not_rerun(tmp_path):
+    counter = tmp_path / "count.txt"
+    prog = tmp_path / "count.py"
+    prog.write_text("import json,sys\nopen(sys.argv[3],'a').write('x')\n"
+                    "json.dump([json.load(open(sys.argv[1]))['x']], open(sys.argv[2],'w'))\n")
+    s = CommandSystem(command=f"{sys.executable} {prog} {{input}} {{output}} {counter}",
+                      space=[{"name": "x", "low": 0.0, "high": 1.0}], outputs=1, workdir=tmp_path / "w")
+    X = np.array([[0.25], [0.5]])
+    np.testing.assert_allclose(s.map(X), X)
+    np.testing.assert_allclose(s.map(X), X)
+    assert counter.read_text() == "xx"
+
+
+@pytest.mark.parametrize("command, words", [
+    ("render {output}", "{input}"),
+    ("render {input} {output} {colour}", "unknown placeholder"),
+    ("render '{input} {output}", "cannot be split"),
+])
+def test_bad_command_templates_are_refused(command, words):
+    with pytest.raises(ValueError, match=words.replace("{", r"\{").replace("}", r"\}")):
+        CommandSystem(command=command, space=[{"name": "x", "low": 0, "high": 1}], outputs=1)
+
+
+def test_command_system_passes_the_contract(tmp_path):
+    from designgallery.testing import check_system
+    s = dg.system("command", command=f"{sys.executable} {STAR} {{input}} {{output}} {{media}}",
+                  space=SPACE, outputs=120, workdir=str(tmp_path / "work"))
+    check_system(s, n=3)
