@@ -29,6 +29,9 @@ def _media(folder: Path, ids):
             rec["linear"] = {"path": f"media/{eid}.full.f16.gz", **lin}
             rec["animation"] = {"path": f"media/{eid}.anim.png", **anim}
             rec["detail"] = {"energy": 3.25}       # a render record's pop-up key/values
+        if i == 1:
+            write_png(folder / "media" / f"{eid}.detail.png", np.zeros((3, 3), np.uint8))
+            rec["detail"] = {"path": f"media/{eid}.detail.png"}   # a render record's picture
         media.append(rec)
     return media
 
@@ -58,6 +61,7 @@ def test_round_trip(good):
     assert np.allclose(g.inputs_array(), X, rtol=1e-12)
     assert np.allclose(g.outputs_array(), Y, rtol=1e-7)
     assert g.entry("e0000")["detail"] == {"energy": 3.25}
+    assert g.entry("e0001")["media"]["detail"] == "media/e0001.detail.png" and "detail" not in g.entry("e0001")
     assert g.entry("e0000")["media"]["animation"]["frames"] == 3
     assert g.media_path("e0002").is_file() and g.media_path("e0002", "full") is None
     assert g.arrangement["kind"] == "hierarchy" and g.arrangement["branching"] == 2

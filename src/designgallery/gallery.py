@@ -250,8 +250,8 @@ def make_entries(space: Space, inputs, outputs, media: Sequence[dict] | None = N
     outputs : array_like, shape (n, d_out)
     media : sequence of dict, optional
         One render record per entry; a ``"detail"`` that is a *dict* holds the pop-up's
-        key/values and becomes the entry's ``detail``; a ``"detail"`` that is a path stays
-        the media kind ``detail`` (the system's picture).
+        key/values and becomes the entry's ``detail``; a ``"detail"`` that is a path (or a
+        dict with a ``"path"``) is the media kind ``detail`` (the system's picture).
     ids : sequence of str, optional
         Default ``e0000``, ``e0001``, …
     """
@@ -264,8 +264,12 @@ def make_entries(space: Space, inputs, outputs, media: Sequence[dict] | None = N
         e = {"id": ids[i], "input": rec, "output": Y[i].tolist(), "media": {}}
         if media is not None:
             m = dict(media[i])
-            if isinstance(m.get("detail"), dict):
-                e["detail"] = m.pop("detail")
+            det = m.get("detail")
+            if isinstance(det, dict):
+                if "path" in det:
+                    m["detail"] = det["path"]        # the system's picture, as a plain path
+                else:
+                    e["detail"] = m.pop("detail")    # pop-up key/values
             e["media"] = m
         out.append(e)
     return out
