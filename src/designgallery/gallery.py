@@ -39,6 +39,8 @@ _RECORD_KINDS = {"linear": ("width", "height"),
                  "animation": ("frames", "fps", "columns", "width", "height")}
 _TRACE_KEYS = ("evaluations", "min_nn", "mean_nn")
 _OUTPUT_DIGITS = 8
+_NUM_TYPES = (int, float)
+_MISSING = object()
 
 
 class GalleryError(ValueError):
@@ -169,12 +171,16 @@ class Gallery:
                     row = None                   # left as is: the validator names the problem
                 if row is not None and row.size == space.d:
                     e["input"] = space.to_dicts(row[None])[0]
-            if "output" in e and isinstance(e["output"], (np.ndarray, list, tuple)):
+            out = e.pop("output", _MISSING)
+            if isinstance(out, (np.ndarray, list, tuple)):
                 try:
-                    e["output"] = [_round(v) for v in np.asarray(e["output"], float).reshape(-1).tolist()]
+                    out = np.asarray(out, float).reshape(-1).tolist()
                 except (TypeError, ValueError):
-                    pass                         # left as is: the validator names the problem
-            ents.append(_plain(e))
+                    out = _plain(out)            # left as is: the validator names the problem
+            e = _plain(e)
+            if out is not _MISSING:
+                e["output"] = out
+            ents.append(e)
         if hasattr(arrangement, "to_json"):
             arrangement = arrangement.to_json([e.get("id") for e in ents])
         tr = {k: [_finite_or_none(v) for v in np.asarray(val, float).reshape(-1).tolist()]
@@ -303,8 +309,11 @@ def _is_int(v) -> bool:
 
 
 def _kind_name(v) -> str:
-    return {dict: "an object", list: "a list", str: "a string", bool: "a boolean", type(None): "null",
+    name = {dict: "an object", list: "a list", str: "a string", bool: "a boolean", type(None): "null",
             int: "a number", float: "a number"}.get(type(v), type(v).__name__)
+    if isinstance(v, (str, int, float, bool)) and len(repr(v)) <= 40:
+        name += f" ({json.dumps(v) if isinstance(v, (bool, str)) else v!r})"
+    return name
 
 
 class _Validator:
@@ -421,8 +430,8 @@ class _Validator:
             out = self.need(e, "output", where, (list,), "a list of numbers")
             if len(out) != d_out:
                 self.fail(f"{where}.output", f"has {len(out)} values but system.output_names has {d_out}")
-            for j, v in enumerate(out):
-                if not (_is_num(v) and math.isfinite(v)):
+            if not (all(type(v) in _NUM_TYPES for v in out) and np.isfinite(np.asarray(out, float)).all()):
+                for j, v in enumerate(out):
                     self.number(v, f"{where}.output[{j}]")
             self.media(self.need(e, "media", where, (dict,), "an object of media paths"), f"{where}.media")
             if "detail" in e and e["detail"] is not None:
@@ -618,10 +627,6 @@ def _plain(o: Any):
     return o
 
 
-def _round(v: float) -> float:
-    return float(f"{v:.{_OUTPUT_DIGITS}g}") if math.isfinite(v) else v
-
-
 def _finite_or_none(v: float):
     return v if math.isfinite(v) else None
 
@@ -650,10 +655,19 @@ def _dumps(data: dict) -> str:
     """JSON with one top-level key per line and one entry per line (readable, compact)."""
     def d(v):
         return json.dumps(v, ensure_ascii=False, allow_nan=False, separators=(",", ":"))
+
+    fmt = f"{{:.{_OUTPUT_DIGITS}g}}".format
+
+    def entry(e):
+        if "output" not in e:
+            return d(e)
+        rest = d({k: v for k, v in e.items() if k != "output"})
+        return rest[:-1] + (',' if len(rest) > 2 else '') + '"output":[' + ",".join(map(fmt, e["output"])) + "]}"
+
     parts = []
     for k, v in data.items():
         if k == "entries":
-            body = ",\n  ".join(d(e) for e in v)
+            body = ",\n  ".join(entry(e) for e in v)
             parts.append(f'"entries": [\n  {body}\n ]')
         else:
             parts.append(f"{d(k)}: {d(v)}")
