@@ -147,6 +147,20 @@ def test_metis_near_balance_is_repaired_exactly():
     assert sorted(np.bincount(labels, minlength=8).tolist()) == [12] * 4 + [13] * 4
 
 
+def test_no_single_swap_improves_the_partition():
+    # (METIS plus balancing alone leaves improving swaps on this graph)
+    P = np.random.default_rng(1).normal(size=(40, 3))
+    C = edge_costs(np.linalg.norm(P[:, None] - P[None], axis=-1))
+    labels = balanced_partition(C, 4, seed=0)
+    base = cut_cost(C, labels)
+    for u in range(40):
+        for v in range(u + 1, 40):
+            if labels[u] != labels[v]:
+                sw = labels.copy()
+                sw[u], sw[v] = labels[v], labels[u]
+                assert cut_cost(C, sw) >= base - 1e-9
+
+
 def test_deterministic_and_distances_equal_points():
     rng = np.random.default_rng(7)
     P = rng.normal(size=(120, 8))

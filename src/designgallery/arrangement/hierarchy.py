@@ -20,7 +20,9 @@ Details that the paper leaves open, as done here:
 - METIS (k-way, ``ufactor=1``) is only *near* balanced. A refinement pass makes the
   parts exactly balanced (sizes differ by at most one): while a part is over-full, the
   single move of a vertex from an over-full to an under-full part that raises the cut
-  least is made.
+  least is made. Then pairs of vertices in different parts are swapped, best first,
+  while a swap lowers the cut (a Kernighan–Lin-style local optimum; METIS's own
+  refinement leaves little, typically under 1 %, but the balancing moves may).
 - Counts other than ``w + … + wʰ`` give the most balanced tree: at every node the
   sibling subtrees differ in size by at most one. If there are more entries than a tree
   of height ``h`` holds, the height grows to the smallest that holds them all
@@ -131,6 +133,36 @@ def _rebalance(C: np.ndarray, labels: np.ndarray, w: int) -> np.ndarray:
         conn[:, q] += C[:, v]
 
 
+def _swap_refine(C: np.ndarray, labels: np.ndarray, w: int, max_swaps: int | None = None) -> np.ndarray:
+    """Greedy pair swaps between parts while one lowers the cut (sizes stay exact).
+
+    Swapping ``u ∈ p`` and ``v ∈ q`` lowers the cut by
+    ``conn[u, q] − conn[u, p] + conn[v, p] − conn[v, q] − 2 C[u, v]``; the best swap is
+    made while that is positive (at most ``max_swaps``, default ``m``), so the result is
+    a local optimum under swaps.
+    """
+    labels = labels.copy()
+    m = labels.size
+    max_swaps = m if max_swaps is None else max_swaps
+    onehot = np.zeros((m, w))
+    onehot[np.arange(m), labels] = 1.0
+    conn = C @ onehot
+    for _ in range(max_swaps):
+        own = conn[np.arange(m), labels]
+        G = conn[:, labels] - own[:, None]              # G[u, v] = conn[u, part(v)] - conn[u, part(u)]
+        gain = G + G.T - 2.0 * C
+        gain[labels[:, None] == labels[None, :]] = -np.inf
+        u, v = np.unravel_index(int(np.argmax(gain)), gain.shape)
+        if not gain[u, v] > 1e-12 * max(float(own.max(initial=0.0)), 1e-300):
+            break
+        p, q = labels[u], labels[v]
+        labels[u], labels[v] = q, p
+        d = C[:, u] - C[:, v]
+        conn[:, p] -= d
+        conn[:, q] += d
+    return labels
+
+
 def balanced_partition(C: np.ndarray, w: int, *, seed: int = 0) -> np.ndarray:
     """An exactly balanced ``w``-way partition of the complete graph with costs ``C``.
 
@@ -146,7 +178,9 @@ def balanced_partition(C: np.ndarray, w: int, *, seed: int = 0) -> np.ndarray:
     Returns
     -------
     labels : ndarray of int, shape (m,)
-        Part of each vertex, ``0 … w-1``; part sizes differ by at most one.
+        Part of each vertex, ``0 … w-1``; part sizes differ by at most one, and no swap
+        of two vertices between parts lowers the cut (unless the cap of ``m`` swaps
+        was reached).
     """
     m = C.shape[0]
     if m <= w:
@@ -162,7 +196,7 @@ def balanced_partition(C: np.ndarray, w: int, *, seed: int = 0) -> np.ndarray:
         options=pymetis.Options(ufactor=1, seed=int(seed)),
     )
     labels = np.asarray(parts, dtype=np.int64)
-    return _rebalance(C, labels, w)
+    return _swap_refine(C, _rebalance(C, labels, w), w)
 
 
 def _medoid(D: np.ndarray, members: np.ndarray) -> int:
