@@ -222,8 +222,8 @@ class Hierarchy:
     roots : list of dict
         The top row, nested ``{"entry": i, "children": [...]}`` with entry *indices*.
     branching, height : int
-        ``w`` and the height of the tree actually built (``requested_height`` grows when
-        the entries do not fit).
+        ``w`` and the height of the tree actually built: larger than ``requested_height``
+        only when ``w + … + wʰ`` entries do not hold them all.
     cut_cost : float
         Cost (sum of ``1/d``) of the edges cut by the top-level partition.
     random_cut_cost : float
@@ -267,7 +267,8 @@ class Hierarchy:
             nodes = []
             for p, r in zip(parts, reps):
                 rest = p[p != r]
-                children, _ = build(rest, depth_left - 1) if depth_left > 1 else ([], None)
+                assert depth_left > 1 or rest.size == 0, "tree height too small for the entries"
+                children, _ = build(rest, depth_left - 1)
                 nodes.append({"entry": r, "children": children})
             order = _order_siblings(D, reps)
             return [nodes[i] for i in order], (labels if top else None)
