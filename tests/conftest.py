@@ -12,6 +12,11 @@ from pathlib import Path
 
 import pytest
 
+# MuJoCo picks its OpenGL backend at first import and GLFW aborts without a display:
+# whichever test imports it first, it must find headless EGL chosen.
+os.environ.setdefault("MUJOCO_GL", "egl")
+os.environ.setdefault("PYOPENGL_PLATFORM", os.environ["MUJOCO_GL"])
+
 REPO = Path(__file__).resolve().parents[1]
 SHARED_DATA = Path(os.environ.get("DESIGNGALLERY_DATA", REPO.parent / "shared" / "data"))
 CHROMIUM = os.environ.get("DESIGNGALLERY_CHROMIUM", "/usr/bin/chromium")
