@@ -301,3 +301,8 @@ def test_render_writes_thumbnails_and_animations_that_show_the_pendulum(system, 
         x1, y1 = world_to_pixel(traj[i][:1], X[i, 0], X[i, 1], reach, 100, 128)[0, :2]
         px = frames[0][int(y1), int(x1)].astype(int)
         assert px[2] > 150 and px[0] < 120, px          # bob 1 is blue
+
+
+def test_passes_the_system_contract_kit(system):
+    from designgallery.testing import check_system
+    assert "media" in check_system(system, n=6)
