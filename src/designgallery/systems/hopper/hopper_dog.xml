@@ -9,6 +9,7 @@
   <visual>
     <global offwidth="640" offheight="480"/>
     <quality shadowsize="1024" offsamples="0"/>
+    <headlight ambient="0.35 0.35 0.35" diffuse="0.55 0.55 0.55" specular="0.1 0.1 0.1"/>
   </visual>
   <default>
     <joint damping="0.02" armature="0.002"/>
@@ -18,15 +19,16 @@
     </default>
   </default>
   <asset>
-    <texture name="grid" type="2d" builtin="checker" rgb1="0.30 0.32 0.34" rgb2="0.36 0.38 0.40" width="256" height="256"/>
+    <texture type="skybox" builtin="gradient" rgb1="0.72 0.78 0.84" rgb2="0.32 0.35 0.40" width="64" height="64"/>
+    <texture name="grid" type="2d" builtin="checker" rgb1="0.42 0.44 0.46" rgb2="0.50 0.52 0.54" width="256" height="256"/>
     <material name="grid" texture="grid" texrepeat="8 8" reflectance="0"/>
   </asset>
   <worldbody>
     <light name="sun" pos="0 -2 5" dir="0 0.3 -1" directional="true" diffuse="0.8 0.8 0.8"/>
-    <geom name="floor" type="plane" size="400 10 0.1" material="grid" contype="1" conaffinity="1"/>
+    <geom name="floor" type="plane" size="400 10 0.1" material="grid" rgba="0.5 0.5 0.5 1" contype="1" conaffinity="1"/>
     <body name="torso" pos="0 0 0.75">
       <freejoint name="root"/>
-      <camera name="track" mode="trackcom" pos="0 -3.2 0.5" xyaxes="1 0 0 0 0.16 1"/>
+      <camera name="track" mode="trackcom" pos="0 -2.3 0.35" xyaxes="1 0 0 0 0.12 1"/>
       <geom name="torso" type="capsule" fromto="-0.2 0 0 0.2 0 0" size="0.1" mass="6"/>
       <body name="head" pos="0.26 0 0.12">
         <joint name="neck" axis="0 1 0" range="-70 70"/>
