@@ -62,8 +62,6 @@ def test_neighbourhood_is_within_fraction():
     assert np.all(X[:, 2] >= 2) and np.all(X[:, 2] <= 5)
 
 
-@pytest.mark.xfail(strict=True, reason="space.neighbourhood fixes a Choice as Choice(name, [option]), whose "
-                   "native value is 0, not the original option index (reported to the integrator)")
 def test_neighbourhood_keeps_a_fixed_choice_in_original_units():
     s = _space()
     c = np.array([1.0, 1.0, 3.0, 1.0])
@@ -86,3 +84,13 @@ def test_dict_round_trips_and_errors():
         s.to_unit(np.zeros((2, 3)))
     with pytest.raises(KeyError, match="lacks"):
         s.from_dicts([{"a": 1.0}])
+
+
+def test_fixed_choice_round_trips_and_perturbs_within_allowed():
+    s = _space()
+    c = np.array([1.0, 1.0, 3.0, 2.0])
+    n = s.neighbourhood(c, 0.1)
+    assert dg.Space.from_dict_list(n.as_dicts()) == n
+    X = n.perturb(n.sample(20, rng=0), 0.9, rng=1)
+    assert np.all(X[:, 3] == 2.0)
+    assert s.to_dicts(X[:1])[0]["c"] == s["c"].options[2]

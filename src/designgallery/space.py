@@ -90,10 +90,16 @@ class Integer:
 
 @dataclass(frozen=True)
 class Choice:
-    """A categorical dimension; its native value is the index into ``options``."""
+    """A categorical dimension; its native value is the index into ``options``.
+
+    ``allowed`` restricts which options may be drawn (a neighbourhood fixes a choice this
+    way) while native values stay indices into the full ``options``, so an input vector
+    means the same thing in the restricted space as in the original one.
+    """
 
     name: str
     options: tuple
+    allowed: tuple | None = None
     kind: str = field(default="choice", init=False)
 
     def __post_init__(self):
@@ -101,24 +107,35 @@ class Choice:
         object.__setattr__(self, "options", tuple(self.options))
         if len(self.options) < 1:
             raise ValueError(f"dimension {self.name!r}: a Choice needs at least one option")
+        allowed = tuple(range(len(self.options))) if self.allowed is None else \
+            tuple(sorted({int(a) for a in self.allowed}))
+        if not allowed or allowed[0] < 0 or allowed[-1] >= len(self.options):
+            raise ValueError(f"dimension {self.name!r}: allowed option indices {self.allowed} "
+                             f"must lie in 0..{len(self.options) - 1}")
+        object.__setattr__(self, "allowed", allowed)
 
     @property
     def low(self):
-        return 0
+        return self.allowed[0]
 
     @property
     def high(self):
-        return len(self.options) - 1
+        return self.allowed[-1]
 
     def to_unit(self, x):
-        return (np.asarray(x, float) + 0.5) / len(self.options)
+        pos = np.searchsorted(np.array(self.allowed), np.asarray(x, float))
+        pos = np.clip(pos, 0, len(self.allowed) - 1)
+        return (pos + 0.5) / len(self.allowed)
 
     def from_unit(self, u):
-        k = np.floor(np.asarray(u, float) * len(self.options))
-        return np.clip(k, 0, len(self.options) - 1)
+        k = np.clip(np.floor(np.asarray(u, float) * len(self.allowed)), 0, len(self.allowed) - 1)
+        return np.array(self.allowed, float)[k.astype(int)]
 
     def as_dict(self) -> dict:
-        return {"name": self.name, "kind": "choice", "options": [_jsonable(o) for o in self.options]}
+        rec = {"name": self.name, "kind": "choice", "options": [_jsonable(o) for o in self.options]}
+        if self.allowed != tuple(range(len(self.options))):
+            rec["allowed"] = list(self.allowed)
+        return rec
 
 
 def _jsonable(o):
@@ -234,8 +251,8 @@ class Space:
         V = _reflect(U + s * noise)
         if self._choice.any():
             for i in np.flatnonzero(self._choice):
-                k = len(self.dimensions[i].options)
-                cur = X[:, i].astype(int)
+                k = len(self.dimensions[i].allowed)
+                cur = np.floor(U[:, i] * k).astype(int)      # position among allowed options
                 if k > 1:
                     other = (cur + 1 + np.floor(pick[:, i] * (k - 1)).astype(int)) % k
                     new = np.where(flip[:, i] < np.minimum(s[:, i], 1.0), other, cur)
@@ -264,7 +281,8 @@ class Space:
         This is the paper's "random sample over neighbourhood" (§4.2, §4.3): a gallery of
         variations on a hand-made first draft. Ranges are taken in unit coordinates (so a
         log dimension gets a multiplicative neighbourhood) and cut at the original bounds.
-        ``Choice`` dimensions are kept whole when ``fraction >= 0.5``, else fixed.
+        ``Choice`` dimensions are kept whole when ``fraction >= 0.5``, else fixed at the
+        centre's option (still indexed into the original options).
         """
         center = self._as_batch(center)[0]
         if not 0 < fraction:
@@ -283,7 +301,7 @@ class Space:
                 dims.append(Integer(dim.name, lo, hi) if hi > lo else
                             Integer(dim.name, lo, lo + 1) if lo < dim.high else Integer(dim.name, lo - 1, lo))
             else:
-                dims.append(dim if fraction >= 0.5 else Choice(dim.name, [dim.options[int(center[i])]]))
+                dims.append(dim if fraction >= 0.5 else Choice(dim.name, dim.options, allowed=(int(center[i]),)))
         return Space(dims)
 
     # -- conversions ----------------------------------------------------------------
@@ -337,7 +355,7 @@ class Space:
                 elif kind == "integer":
                     out.append(Integer(rec["name"], int(rec["low"]), int(rec["high"])))
                 elif kind == "choice":
-                    out.append(Choice(rec["name"], rec["options"]))
+                    out.append(Choice(rec["name"], rec["options"], allowed=rec.get("allowed")))
                 else:
                     raise ValueError(f"unknown kind {kind!r} (expected real, integer or choice)")
             except KeyError as e:
