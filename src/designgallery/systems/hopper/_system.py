@@ -87,8 +87,9 @@ class HopperSystem(System):
         self.output_names = [f"{s}_{q}" for q in QUANTITIES for s in ("mean", "var")]
         self.metric = "euclidean"
         # means and variances have different units and ranges: equalise them, and take
-        # logs of the variances, which span orders of magnitude between gaits
-        self.scale = {"log": list(range(1, 14, 2)), "equalize": True}
+        # logs of the variances, which span orders of magnitude between gaits (floored at
+        # 1e-6, a millimetre or milliradian squared: below that is simulation noise)
+        self.scale = {"log": list(range(1, 14, 2)), "equalize": True, "log_floor": 1e-6}
         self.duration, self.fps, self.size, self.renderer = float(duration), float(fps), tuple(size), renderer
         self.defaults = {"method": "evolution", "n": n, "trials": trials, "batch": batch,
                          "arrangement": "map", "arrange_on": "outputs"}
