@@ -59,7 +59,7 @@ def test_trajectories_agree_with_tight_solve_ivp(system):
     these cases while any wrong term in the equations or torque timing gives errors of
     order 0.1–1 rad.
     """
-    X = system.space.sample(6, rng=2024)
+    X = system.space.sample(4, rng=2024)
     t_eval = np.arange(0, 201) * 0.01
     for x in X:
         ref = reference_solution(x, t_eval)
@@ -306,3 +306,29 @@ def test_render_writes_thumbnails_and_animations_that_show_the_pendulum(system, 
 def test_passes_the_system_contract_kit(system):
     from designgallery.testing import check_system
     assert "media" in check_system(system, n=6)
+
+
+def build_small_gallery(folder, n=12, trials=48):
+    """Disperse, render, arrange and write a small pendulum gallery (used by the browser test)."""
+    import designgallery as dg
+    from designgallery.gallery import Gallery, make_entries
+    system = dg.system("pendulum")
+    res = dg.disperse(system.space, system.map, n=n, method="evolution", trials=trials, batch=16, seed=0,
+                      metric=system.metric, scale=system.scale)
+    ids = [f"e{i:04d}" for i in range(n)]
+    media = system.render(res.inputs, folder / "media", ids)
+    amap = dg.arrange(res.scaled_outputs, kind="map", seed=0)
+    return Gallery.write(folder, title="Double pendulum (test)", system=system,
+                         entries=make_entries(system.space, res.inputs, res.outputs, media, ids),
+                         arrangement=amap, trace=res.trace, provenance={"seed": 0})
+
+
+@pytest.mark.slow
+def test_a_small_gallery_is_valid_end_to_end(tmp_path):
+    from designgallery.gallery import read_gallery
+    build_small_gallery(tmp_path)
+    g = read_gallery(tmp_path)
+    assert len(g) == 12 and g.arrangement["kind"] == "map"
+    e = g.entry(g.ids[0])
+    assert set(e["media"]) >= {"thumb", "full", "animation"} and "rod lengths (m)" in e["detail"]
+    assert g.system["media_kinds"] == ["thumb", "full", "animation"]

@@ -126,7 +126,7 @@ class PendulumSystem(System):
         if X.shape[0] == 0:
             return np.empty((0, 12))
         bad = ~np.all(np.isfinite(X), axis=1) | np.any(X[:, :4] <= 0, axis=1)
-        Xs = np.where(bad[:, None], self.space.low[None] + 0 * X, X)   # keep the kernel safe
+        Xs = np.where(bad[:, None], self.space.low[None], X)   # keep the kernel safe
         Y = finalize_batch(simulate_statistics(Xs, self.n_steps, self.dt, self.gravity, self.dtheta, MAX_SUBSTEPS), Xs)
         Y[bad] = np.nan
         return Y
