@@ -1,0 +1,153 @@
+"""The evaluation layer: failures become counted NaN rows; executors agree bit for bit."""
+from __future__ import annotations
+
+import time
+
+import numpy as np
+import pytest
+
+from designgallery.evaluation import Evaluator, _eval_chunk
+
+
+def smooth(X):
+    """An analytic mapping (the truth the tests compare with)."""
+    X = np.asarray(X, float)
+    return np.column_stack([np.sin(3 * X[:, 0]) * X[:, 1], np.cos(X.sum(axis=1)), X[:, 0] ** 2])
+
+
+def nan_when_negative(X):
+    Y = smooth(X)
+    Y[X[:, 0] < 0] = np.nan
+    Y[X[:, 0] > 0.95, 1] = np.inf
+    return Y
+
+
+def raise_when_big(X):
+    if np.any(X[:, 1] > 0.8):
+        raise ValueError("x1 too big")
+    return smooth(X)
+
+
+def slow_when_big(X):
+    if np.any(X[:, 0] > 0.5):
+        time.sleep(30)
+    return smooth(X)
+
+
+def wrong_rows(X):
+    return smooth(X)[:-1]
+
+
+def _batch(n, seed=0):
+    return np.random.default_rng(seed).uniform(-1, 1, (n, 2))
+
+
+def _truth(X, bad):
+    Y = smooth(X)
+    Y[bad] = np.nan
+    return Y
+
+
+def test_nan_and_inf_rows_are_invalid_and_counted():
+    X = _batch(200)
+    ev = Evaluator(nan_when_negative)
+    Y = ev(X)
+    bad = (X[:, 0] < 0) | (X[:, 0] > 0.95)
+    assert bad.any() and not bad.all()
+    np.testing.assert_array_equal(Y, _truth(X, bad))
+    assert ev.n_evaluations == 200 and ev.n_invalid == int(bad.sum())
+    assert "non-finite" in ev.first_error
+
+
+def test_a_raising_chunk_loses_only_its_bad_rows():
+    X = _batch(100, 1)
+    ev = Evaluator(raise_when_big)
+    Y = ev(X)
+    bad = X[:, 1] > 0.8
+    np.testing.assert_array_equal(Y, _truth(X, bad))
+    assert ev.n_invalid == int(bad.sum()) > 0
+    assert ev.first_error.startswith("ValueError: x1 too big")
+    # the chunk helper reports the failing rows and their messages
+    Yc, errors, _ = _eval_chunk(raise_when_big, X)
+    assert [i for i, _ in errors] == list(np.flatnonzero(bad))
+
+
+def test_wrong_shape_is_an_error_not_a_crash():
+    ev = Evaluator(wrong_rows, d_out=3)
+    Y = ev(_batch(5))
+    # retried one by one, every single row returns 0 rows: all invalid
+    assert np.isnan(Y).all() and ev.n_invalid == 5 and "shape" in ev.first_error
+
+
+def test_counts_accumulate_over_batches():
+    ev = Evaluator(nan_when_negative)
+    for s in range(3):
+        ev(_batch(10, s))
+    X = np.vstack([_batch(10, s) for s in range(3)])
+    assert ev.n_evaluations == 30
+    assert ev.n_invalid == int(((X[:, 0] < 0) | (X[:, 0] > 0.95)).sum())
+
+
+def test_processes_equal_serial_bit_for_bit():
+    batches = [_batch(n, s) for s, n in enumerate([1, 7, 64, 3])]
+    ser = Evaluator(raise_when_big)
+    want = [ser(X) for X in batches]
+    with Evaluator(raise_when_big, executor="processes", workers=2) as par:
+        got = [par(X) for X in batches]
+        for w, g in zip(want, got):
+            assert w.tobytes() == g.tobytes()
+        assert (par.n_evaluations, par.n_invalid, par.first_error) == (ser.n_evaluations, ser.n_invalid, ser.first_error)
+        # media-style coarse tasks run on the same pool, results in order
+        assert par.run_tasks(pow, [(2, k) for k in range(6)]) == [2 ** k for k in range(6)]
+
+
+def test_chunks_follow_measured_cost():
+    ev = Evaluator(smooth, executor="processes", workers=4)
+    assert len(ev._slices(100)) == 4          # no measurement yet: one chunk per worker
+    ev._sec_per_row = 1e-6                   # cheap rows: 100 rows = 0.1 ms, not worth splitting
+    assert len(ev._slices(100)) == 1
+    ev._sec_per_row = 1e-3
+    assert len(ev._slices(100)) == 4
+    assert [s.stop - s.start for s in Evaluator(smooth, chunk=30)._slices(100)] == [30, 30, 30, 10]
+
+
+@pytest.mark.slow
+def test_timeout_makes_slow_rows_invalid():
+    X = np.array([[0.1, 0.1], [0.9, 0.1], [0.2, 0.3], [0.3, 0.2]])
+    with Evaluator(slow_when_big, executor="processes", workers=2, chunk=1, timeout=2.0) as ev:
+        t0 = time.perf_counter()
+        Y = ev(X)
+        assert time.perf_counter() - t0 < 25
+        bad = X[:, 0] > 0.5
+        np.testing.assert_array_equal(Y, _truth(X, bad))
+        assert "timed out" in ev.first_error and ev.n_invalid == 1
+        # the pool was replaced and keeps working
+        np.testing.assert_array_equal(ev(X[~bad]), smooth(X[~bad]))
+
+
+def test_serial_timeout_interrupts_python_code():
+    ev = Evaluator(slow_when_big, timeout=0.3, d_out=3)
+    Y = ev(np.array([[0.9, 0.0], [0.1, 0.0]]))
+    assert np.isnan(Y).all() and "timed out" in ev.first_error
+
+
+def test_bad_executor_is_refused():
+    with pytest.raises(ValueError, match="unknown executor"):
+        Evaluator(smooth, executor="threads")
+    with pytest.raises(ValueError, match="cannot be sent"):
+        Evaluator(lambda X: X, executor="processes")
+
+
+@pytest.mark.slow
+def test_dask_local_cluster_equals_serial():
+    pytest.importorskip("distributed")
+    batches = [_batch(n, s) for s, n in enumerate([5, 40])]
+    ser = Evaluator(raise_when_big)
+    want = [ser(X) for X in batches]
+    with Evaluator(raise_when_big, executor="local:2") as ev:
+        got = [ev(X) for X in batches]
+        assert ev.n_workers == 2
+        assert ev.run_tasks(pow, [(3, k) for k in range(4)]) == [3 ** k for k in range(4)]
+    for w, g in zip(want, got):
+        assert w.tobytes() == g.tobytes()
+    assert (ev.n_invalid, ev.first_error) == (ser.n_invalid, ser.first_error)
