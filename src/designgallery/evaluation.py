@@ -260,37 +260,35 @@ class Evaluator:
         self._account(X, status, errors)
         return Y
 
-    def run_tasks(self, fn, args_list, progress=None):
+    def run_tasks(self, fn, args_list, on_done=None):
         """Run ``fn(*args)`` for each args tuple on this executor; results in order.
 
-        For coarse jobs such as rendering the chosen entries' media. Exceptions propagate.
-        ``progress(done, total)`` is called as tasks finish.
+        For coarse jobs such as rendering the chosen entries' media (``fn`` must be
+        picklable). Exceptions propagate. ``on_done(i, result)`` is called in this process
+        as each task finishes.
         """
         total = len(args_list)
+        out = [None] * total
         if self.kind == "serial" or total <= 1:
-            out = []
             for i, a in enumerate(args_list):
-                out.append(fn(*a))
-                if progress:
-                    progress(i + 1, total)
+                out[i] = fn(*a)
+                if on_done:
+                    on_done(i, out[i])
             return out
         if self.kind == "processes":
+            from concurrent.futures import as_completed
             pool = self._get_pool()
             futs = [pool.submit(_call, fn, a) for a in args_list]
-            index = {f: i for i, f in enumerate(futs)}
-            from concurrent.futures import as_completed
-            it = as_completed(futs)
         else:
             from distributed import as_completed
             client = self._get_client()
             futs = [client.submit(_call, fn, a, pure=False) for a in args_list]
-            index = {f.key: i for i, f in enumerate(futs)}
-            it = as_completed(futs)
-        out = [None] * total
-        for done, f in enumerate(it, 1):
-            out[index[f] if self.kind == "processes" else index[f.key]] = f.result()
-            if progress:
-                progress(done, total)
+        index = {id(f): i for i, f in enumerate(futs)}
+        for f in as_completed(futs):
+            i = index[id(f)]
+            out[i] = f.result()
+            if on_done:
+                on_done(i, out[i])
         return out
 
     def close(self):

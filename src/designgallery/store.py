@@ -54,8 +54,12 @@ CREATE TABLE IF NOT EXISTS media (entry TEXT PRIMARY KEY, record TEXT NOT NULL);
 """
 
 
-class RunMismatchError(RuntimeError):
-    """The inputs asked for differ from those recorded for the same batch."""
+class RunMismatchError(BaseException):
+    """The inputs asked for differ from those recorded for the same batch.
+
+    A ``BaseException`` (like ``KeyboardInterrupt``), on purpose: it must abort the run,
+    and not be taken by a dispersion's ``except Exception`` for a failing candidate.
+    """
 
 
 class RunConfigChanged(ValueError):

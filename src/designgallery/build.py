@@ -1,0 +1,302 @@
+"""Build a gallery: disperse → render media → arrange → write the gallery folder.
+
+:func:`build` runs the whole data flow of a Design Gallery (Marks et al. 1997, §1) for
+one system and writes a gallery folder the viewer opens. The folder is also the *run
+folder*: its ``run.sqlite`` (:mod:`designgallery.store`) records every evaluation, so
+
+- an interrupted build (Ctrl-C, ``kill -9``, a crash) rerun with the same arguments
+  replays the recorded batches, maps only the missing ones and ends with exactly the
+  result of an uninterrupted run (same seed, same entries, same trace);
+- a finished build is never recomputed: rerunning returns the folder at once;
+- a build with other run-defining arguments (system and its options, dispersion,
+  arrangement, title) in the same folder is refused; ``restart=True`` discards the old
+  run, or choose another ``out``.
+
+The executor (serial, processes, Dask) is not run-defining: results are identical on
+every executor, so a run may be resumed on another one.
+
+:func:`run_config` does the same from a TOML configuration (:mod:`designgallery.config`).
+"""
+from __future__ import annotations
+
+import math
+import platform
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+import numpy as np
+
+from .evaluation import Evaluator
+from .store import RunStore
+
+__all__ = ["build", "run_config"]
+
+
+def _log(progress, msg):
+    if progress:
+        print(f"designgallery: {msg}", file=sys.stderr, flush=True)
+
+
+def _versions(kind: str) -> dict:
+    from . import __version__
+    out = {"designgallery": __version__, "python": platform.python_version()}
+    import importlib.metadata as md
+    for pkg in ("numpy", "scipy", "numba", "pymetis") + (("dask", "distributed") if kind == "dask" else ()):
+        try:
+            out[pkg] = md.version(pkg)
+        except md.PackageNotFoundError:
+            pass
+    return out
+
+
+def _metric_kind(metric):
+    return metric if isinstance(metric, str) else getattr(metric, "kind", "euclidean")
+
+
+def _render_task(system, X, ids, folder):
+    """Render one chunk of entries. With ``folder`` None (a remote Dask worker), render into
+    a temporary folder and return the files' bytes with the records."""
+    if folder is not None:
+        Path(folder).mkdir(parents=True, exist_ok=True)
+        return system.render(X, Path(folder), list(ids), progress=None), None
+    with tempfile.TemporaryDirectory() as tmp:
+        records = system.render(X, Path(tmp), list(ids), progress=None)
+        files = {p.name: p.read_bytes() for p in Path(tmp).iterdir() if p.is_file()}
+    return records, files
+
+
+def _resolve_arrangement(arrangement, defaults):
+    a = {"kind": defaults.get("arrangement", "map"), "branching": defaults.get("branching", 8),
+         "height": defaults.get("height", 3), "on": defaults.get("arrange_on", "outputs")}
+    if isinstance(arrangement, str):
+        a["kind"] = arrangement
+    elif isinstance(arrangement, dict):
+        unknown = set(arrangement) - set(a)
+        if unknown:
+            raise ValueError(f"arrangement: unknown key(s) {', '.join(sorted(unknown))}; "
+                             f"expected kind, branching, height, on")
+        a.update({k: v for k, v in arrangement.items() if v is not None})
+    elif arrangement is not None:
+        raise ValueError(f"arrangement must be 'map', 'hierarchy' or a dict, got {arrangement!r}")
+    if a["kind"] not in ("map", "hierarchy"):
+        raise ValueError(f"arrangement kind must be 'map' or 'hierarchy', got {a['kind']!r}")
+    if a["on"] not in ("outputs", "media"):
+        raise ValueError(f"arrangement 'on' must be 'outputs' or 'media', got {a['on']!r}")
+    if a["kind"] == "map":
+        a.pop("branching"), a.pop("height")
+    return a
+
+
+def build(system, *, out, n=None, method=None, trials=None, samples=None, batch=None, seed=0,
+          arrangement=None, executor="processes", workers=None, progress=True, title=None,
+          cluster=None, timeout=None, chunk=None, restart=False, config=None) -> Path:
+    """Run a Design Gallery for ``system`` and write its gallery folder ``out``.
+
+    Parameters
+    ----------
+    system : System or str
+        A system instance, or the name of a built-in one.
+    out : path
+        The gallery (and run) folder.
+    n, method, trials, samples, batch : optional
+        Dispersion settings (see :func:`designgallery.disperse`); ``None`` takes
+        ``system.defaults`` (then n = 64, method "evolution", trials = 20 n or
+        samples = 10 n, batch = 8).
+    seed : int
+        Seed of the dispersion and of the arrangement.
+    arrangement : {"map", "hierarchy"} or dict, optional
+        Or a dict with ``kind``, ``branching``, ``height`` and ``on``
+        (``"outputs"``: the dispersion's scaled output vectors; ``"media"``: the system's
+        ``arrangement_features`` of the rendered media, paper §3.3).
+    executor, workers, cluster, timeout, chunk :
+        Where the mapping and the rendering run (:class:`~designgallery.evaluation.Evaluator`).
+    progress : bool
+        Progress bars with ETA and stage messages on stderr.
+    title : str, optional
+    restart : bool
+        Discard an earlier run in ``out`` instead of resuming it or refusing a change.
+    config : dict, optional
+        The configuration this build came from, stored in the provenance.
+
+    Returns
+    -------
+    Path
+        The gallery folder.
+    """
+    from . import disperse
+    from .arrangement import arrange
+    from .gallery import Gallery
+    from .systems import System, system as make_system
+
+    if isinstance(system, str):
+        system = make_system(system)
+    if not isinstance(system, System):
+        raise TypeError(f"build needs a designgallery.System (or a system name), got {type(system).__name__}")
+    out = Path(out)
+    d = dict(getattr(system, "defaults", {}) or {})
+    method = method or d.get("method", "evolution")
+    n = int(n or d.get("n", 64))
+    batch = int(batch or d.get("batch", 8))
+    disp = {"method": method, "n": n, "batch": batch, "seed": int(seed)}
+    if method == "selection":
+        if trials is not None:
+            raise ValueError("trials belong to evolution; method 'selection' takes samples")
+        disp["samples"] = int(samples or d.get("samples", 10 * n))
+    else:
+        if samples is not None:
+            raise ValueError(f"samples belong to selection; method {method!r} takes trials")
+        disp["trials"] = int(trials if trials is not None else d.get("trials", 20 * n))
+    arr = _resolve_arrangement(arrangement, d)
+    title = title or getattr(system, "title", None) or f"{system.name} gallery"
+    run_def = {"title": title,
+               "system": {"name": system.name, "class": f"{type(system).__module__}:{type(system).__qualname__}",
+                          "options": system.options()},
+               "dispersion": disp, "arrangement": arr}
+
+    t_start = time.perf_counter()
+    store = RunStore.open(out, config=run_def, seed=seed, restart=restart)
+    if store.state == "done" and (out / "gallery.json").is_file():
+        store.close()
+        _log(progress, f"the run in {out} is finished; nothing to recompute (use --restart to run it again)")
+        return out
+    resumed = store.n_batches()
+    ev = Evaluator(system.map, executor=executor, workers=workers, cluster=cluster, timeout=timeout,
+                   chunk=chunk, store=store, d_out=len(getattr(system, "output_names", []) or []) or None)
+    timings = {}
+    try:
+        where = {"serial": "in this process", "processes": f"on {ev.n_workers} processes"}.get(
+            ev.kind, f"on Dask {ev.address}")
+        budget = f"{disp['trials']} trials" if "trials" in disp else f"{disp['samples']} samples"
+        _log(progress, f"{'resuming' if resumed else 'building'} {out}: {system.name}, n = {n}, "
+                       f"{method} with {budget}, batch {batch}, {where}"
+                       + (f" ({resumed} batches recorded)" if resumed else ""))
+        t0 = time.perf_counter()
+        res = disperse(system.space, ev, n=n, method=method,
+                       **({"samples": disp["samples"]} if "samples" in disp else {"trials": disp["trials"]}),
+                       batch=batch, seed=seed, metric=system.metric, scale=system.scale,
+                       reject=getattr(system, "reject", None), progress=progress)
+        store.flush()
+        timings["dispersion_s"] = time.perf_counter() - t0
+
+        ids = [f"e{i:04d}" for i in range(len(res.inputs))]
+        t0 = time.perf_counter()
+        records = _render(system, ev, store, res.inputs, ids, out / "media", progress)
+        timings["render_s"] = time.perf_counter() - t0
+
+        t0 = time.perf_counter()
+        on = arr["on"]
+        points, metric = None, None
+        if on == "media":
+            points = system.arrangement_features(out / "media", res.inputs)
+            metric = _metric_kind(system.metric)
+        if points is None:
+            on, points, metric = "outputs", res.scaled_outputs, res.metric
+        A = arrange(np.asarray(points, float), kind=arr["kind"], metric=metric,
+                    **({"branching": arr["branching"], "height": arr["height"]} if arr["kind"] == "hierarchy" else {}),
+                    seed=seed)
+        arr_json = A.to_json(ids)
+        if arr["kind"] == "map":
+            arr_json.setdefault("on", on)
+        timings["arrangement_s"] = time.perf_counter() - t0
+
+        entries = []
+        for i, eid in enumerate(ids):
+            rec = dict(records[eid])
+            detail = rec.pop("detail", None)
+            e = {"id": eid, "input": res.inputs[i], "output": res.outputs[i], "media": rec}
+            if detail:
+                e["detail"] = detail
+            entries.append(e)
+        timings["total_s"] = time.perf_counter() - t_start
+        provenance = {
+            "config": config if config is not None else run_def, "seed": int(seed),
+            "versions": _versions(ev.kind), "timings": timings, "parent": None,
+            "evaluation": {"executor": ev.kind if ev.kind != "dask" else str(ev.address),
+                           "workers": ev.n_workers if ev.kind != "dask" else None,
+                           "n_evaluations": int(res.n_evaluations), "n_invalid": int(res.n_invalid),
+                           "first_error": res.first_error, "replayed": int(ev.n_replayed)},
+        }
+        Gallery.write(out, title=title, system=system, entries=entries, arrangement=arr_json,
+                      trace=res.trace, provenance=provenance)
+        store.set_state("done")
+        _log(progress, f"wrote {out / 'gallery.json'}: {len(ids)} entries, {res.n_evaluations} evaluations"
+                       f" ({res.n_invalid} invalid{'; first error: ' + res.first_error if res.first_error else ''})"
+                       f" in {timings['total_s']:.1f} s")
+    except KeyboardInterrupt:
+        ev.terminate()
+        store.close()
+        raise
+    finally:
+        ev.close()
+        store.close()
+    return out
+
+
+def _render(system, ev, store, X, ids, media, progress):
+    """Render the entries' media in chunks on the evaluator's executor, resumably."""
+    done = store.get_media()
+    todo = [i for i, eid in enumerate(ids) if eid not in done]
+    if not todo:
+        return done
+    media.mkdir(parents=True, exist_ok=True)
+    remote = ev.kind == "dask"
+    k = max(1, ev.n_workers * 4) if ev.kind != "serial" else max(1, math.ceil(len(todo) / 16))
+    size = max(1, math.ceil(len(todo) / k))
+    groups = [todo[j:j + size] for j in range(0, len(todo), size)]
+    args = [(system, X[g], [ids[i] for i in g], None if remote else media) for g in groups]
+    from tqdm.auto import tqdm
+    bar = tqdm(total=len(todo), desc="render", unit="entry", file=sys.stderr, disable=not progress,
+               dynamic_ncols=True)
+
+    def on_done(j, result):
+        records, files = result
+        for name, data in (files or {}).items():
+            (media / name).write_bytes(data)
+        g = groups[j]
+        if len(records) != len(g):
+            raise ValueError(f"{type(system).__name__}.render returned {len(records)} records for {len(g)} entries")
+        new = {ids[i]: r for i, r in zip(g, records)}
+        store.put_media(new)
+        done.update(new)
+        bar.update(len(g))
+
+    try:
+        ev.run_tasks(_render_task, args, on_done=on_done)
+    finally:
+        bar.close()
+    return done
+
+
+def run_config(path, *, out=None, workers=None, cluster=None, executor=None, restart=False, progress=True,
+               **overrides) -> Path:
+    """Build the gallery a TOML configuration describes (see :mod:`designgallery.config`).
+
+    ``out``, ``workers``, ``cluster`` and ``executor`` override the config's
+    ``[output] folder`` and ``[evaluation]``; other keyword ``overrides`` go to
+    :func:`build` (e.g. ``n=32``). The output folder defaults to ``galleries/<config name>``.
+    """
+    from .config import ConfigError, load_config, resolve_system_class
+
+    cfg = load_config(path)
+    kw = cfg.build_kwargs()
+    cls = resolve_system_class(cfg.system)
+    try:
+        system = cls(**cfg.system_options)
+    except (TypeError, ValueError) as e:
+        raise ConfigError(f"{path}: [system] options of {cfg.system!r} were refused: {e}.") from None
+    if cluster:
+        kw["executor"], kw["cluster"] = "dask", cluster
+    elif executor:
+        kw["executor"] = executor
+    if workers:
+        kw["workers"] = workers
+        if kw["executor"] == "serial":
+            kw["executor"] = "processes"
+    kw["out"] = Path(out or kw["out"] or Path("galleries") / Path(path).stem)
+    kw.update(overrides)
+    raw = {"file": str(path), "title": cfg.title, "system": {"name": cfg.system, **cfg.system_options},
+           "dispersion": cfg.dispersion, "evaluation": cfg.evaluation, "arrangement": cfg.arrangement,
+           "output": {"folder": str(kw["out"])}}
+    return build(system, restart=restart, progress=progress, config=raw, **kw)
