@@ -151,3 +151,30 @@ def test_dask_local_cluster_equals_serial():
     for w, g in zip(want, got):
         assert w.tobytes() == g.tobytes()
     assert (ev.n_invalid, ev.first_error) == (ser.n_invalid, ser.first_error)
+
+
+def _disperse_on(executor, **kw):
+    dg = pytest.importorskip("designgallery")
+    pytest.importorskip("designgallery.dispersion")
+    from toy_systems import Toy
+    sys_ = Toy(invalid_below=0.1)
+    with Evaluator(sys_.map, executor=executor, **kw) as ev:
+        return dg.disperse(sys_.space, ev, n=10, method="evolution", trials=60, batch=6, seed=7,
+                           metric=sys_.metric)
+
+
+def _same(a, b):
+    assert a.inputs.tobytes() == b.inputs.tobytes()
+    assert a.outputs.tobytes() == b.outputs.tobytes()
+    assert a.trace == b.trace
+    assert (a.n_evaluations, a.n_invalid) == (b.n_evaluations, b.n_invalid) and a.n_invalid > 0
+
+
+def test_dispersion_identical_serial_and_processes():
+    _same(_disperse_on("serial"), _disperse_on("processes", workers=2))
+
+
+@pytest.mark.slow
+def test_dispersion_identical_on_dask_local_cluster():
+    pytest.importorskip("distributed")
+    _same(_disperse_on("serial"), _disperse_on("local:2"))

@@ -159,7 +159,7 @@ def build(system, *, out, n=None, method=None, trials=None, samples=None, batch=
     store = RunStore.open(out, config=run_def, seed=seed, restart=restart)
     if store.state == "done" and (out / "gallery.json").is_file():
         store.close()
-        _log(progress, f"the run in {out} is finished; nothing to recompute (use --restart to run it again)")
+        _log(True, f"the run in {out} is finished; nothing to recompute (use --restart to run it again)")
         return out
     resumed = store.n_batches()
     ev = Evaluator(system.map, executor=executor, workers=workers, cluster=cluster, timeout=timeout,

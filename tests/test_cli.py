@@ -1,0 +1,80 @@
+"""The designgallery command: help, systems, exit codes, demos."""
+from __future__ import annotations
+
+import os
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+from designgallery.cli import DEMOS, main
+from designgallery.config import load_config
+from designgallery.systems import REGISTRY
+
+REPO = Path(__file__).resolve().parents[1]
+
+
+def _env():
+    env = dict(os.environ)
+    env["PYTHONPATH"] = os.pathsep.join([str(REPO / "src"), str(REPO / "tests"), env.get("PYTHONPATH", "")])
+    return env
+
+
+def _cli(*args, cwd=None, timeout=120):
+    return subprocess.run([sys.executable, "-m", "designgallery", *args], capture_output=True, text=True,
+                          env=_env(), cwd=cwd, timeout=timeout)
+
+
+@pytest.mark.parametrize("cmd", [[], ["run"], ["demo"], ["systems"], ["serve"]])
+def test_help_on_each_command(cmd, capsys):
+    with pytest.raises(SystemExit) as e:
+        main([*cmd, "--help"])
+    assert e.value.code == 0
+    out = capsys.readouterr().out
+    assert out.startswith("usage: designgallery")
+    for word in {(): ["run", "demo", "systems", "serve"], ("run",): ["--out", "--workers", "--cluster", "--restart"],
+                 ("demo",): ["--no-serve", "--out"], ("systems",): ["systems"],
+                 ("serve",): ["--port", "--no-browser"]}[tuple(cmd)]:
+        assert word in out
+
+
+def test_systems_lists_every_registered_system(capsys):
+    assert main(["systems"]) == 0
+    lines = capsys.readouterr().out.strip().splitlines()
+    assert [ln.split()[0] for ln in lines] == list(REGISTRY)
+    for ln, (name, (_, _, summary)) in zip(lines, REGISTRY.items()):
+        assert summary in ln
+
+
+def test_bad_config_in_a_real_process_exits_2(tmp_path):
+    p = tmp_path / "c.toml"
+    p.write_text("[system]\nname = 'toy_systems:Toy'\n[dispersion]\nn = 0\n")
+    r = _cli("run", str(p))
+    assert r.returncode == 2
+    assert r.stderr.count("\n") == 1 and "[dispersion] n" in r.stderr and "Traceback" not in r.stderr
+
+
+def test_unknown_demo_and_missing_gallery_exit_2(tmp_path, capsys):
+    assert main(["demo", "no_such_demo", "--no-serve"]) == 2
+    assert "no demo 'no_such_demo'" in capsys.readouterr().err
+    assert main(["serve", str(tmp_path), "--no-browser"]) == 2
+    assert "no gallery.json" in capsys.readouterr().err
+
+
+def test_usage_error_exits_2(capsys):
+    with pytest.raises(SystemExit) as e:
+        main(["run"])
+    assert e.value.code == 2
+
+
+@pytest.mark.parametrize("path", sorted(DEMOS.glob("*.toml")) + sorted((REPO / "examples").glob("*.toml")),
+                         ids=lambda p: f"{p.parent.name}/{p.name}")
+def test_shipped_configs_are_valid(path):
+    try:
+        cfg = load_config(path)
+    except Exception as e:  # a system from another part that is not merged yet
+        if "not available in this version" in str(e):
+            pytest.skip(str(e))
+        raise
+    assert cfg.system
