@@ -78,3 +78,51 @@ def test_shipped_configs_are_valid(path):
             pytest.skip(str(e))
         raise
     assert cfg.system
+
+
+def _needs_pipeline():
+    for mod in ("designgallery.dispersion", "designgallery.arrangement", "designgallery.gallery"):
+        pytest.importorskip(mod)
+
+
+@pytest.mark.slow
+def test_custom_system_example_builds_a_gallery(tmp_path):
+    _needs_pipeline()
+    from designgallery.gallery import read_gallery
+    out = tmp_path / "liss"
+    r = subprocess.run([sys.executable, str(REPO / "examples" / "custom_system.py"), str(out), "--n", "10",
+                        "--trials", "40", "--workers", "2"], capture_output=True, text=True, env=_env(),
+                       timeout=300)
+    assert r.returncode == 0, r.stderr
+    g = read_gallery(out)
+    assert len(g.entries) == 10 and g.system["name"] == "lissajous"
+    assert all((out / e["media"]["thumb"]).is_file() for e in g.entries)
+
+
+@pytest.mark.slow
+def test_demo_blobs_builds_then_serve_prints_the_url_first(tmp_path):
+    _needs_pipeline()
+    pytest.importorskip("designgallery.systems.blobs")
+    out = tmp_path / "blobs"
+    r = _cli("demo", "blobs", "--no-serve", "--out", str(out), "--quiet", timeout=300)
+    assert r.returncode == 0, r.stderr
+    assert r.stdout.strip() == str(out)
+    from designgallery.gallery import read_gallery
+    g = read_gallery(out)
+    assert len(g.entries) == load_config(DEMOS / "blobs.toml").dispersion["n"]
+    pytest.importorskip("designgallery.viewer.server")
+    import urllib.request
+    p = subprocess.Popen([sys.executable, "-m", "designgallery", "serve", str(out), "--no-browser"],
+                         stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, env=_env())
+    try:
+        url = p.stdout.readline().strip()
+        assert url.startswith("http://127.0.0.1:")
+        import urllib.error
+        try:  # the page layout is the viewer's business: any HTTP answer shows it serves
+            with urllib.request.urlopen(url, timeout=10) as resp:
+                assert resp.status == 200
+        except urllib.error.HTTPError as e:
+            assert e.code in (403, 404)
+    finally:
+        p.terminate()
+        p.wait(timeout=30)
