@@ -127,7 +127,7 @@ def build(system, *, out, n=None, method=None, trials=None, samples=None, batch=
     """
     from . import disperse
     from .arrangement import arrange
-    from .gallery import Gallery
+    from .gallery import Gallery, make_entries
     from .systems import System, system as make_system
 
     if isinstance(system, str):
@@ -201,14 +201,7 @@ def build(system, *, out, n=None, method=None, trials=None, samples=None, batch=
             arr_json.setdefault("on", on)
         timings["arrangement_s"] = time.perf_counter() - t0
 
-        entries = []
-        for i, eid in enumerate(ids):
-            rec = dict(records[eid])
-            detail = rec.pop("detail", None)
-            e = {"id": eid, "input": res.inputs[i], "output": res.outputs[i], "media": rec}
-            if detail:
-                e["detail"] = detail
-            entries.append(e)
+        entries = make_entries(system.space, res.inputs, res.outputs, [records[eid] for eid in ids], ids)
         timings["total_s"] = time.perf_counter() - t_start
         provenance = {
             "config": config if config is not None else run_def, "seed": int(seed),
