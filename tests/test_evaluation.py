@@ -178,3 +178,37 @@ def test_dispersion_identical_serial_and_processes():
 def test_dispersion_identical_on_dask_local_cluster():
     pytest.importorskip("distributed")
     _same(_disperse_on("serial"), _disperse_on("local:2"))
+
+
+@pytest.mark.slow
+def test_workers_stop_when_the_parent_is_killed(tmp_path):
+    """kill -9 of a run must not leave orphaned worker processes behind."""
+    import os
+    import signal
+    import subprocess
+    import sys
+    from pathlib import Path
+    script = tmp_path / "parent.py"
+    script.write_text(
+        "import sys, time\n"
+        "from designgallery.evaluation import Evaluator\n"
+        "from test_evaluation import smooth\n"
+        "import numpy as np\n"
+        "ev = Evaluator(smooth, executor='processes', workers=2)\n"
+        "ev(np.zeros((8, 2)))\n"
+        "print(*[p.pid for p in ev._pool._processes.values()], flush=True)\n"
+        "time.sleep(600)\n")
+    here = Path(__file__).resolve().parent
+    env = dict(os.environ, PYTHONPATH=os.pathsep.join([str(here.parent / "src"), str(here)]))
+    p = subprocess.Popen([sys.executable, str(script)], stdout=subprocess.PIPE, text=True, env=env)
+    pids = [int(x) for x in p.stdout.readline().split()]
+    assert len(pids) == 2
+    p.send_signal(signal.SIGKILL)
+    p.wait()
+    deadline = time.monotonic() + 20
+    alive = pids
+    while alive and time.monotonic() < deadline:
+        time.sleep(0.2)
+        alive = [pid for pid in pids if Path(f"/proc/{pid}").exists()
+                 and "Z" not in Path(f"/proc/{pid}/stat").read_text().split()[2]]
+    assert not alive, f"worker processes {alive} outlived their parent"

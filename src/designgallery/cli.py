@@ -154,6 +154,13 @@ def main(argv=None) -> int:
     debug = getattr(a, "debug", False)
     from .config import ConfigError
     from .store import RunBusyError, RunConfigChanged, RunMismatchError
+    import signal
+
+    def on_term(signum, frame):  # `kill` stops a run as cleanly as Ctrl-C
+        raise KeyboardInterrupt
+
+    if hasattr(signal, "SIGTERM"):
+        signal.signal(signal.SIGTERM, on_term)
     try:
         return {"run": _cmd_run, "demo": _cmd_demo, "systems": _cmd_systems, "serve": _cmd_serve}[a.command](a)
     except KeyboardInterrupt:

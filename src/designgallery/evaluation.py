@@ -121,9 +121,16 @@ def _eval_chunk(fn, X):
 _WORKER: dict = {}
 
 
-def _init_worker(payload: bytes):
+def _init_worker(payload: bytes, parent: int):
     signal.signal(signal.SIGINT, signal.SIG_IGN)  # Ctrl-C is the parent's business
     _WORKER["fn"] = pickle.loads(payload)
+
+    def watch():  # a parent killed with -9 cannot stop its workers: they stop themselves
+        while os.getppid() == parent:
+            time.sleep(0.5)
+        os._exit(1)
+
+    threading.Thread(target=watch, daemon=True, name="designgallery-parent-watch").start()
 
 
 def _worker_chunk(X):
@@ -411,7 +418,7 @@ class Evaluator:
             import multiprocessing as mp
             # spawn: workers start clean (no inherited threads from numba, Dask or tqdm)
             self._pool = ProcessPoolExecutor(max_workers=self.n_workers, mp_context=mp.get_context("spawn"),
-                                             initializer=_init_worker, initargs=(self._payload,))
+                                             initializer=_init_worker, initargs=(self._payload, os.getpid()))
         return self._pool
 
     def _kill_pool(self):
