@@ -135,7 +135,15 @@ def test_bad_executor_is_refused():
     with pytest.raises(ValueError, match="unknown executor"):
         Evaluator(smooth, executor="threads")
     with pytest.raises(ValueError, match="cannot be sent"):
-        Evaluator(lambda X: X, executor="processes")
+        Evaluator(lambda X: X, executor="processes", start_method="spawn")
+
+
+def test_a_lambda_runs_on_forked_processes():
+    ev = Evaluator(lambda X: 2 * X, executor="processes", workers=2)
+    assert ev.start_method == "fork" and Evaluator(smooth, executor="processes").start_method == "spawn"
+    with ev:
+        X = _batch(9)
+        np.testing.assert_array_equal(ev(X), 2 * X)
 
 
 @pytest.mark.slow
@@ -180,28 +188,49 @@ def test_dispersion_identical_on_dask_local_cluster():
     _same(_disperse_on("serial"), _disperse_on("local:2"))
 
 
+SPAWNED = """
+import time
+import numpy as np
+from designgallery.evaluation import Evaluator
+from test_evaluation import smooth
+if __name__ == "__main__":
+    ev = Evaluator(smooth, executor="processes", workers=2)
+    ev(np.zeros((8, 2)))
+    print(ev.start_method, *[p.pid for p in ev._pool._processes.values()], flush=True)
+    time.sleep(600)
+"""
+
+# a script without a main guard, its mapping defined in it: workers must be forked
+FORKED = """
+import time
+import numpy as np
+from designgallery.evaluation import Evaluator
+def double(X):
+    return 2 * X
+ev = Evaluator(double, executor="processes", workers=2)
+assert (ev(np.ones((8, 2))) == 2).all()
+print(ev.start_method, *[p.pid for p in ev._pool._processes.values()], flush=True)
+time.sleep(600)
+"""
+
+
 @pytest.mark.slow
-def test_workers_stop_when_the_parent_is_killed(tmp_path):
+@pytest.mark.parametrize("script,method", [(SPAWNED, "spawn"), (FORKED, "fork")], ids=["spawn", "fork"])
+def test_workers_stop_when_the_parent_is_killed(script, method, tmp_path):
     """kill -9 of a run must not leave orphaned worker processes behind."""
     import os
     import signal
     import subprocess
     import sys
     from pathlib import Path
-    script = tmp_path / "parent.py"
-    script.write_text(
-        "import sys, time\n"
-        "from designgallery.evaluation import Evaluator\n"
-        "from test_evaluation import smooth\n"
-        "import numpy as np\n"
-        "ev = Evaluator(smooth, executor='processes', workers=2)\n"
-        "ev(np.zeros((8, 2)))\n"
-        "print(*[p.pid for p in ev._pool._processes.values()], flush=True)\n"
-        "time.sleep(600)\n")
+    path = tmp_path / "parent.py"
+    path.write_text(script)
     here = Path(__file__).resolve().parent
     env = dict(os.environ, PYTHONPATH=os.pathsep.join([str(here.parent / "src"), str(here)]))
-    p = subprocess.Popen([sys.executable, str(script)], stdout=subprocess.PIPE, text=True, env=env)
-    pids = [int(x) for x in p.stdout.readline().split()]
+    p = subprocess.Popen([sys.executable, str(path)], stdout=subprocess.PIPE, text=True, env=env)
+    got = p.stdout.readline().split()
+    assert got[0] == method
+    pids = [int(x) for x in got[1:]]
     assert len(pids) == 2
     p.send_signal(signal.SIGKILL)
     p.wait()

@@ -14,8 +14,10 @@ Executors
     The mapping runs in this process.
 ``"processes"``
     A stdlib :class:`~concurrent.futures.ProcessPoolExecutor` of ``workers`` processes
-    (default: every core this process may use). The mapping is pickled once per worker
-    (not once per task) and each batch is split into at most ``workers`` chunks.
+    (default: every core this process may use). The mapping is sent once per worker
+    (not once per task) and each batch is split into at most ``workers`` chunks. Workers
+    are spawned (fresh interpreters) unless the mapping lives in ``__main__`` or cannot be
+    pickled; then they are forked. A worker exits by itself when its parent is killed.
 ``"dask"`` with ``cluster=ADDR``, or ``ADDR`` itself
     A ``dask.distributed`` cluster: ``"tcp://host:8786"`` connects to a running
     scheduler, ``"local:N"`` starts a :class:`~distributed.LocalCluster` of N
@@ -121,9 +123,16 @@ def _eval_chunk(fn, X):
 _WORKER: dict = {}
 
 
-def _init_worker(payload: bytes, parent: int):
+def _pickled(obj):
+    try:
+        return pickle.dumps(obj), None
+    except Exception as e:
+        return None, _fmt(e)
+
+
+def _init_worker(payload, parent: int):
     signal.signal(signal.SIGINT, signal.SIG_IGN)  # Ctrl-C is the parent's business
-    _WORKER["fn"] = pickle.loads(payload)
+    _WORKER["fn"] = pickle.loads(payload) if isinstance(payload, bytes) else payload
 
     def watch():  # a parent killed with -9 cannot stop its workers: they stop themselves
         while os.getppid() == parent:
@@ -200,10 +209,14 @@ class Evaluator:
         Output width, when known in advance (lets a first batch fail entirely).
     min_task_s : float, optional
         Smallest worth-while task, seconds (default 0.05 for Dask, 0.005 for processes).
+    start_method : {"spawn", "fork", "forkserver"}, optional
+        How worker processes start. Default: ``"spawn"`` (clean interpreters that import
+        the mapping's module) unless the mapping lives in ``__main__`` or cannot be
+        pickled, then ``"fork"`` (the workers inherit it).
     """
 
     def __init__(self, mapping, *, executor="serial", workers=None, chunk=None, store=None, timeout=None,
-                 cluster=None, d_out=None, min_task_s=None):
+                 cluster=None, d_out=None, min_task_s=None, start_method=None):
         self.mapping = mapping
         self.kind, self.address = parse_executor(executor, cluster)
         self.executor = executor
@@ -230,12 +243,19 @@ class Evaluator:
         self._client = None
         self._cluster = None
         self._fn_future = None
+        self.start_method = start_method
         if self.kind == "processes":
-            try:
-                self._payload = pickle.dumps(mapping)
-            except Exception as e:
-                raise ValueError(f"the mapping cannot be sent to worker processes ({_fmt(e)}); "
-                                 f"define it at module level or use executor='serial'") from None
+            self._payload, why = _pickled(mapping)
+            if self.start_method is None:
+                # spawn (clean workers, no inherited threads) when a fresh interpreter can import
+                # the mapping; fork when it lives in __main__ (a script without a main guard, a
+                # notebook) or cannot be pickled at all (a lambda, a closure)
+                fork_ok = "fork" in __import__("multiprocessing").get_all_start_methods()
+                self.start_method = "fork" if fork_ok and (self._payload is None or b"__main__" in self._payload) \
+                    else "spawn"
+            if self._payload is None and self.start_method != "fork":
+                raise ValueError(f"the mapping cannot be sent to worker processes ({why}); "
+                                 f"define it at module level or use executor='serial'")
 
     # -- public -------------------------------------------------------------------------
     @property
@@ -416,9 +436,10 @@ class Evaluator:
     def _get_pool(self):
         if self._pool is None:
             import multiprocessing as mp
-            # spawn: workers start clean (no inherited threads from numba, Dask or tqdm)
-            self._pool = ProcessPoolExecutor(max_workers=self.n_workers, mp_context=mp.get_context("spawn"),
-                                             initializer=_init_worker, initargs=(self._payload, os.getpid()))
+            # with fork the workers inherit the mapping itself; otherwise it is unpickled once each
+            payload = self.mapping if self.start_method == "fork" else self._payload
+            self._pool = ProcessPoolExecutor(max_workers=self.n_workers, mp_context=mp.get_context(self.start_method),
+                                             initializer=_init_worker, initargs=(payload, os.getpid()))
         return self._pool
 
     def _kill_pool(self):
