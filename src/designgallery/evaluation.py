@@ -440,6 +440,8 @@ class Evaluator:
             payload = self.mapping if self.start_method == "fork" else self._payload
             self._pool = ProcessPoolExecutor(max_workers=self.n_workers, mp_context=mp.get_context(self.start_method),
                                              initializer=_init_worker, initargs=(payload, os.getpid()))
+            if self.timeout is not None:  # a timeout measures the mapping, not the workers' start-up
+                _cf_wait([self._pool.submit(time.sleep, 0.05) for _ in range(self.n_workers)])
         return self._pool
 
     def _kill_pool(self):
