@@ -152,3 +152,19 @@ def test_resume_on_another_executor(method, budget, delay, wait, tmp_path):
     entries, trace, arrangement, prov = _gallery(out)
     assert prov["evaluation"]["replayed"] > 0 and prov["evaluation"]["executor"] == "processes"
     assert entries == want[0] and trace == want[1] and arrangement == want[2]
+
+
+@pytest.mark.slow
+def test_build_on_a_dask_cluster_equals_serial(tmp_path):
+    """Mapping and rendering on a Dask LocalCluster (media come back as bytes) = serial."""
+    pytest.importorskip("distributed")
+    from designgallery.build import run_config
+    want = _reference(tmp_path)
+    out = tmp_path / "dask"
+    run_config(_config(tmp_path, "dask", delay=0.0), out=out, cluster="local:2", progress=False)
+    entries, trace, arrangement, prov = _gallery(out)
+    assert entries == want[0] and trace == want[1] and arrangement == want[2]
+    assert prov["evaluation"]["executor"] == "local:2"
+    for e in entries:
+        a = (out / e["media"]["thumb"]).read_bytes()
+        assert a == (tmp_path / "reference" / e["media"]["thumb"]).read_bytes()
