@@ -69,6 +69,12 @@ def _fmt(e: BaseException) -> str:
     return "".join(traceback.format_exception_only(type(e), e)).strip().replace("\n", " ")
 
 
+def _short(x, k: int = 8) -> str:
+    """An input vector for a message: ``[0.4613, 0.2946, … 21 values]``."""
+    vals = ", ".join(f"{v:.6g}" for v in x[:k])
+    return f"[{vals}{f', … {len(x)} values' if len(x) > k else ''}]"
+
+
 def _as_output(Y, b: int) -> np.ndarray:
     Y = np.asarray(Y, float)
     if Y.ndim == 1:
@@ -363,7 +369,7 @@ class Evaluator:
             if msg is None:
                 msg = {NONFINITE: "mapping returned a non-finite output",
                        TIMEOUT: f"timed out after {self.timeout} s"}.get(int(status[i]), "invalid output")
-            self.first_error = f"{msg} (input {X[i].tolist()})"
+            self.first_error = f"{msg} (input {_short(X[i])})"
 
     def _slices(self, b: int) -> list[slice]:
         if self.chunk:
