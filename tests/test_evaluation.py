@@ -140,7 +140,7 @@ def test_bad_executor_is_refused():
 
 def test_a_lambda_runs_on_forked_processes():
     ev = Evaluator(lambda X: 2 * X, executor="processes", workers=2)
-    assert ev.start_method == "fork" and Evaluator(smooth, executor="processes").start_method == "spawn"
+    assert ev.start_method == "fork"
     with ev:
         X = _batch(9)
         np.testing.assert_array_equal(ev(X), 2 * X)
@@ -194,21 +194,20 @@ import numpy as np
 from designgallery.evaluation import Evaluator
 from test_evaluation import smooth
 if __name__ == "__main__":
-    ev = Evaluator(smooth, executor="processes", workers=2)
+    ev = Evaluator(smooth, executor="processes", workers=2, start_method="spawn")
     ev(np.zeros((8, 2)))
     print(ev.start_method, *[p.pid for p in ev._pool._processes.values()], flush=True)
     time.sleep(600)
 """
 
-# a script without a main guard, its mapping defined in it: workers must be forked
+# a script without a main guard: workers must be forked (a spawned one would rerun it)
 FORKED = """
 import time
 import numpy as np
 from designgallery.evaluation import Evaluator
-def double(X):
-    return 2 * X
-ev = Evaluator(double, executor="processes", workers=2)
-assert (ev(np.ones((8, 2))) == 2).all()
+from test_evaluation import smooth
+ev = Evaluator(smooth, executor="processes", workers=2)
+assert (ev(np.ones((8, 2))) == smooth(np.ones((8, 2)))).all()
 print(ev.start_method, *[p.pid for p in ev._pool._processes.values()], flush=True)
 time.sleep(600)
 """

@@ -16,8 +16,9 @@ Executors
     A stdlib :class:`~concurrent.futures.ProcessPoolExecutor` of ``workers`` processes
     (default: every core this process may use). The mapping is sent once per worker
     (not once per task) and each batch is split into at most ``workers`` chunks. Workers
-    are spawned (fresh interpreters) unless the mapping lives in ``__main__`` or cannot be
-    pickled; then they are forked. A worker exits by itself when its parent is killed.
+    are spawned (fresh interpreters) when the program runs as ``python -m ...`` (the
+    ``designgallery`` command) and forked otherwise (scripts, notebooks: see
+    ``_default_start_method``). A worker exits by itself when its parent is killed.
 ``"dask"`` with ``cluster=ADDR``, or ``ADDR`` itself
     A ``dask.distributed`` cluster: ``"tcp://host:8786"`` connects to a running
     scheduler, ``"local:N"`` starts a :class:`~distributed.LocalCluster` of N
@@ -136,6 +137,23 @@ def _pickled(obj):
         return None, _fmt(e)
 
 
+def _default_start_method(payload) -> str:
+    """``"spawn"`` (clean workers: no threads inherited from numba, Dask or tqdm) when the
+    program was started as ``python -m module`` (like the ``designgallery`` command) and the
+    mapping pickles by reference; otherwise ``"fork"``: a spawned worker re-runs the main
+    script, which breaks scripts without an ``if __name__ == "__main__"`` guard, stdin and
+    notebooks, and cannot import a mapping defined in ``__main__`` or not picklable at all."""
+    import multiprocessing as mp
+    import sys
+    if "fork" not in mp.get_all_start_methods():
+        return "spawn"
+    main = sys.modules.get("__main__")
+    as_module = getattr(main, "__spec__", None) is not None
+    if payload is None or b"__main__" in payload or not as_module:
+        return "fork"
+    return "spawn"
+
+
 def _init_worker(payload, parent: int):
     signal.signal(signal.SIGINT, signal.SIG_IGN)  # Ctrl-C is the parent's business
     _WORKER["fn"] = pickle.loads(payload) if isinstance(payload, bytes) else payload
@@ -217,8 +235,8 @@ class Evaluator:
         Smallest worth-while task, seconds (default 0.05 for Dask, 0.005 for processes).
     start_method : {"spawn", "fork", "forkserver"}, optional
         How worker processes start. Default: ``"spawn"`` (clean interpreters that import
-        the mapping's module) unless the mapping lives in ``__main__`` or cannot be
-        pickled, then ``"fork"`` (the workers inherit it).
+        the mapping's module) for a program run as ``python -m ...`` whose mapping pickles
+        by reference, else ``"fork"`` (the workers inherit the mapping).
     """
 
     def __init__(self, mapping, *, executor="serial", workers=None, chunk=None, store=None, timeout=None,
@@ -253,12 +271,7 @@ class Evaluator:
         if self.kind == "processes":
             self._payload, why = _pickled(mapping)
             if self.start_method is None:
-                # spawn (clean workers, no inherited threads) when a fresh interpreter can import
-                # the mapping; fork when it lives in __main__ (a script without a main guard, a
-                # notebook) or cannot be pickled at all (a lambda, a closure)
-                fork_ok = "fork" in __import__("multiprocessing").get_all_start_methods()
-                self.start_method = "fork" if fork_ok and (self._payload is None or b"__main__" in self._payload) \
-                    else "spawn"
+                self.start_method = _default_start_method(self._payload)
             if self._payload is None and self.start_method != "fork":
                 raise ValueError(f"the mapping cannot be sent to worker processes ({why}); "
                                  f"define it at module level or use executor='serial'")
