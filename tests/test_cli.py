@@ -126,3 +126,11 @@ def test_demo_blobs_builds_then_serve_prints_the_url_first(tmp_path):
     finally:
         p.terminate()
         p.wait(timeout=30)
+
+
+def test_dg_build_is_the_function_even_after_the_cli_imported_it():
+    import designgallery as dg
+    from designgallery import cli  # noqa: F401 — imports the build machinery
+    import designgallery._build  # noqa: F401
+    assert callable(dg.build) and dg.build.__name__ == "build"
+    assert dg.run_config.__name__ == "run_config"

@@ -80,7 +80,7 @@ def _gallery(out):
 
 def _reference(tmp_path, **kw):
     """The uninterrupted run, in this process (no delay: it does not change the outputs)."""
-    from designgallery.build import run_config
+    from designgallery import run_config
     out = tmp_path / "reference"
     run_config(_config(tmp_path, "reference", delay=0.0, **kw), out=out, progress=False)
     return _gallery(out)
@@ -158,7 +158,7 @@ def test_resume_on_another_executor(method, budget, delay, wait, tmp_path):
 def test_build_on_a_dask_cluster_equals_serial(tmp_path):
     """Mapping and rendering on a Dask LocalCluster (media come back as bytes) = serial."""
     pytest.importorskip("distributed")
-    from designgallery.build import run_config
+    from designgallery import run_config
     want = _reference(tmp_path)
     out = tmp_path / "dask"
     run_config(_config(tmp_path, "dask", delay=0.0), out=out, cluster="local:2", progress=False)

@@ -30,7 +30,8 @@ _LAZY = {
     "MDSMap": "designgallery.arrangement",
     "Gallery": "designgallery.gallery",
     "read_gallery": "designgallery.gallery",
-    "build": "designgallery.build",
+    "build": "designgallery._build",
+    "run_config": "designgallery._build",
 }
 
 __all__ = ["Space", "Real", "Integer", "Choice", "__version__", *_LAZY]

@@ -89,14 +89,14 @@ def _run_kwargs(a) -> dict:
 
 
 def _cmd_run(a) -> int:
-    from .build import run_config
+    from ._build import run_config
     folder = run_config(a.config, **_run_kwargs(a))
     print(folder)
     return 0
 
 
 def _cmd_demo(a) -> int:
-    from .build import run_config
+    from ._build import run_config
     from .config import ConfigError
     path = DEMOS / f"{a.name}.toml"
     if not path.is_file():

@@ -23,7 +23,9 @@ Executors
     A ``dask.distributed`` cluster: ``"tcp://host:8786"`` connects to a running
     scheduler, ``"local:N"`` starts a :class:`~distributed.LocalCluster` of N
     single-threaded worker processes. A Dask task costs 2–4 ms of overhead, so a batch is
-    cut into chunks of at least ``min_task_s`` (50 ms) of measured mapping time each.
+    cut into chunks of at least ``min_task_s`` (50 ms) of measured mapping time each. The
+    mapping is scattered to every worker once. Dask spawns its local workers, so a script
+    that uses ``"local:N"`` needs an ``if __name__ == "__main__":`` guard.
 
 Failures
 --------
