@@ -238,7 +238,7 @@ def start_server(folder, port: int = 0, host: str = "127.0.0.1", allow_runs: boo
     handler = type("Handler", (_Handler,), {
         "gallery": folder, "static": STATIC, "check_host": host in _LOOPBACK, "quiet": quiet})
     httpd = _Server((host, int(port)), handler)
-    thread = threading.Thread(target=httpd.serve_forever, name="designgallery-viewer",
+    thread = threading.Thread(target=httpd.serve_forever, args=(0.05,), name="designgallery-viewer",
                               daemon=True)
     thread.start()
     return ViewerServer(folder=folder, host=host, port=httpd.server_address[1],
