@@ -1,1 +1,102 @@
+// Entry point: load gallery/gallery.json (docs/gallery-format.md), show the hierarchy interface
+// (fig. 2) or the map interface (fig. 5), the palette when the media are additive lights, the
+// convergence trace (fig. 6) and the export of the chosen entry's input vector.
+// Test hooks: window.dg (gallery, palette, view, animator, firstPaint ms), performance mark
+// "dg-first-paint", and data-entry on every element that shows an entry.
 
+import { Animator } from "./anim.js";
+import { HierarchyView } from "./hierarchy.js";
+import { MapView } from "./map.js";
+import { Palette } from "./palette.js";
+import { copy, download, large, popup } from "./popup.js";
+import { drawTrace } from "./trace.js";
+import { GALLERY, linkHover, showError } from "./util.js";
+
+const dg = (window.dg = { ready: null });
+
+function check(doc) {
+  const where = "gallery.json";
+  if (!doc || typeof doc !== "object") throw new Error(`${where}: not a JSON object`);
+  if (!Array.isArray(doc.entries)) throw new Error(`${where}: "entries" must be a list`);
+  if (!doc.system || typeof doc.system !== "object") throw new Error(`${where}: "system" missing`);
+  const arr = doc.arrangement;
+  if (!arr || !["hierarchy", "map"].includes(arr.kind)) {
+    throw new Error(`${where}: "arrangement.kind" must be "hierarchy" or "map"`);
+  }
+  const byId = new Map();
+  doc.entries.forEach((e, i) => {
+    if (!e || typeof e.id !== "string") throw new Error(`${where}: entries[${i}] has no string "id"`);
+    if (byId.has(e.id)) throw new Error(`${where}: entries[${i}]: duplicate id "${e.id}"`);
+    byId.set(e.id, e);
+  });
+  const walk = (nodes, path) => nodes.forEach((n, i) => {
+    if (!byId.has(n.entry)) {
+      throw new Error(`${where}: arrangement.roots${path}[${i}].entry "${n.entry}" is not an entry id`);
+    }
+    n.children = n.children || [];
+    walk(n.children, `${path}[${i}].children`);
+  });
+  if (arr.kind === "hierarchy") {
+    if (!Array.isArray(arr.roots)) throw new Error(`${where}: arrangement.roots must be a list`);
+    walk(arr.roots, "");
+  } else if (!arr.coords || typeof arr.coords !== "object") {
+    throw new Error(`${where}: arrangement.coords must map entry ids to [x, y]`);
+  }
+  doc.byId = byId;
+  return doc;
+}
+
+function header(gallery) {
+  document.title = `${gallery.title || "Design Gallery"} — designgallery`;
+  document.getElementById("dg-title").textContent = gallery.title || "Design Gallery";
+  document.getElementById("dg-count").textContent =
+    `${gallery.entries.length} entries · ${gallery.system.name || "?"} · ${gallery.arrangement.kind}`;
+  drawTrace(document.getElementById("dg-trace"), gallery.trace);
+  const chosen = document.getElementById("dg-chosen");
+  const buttons = ["dg-info", "dg-download", "dg-copy"].map((b) => document.getElementById(b));
+  const [info, dl, cp] = buttons;
+  info.addEventListener("click", () => dg.chosen && popup(gallery, dg.chosen));
+  dl.addEventListener("click", () => dg.chosen && download(gallery, dg.chosen));
+  cp.addEventListener("click", () => dg.chosen && copy(gallery, dg.chosen).then(() => {
+    cp.textContent = "copied";
+    setTimeout(() => { cp.textContent = "copy"; }, 1200);
+  }));
+  return (id) => {
+    dg.chosen = id;
+    chosen.dataset.entry = id;
+    chosen.textContent = `chosen: ${id}`;
+    for (const b of buttons) b.disabled = false;
+  };
+}
+
+async function start() {
+  const params = new URLSearchParams(location.search);
+  const resp = await fetch(GALLERY + "gallery.json", { cache: "no-cache" });
+  if (!resp.ok) throw new Error(`gallery/gallery.json: HTTP ${resp.status}`);
+  const gallery = check(await resp.json());
+  dg.gallery = gallery;
+  const onChoose = header(gallery);
+  const app = document.getElementById("dg-app");
+  app.replaceChildren();
+  app.dataset.kind = gallery.arrangement.kind;
+  linkHover(document.body);
+  const onLarge = (id) => large(gallery, id);
+  const onPopup = (id) => popup(gallery, id);
+  const palette = gallery.system.palette
+    ? new Palette(gallery, { onChoose, kind: params.get("composite") || "gl" }) : null;
+  dg.palette = palette;
+  dg.animator = new Animator();
+  const View = gallery.arrangement.kind === "hierarchy" ? HierarchyView : MapView;
+  dg.view = new View(gallery, { palette, animator: dg.animator, onChoose, onLarge, onPopup });
+  await dg.view.mount(app);
+  await new Promise((r) => requestAnimationFrame(() => r()));
+  performance.mark("dg-first-paint");
+  dg.firstPaint = performance.now();
+  document.body.dataset.ready = "1";
+}
+
+dg.ready = start().catch((e) => {
+  showError(`Cannot show this gallery: ${e.message}`);
+  document.body.dataset.ready = "error";
+  throw e;
+});

@@ -1,0 +1,207 @@
+// The palette's compositor: sum of up to 8 linear-light images, each times an RGB weight
+// (intensity × colour-temperature multipliers), then tone-mapped for display:
+//   display = sRGB(clip(exposure · Σ_k w_k ⊙ L_k, 0, 1))          (8-bit, as media.tonemap)
+// Two interchangeable back ends with one API, setLights(lights) and render(weights, exposure):
+//   GLCompositor: WebGL2; the float16 words go to a TEXTURE_2D_ARRAY as HALF_FLOAT, one
+//                 fragment pass sums the layers (texelFetch, no filtering) and tone-maps;
+//   JSCompositor: float32 loops over the decoded images and a 65536-entry tone-curve table.
+// benchmarks/viewer.py measures both; the page uses WebGL2 where it exists (?composite=js forces
+// the other).
+
+import { halfToFloat } from "./linear.js";
+
+export const MAX_LIGHTS = 8;
+
+function srgb(x) {
+  return x <= 0.0031308 ? 12.92 * x : 1.055 * Math.pow(x, 1 / 2.4) - 0.055;
+}
+
+const VS = `#version 300 es
+void main() {
+  vec2 p = vec2(float((gl_VertexID << 1) & 2), float(gl_VertexID & 2));
+  gl_Position = vec4(p * 2.0 - 1.0, 0.0, 1.0);
+}`;
+
+const FS = `#version 300 es
+precision highp float;
+precision highp sampler2DArray;
+uniform sampler2DArray u_lights;
+uniform int u_n;
+uniform int u_height;
+uniform vec3 u_w[${MAX_LIGHTS}];
+uniform float u_exposure;
+out vec4 o;
+float srgb(float x) { return x <= 0.0031308 ? 12.92 * x : 1.055 * pow(x, 1.0 / 2.4) - 0.055; }
+void main() {
+  ivec2 p = ivec2(gl_FragCoord.xy);
+  p.y = u_height - 1 - p.y;                    // image rows run top to bottom
+  vec3 s = vec3(0.0);
+  for (int i = 0; i < ${MAX_LIGHTS}; i++) {
+    if (i >= u_n) break;
+    s += u_w[i] * texelFetch(u_lights, ivec3(p, i), 0).rgb;
+  }
+  vec3 c = clamp(s * u_exposure, 0.0, 1.0);
+  o = vec4(srgb(c.r), srgb(c.g), srgb(c.b), 1.0);
+}`;
+
+export class GLCompositor {
+  constructor(canvas) {
+    const gl = canvas.getContext("webgl2", {
+      preserveDrawingBuffer: true, premultipliedAlpha: false, antialias: false, alpha: false,
+      depth: false, stencil: false,
+    });
+    if (!gl) throw new Error("WebGL2 is not available");
+    this.kind = "webgl2";
+    this.canvas = canvas;
+    this.gl = gl;
+    const compile = (type, src) => {
+      const s = gl.createShader(type);
+      gl.shaderSource(s, src);
+      gl.compileShader(s);
+      if (!gl.getShaderParameter(s, gl.COMPILE_STATUS)) throw new Error(gl.getShaderInfoLog(s));
+      return s;
+    };
+    const prog = gl.createProgram();
+    gl.attachShader(prog, compile(gl.VERTEX_SHADER, VS));
+    gl.attachShader(prog, compile(gl.FRAGMENT_SHADER, FS));
+    gl.linkProgram(prog);
+    if (!gl.getProgramParameter(prog, gl.LINK_STATUS)) throw new Error(gl.getProgramInfoLog(prog));
+    gl.useProgram(prog);
+    this.u = Object.fromEntries(["u_lights", "u_n", "u_height", "u_w", "u_exposure"]
+      .map((k) => [k, gl.getUniformLocation(prog, k)]));
+    gl.uniform1i(this.u.u_lights, 0);
+    this.vao = gl.createVertexArray();
+    gl.bindVertexArray(this.vao);
+    this.tex = null;
+    this.n = 0;
+    this.layers = [];
+  }
+
+  setLights(lights) {
+    const gl = this.gl;
+    this.n = lights.length;
+    if (!lights.length) { this.layers = []; return; }
+    const { width: w, height: h } = lights[0];
+    const size = `${w}x${h}`;
+    if (!this.tex || this.size !== size) {
+      if (this.tex) gl.deleteTexture(this.tex);
+      this.tex = gl.createTexture();
+      gl.activeTexture(gl.TEXTURE0);
+      gl.bindTexture(gl.TEXTURE_2D_ARRAY, this.tex);
+      gl.texParameteri(gl.TEXTURE_2D_ARRAY, gl.TEXTURE_MIN_FILTER, gl.NEAREST);
+      gl.texParameteri(gl.TEXTURE_2D_ARRAY, gl.TEXTURE_MAG_FILTER, gl.NEAREST);
+      gl.texStorage3D(gl.TEXTURE_2D_ARRAY, 1, gl.RGB16F, w, h, MAX_LIGHTS);
+      this.size = size;
+      this.layers = [];
+      this.canvas.width = w;
+      this.canvas.height = h;
+      gl.viewport(0, 0, w, h);
+      gl.uniform1i(this.u.u_height, h);
+    }
+    gl.pixelStorei(gl.UNPACK_ALIGNMENT, 1);
+    lights.forEach((L, i) => {
+      if (this.layers[i] === L.half) return;     // already in that layer
+      gl.texSubImage3D(gl.TEXTURE_2D_ARRAY, 0, 0, 0, i, w, h, 1, gl.RGB, gl.HALF_FLOAT, L.half);
+      this.layers[i] = L.half;
+    });
+  }
+
+  render(weights, exposure) {
+    const gl = this.gl;
+    const w = new Float32Array(MAX_LIGHTS * 3);
+    w.set(weights.subarray(0, this.n * 3));
+    gl.uniform3fv(this.u.u_w, w);
+    gl.uniform1i(this.u.u_n, this.n);
+    gl.uniform1f(this.u.u_exposure, exposure);
+    if (!this.n) { gl.clearColor(0, 0, 0, 1); gl.clear(gl.COLOR_BUFFER_BIT); return; }
+    gl.drawArrays(gl.TRIANGLES, 0, 3);
+  }
+
+  /** Block until the GPU (or SwiftShader) has finished: for timing only. */
+  finish() {
+    const px = new Uint8Array(4);
+    this.gl.readPixels(0, 0, 1, 1, this.gl.RGBA, this.gl.UNSIGNED_BYTE, px);
+  }
+}
+
+let TONE = null;
+const TONE_N = 65535;
+
+function toneTable() {
+  if (!TONE) {
+    TONE = new Uint8ClampedArray(TONE_N + 1);
+    for (let i = 0; i <= TONE_N; i++) TONE[i] = Math.round(srgb(i / TONE_N) * 255);
+  }
+  return TONE;
+}
+
+export class JSCompositor {
+  constructor(canvas) {
+    this.kind = "js";
+    this.canvas = canvas;
+    this.ctx = canvas.getContext("2d", { alpha: false });
+    this.lights = [];
+    this.decoded = new WeakMap();
+  }
+
+  setLights(lights) {
+    this.lights = lights.map((L) => {
+      if (!this.decoded.has(L.half)) this.decoded.set(L.half, halfToFloat(L.half));
+      return this.decoded.get(L.half);
+    });
+    if (!lights.length) return;
+    const { width: w, height: h } = lights[0];
+    if (!this.image || this.image.width !== w || this.image.height !== h) {
+      this.canvas.width = w;
+      this.canvas.height = h;
+      this.image = this.ctx.createImageData(w, h);
+      this.image.data.fill(255);
+      this.acc = new Float32Array(w * h * 3);
+    }
+  }
+
+  render(weights, exposure) {
+    if (!this.lights.length) {
+      this.ctx.fillStyle = "#000";
+      this.ctx.fillRect(0, 0, this.canvas.width, this.canvas.height);
+      return;
+    }
+    const acc = this.acc, n = acc.length;
+    for (let k = 0; k < this.lights.length; k++) {
+      const L = this.lights[k];
+      const r = weights[3 * k] * exposure, g = weights[3 * k + 1] * exposure,
+        b = weights[3 * k + 2] * exposure;
+      if (k === 0) {
+        for (let i = 0; i < n; i += 3) {
+          acc[i] = L[i] * r; acc[i + 1] = L[i + 1] * g; acc[i + 2] = L[i + 2] * b;
+        }
+      } else {
+        for (let i = 0; i < n; i += 3) {
+          acc[i] += L[i] * r; acc[i + 1] += L[i + 1] * g; acc[i + 2] += L[i + 2] * b;
+        }
+      }
+    }
+    const tone = toneTable(), out = this.image.data;
+    for (let i = 0, q = 0; i < n; i += 3, q += 4) {
+      for (let c = 0; c < 3; c++) {
+        const v = acc[i + c];
+        out[q + c] = tone[v >= 1 ? TONE_N : v > 0 ? (v * TONE_N + 0.5) | 0 : 0];
+      }
+    }
+    this.ctx.putImageData(this.image, 0, 0);
+  }
+
+  finish() {}
+}
+
+/** A compositor on a fresh canvas: kind "gl" (falls back to "js" without WebGL2) or "js". */
+export function makeCompositor(kind = "gl") {
+  const canvas = document.createElement("canvas");
+  canvas.id = "dg-composite";
+  if (kind !== "js") {
+    try { return new GLCompositor(canvas); } catch (e) { console.warn(`palette: ${e.message}; using JS`); }
+  }
+  const c2 = document.createElement("canvas");
+  c2.id = "dg-composite";
+  return new JSCompositor(c2);
+}
