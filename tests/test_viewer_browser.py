@@ -1,0 +1,314 @@
+"""The viewer in real Chromium (Playwright): both interfaces of the paper on generated galleries.
+
+Expected pixels come from Python: the linear images on disk (media.read_linear), the documented
+temperature function (viewer._colour.kelvin_to_rgb) and tone curve (media.tonemap).
+"""
+from __future__ import annotations
+
+import json
+
+import numpy as np
+import pytest
+
+from designgallery import media
+from designgallery.viewer._colour import kelvin_to_rgb
+
+from _galleries import hierarchy_gallery, map_gallery
+
+pytestmark = pytest.mark.browser
+
+
+@pytest.fixture(scope="module")
+def hier(tmp_path_factory):
+    return hierarchy_gallery(tmp_path_factory.mktemp("hier") / "g", size=(64, 50))
+
+
+@pytest.fixture(scope="module")
+def mapg(tmp_path_factory):
+    return map_gallery(tmp_path_factory.mktemp("map") / "g", n=30, frames=16, fps=20)
+
+
+def open_gallery(page, serve_gallery, folder, query=""):
+    page.goto(serve_gallery(folder) + query)
+    page.wait_for_selector("body[data-ready]", timeout=30000)
+    assert page.evaluate("document.body.dataset.ready") == "1", page.js_errors
+    return json.loads((folder / "gallery.json").read_text())
+
+
+def centre(box):
+    return box["x"] + box["width"] / 2, box["y"] + box["height"] / 2
+
+
+def drag(page, src, dst):
+    """Press on `src`, move in steps, release over `dst` (selectors)."""
+    x0, y0 = centre(page.locator(src).bounding_box())
+    x1, y1 = centre(page.locator(dst).bounding_box())
+    page.mouse.move(x0, y0)
+    page.mouse.down()
+    page.mouse.move(x0 + 8, y0 + 8, steps=2)
+    page.mouse.move(x1, y1, steps=6)
+    page.mouse.up()
+
+
+def canvas_pixels(page, selector):
+    """RGBA uint8 pixels of a canvas (2-D or WebGL) as (h, w, 4)."""
+    data = page.evaluate("""(sel) => {
+        const c = document.querySelector(sel);
+        const o = document.createElement('canvas'); o.width = c.width; o.height = c.height;
+        const x = o.getContext('2d'); x.drawImage(c, 0, 0);
+        return {w: c.width, h: c.height, d: Array.from(x.getImageData(0, 0, c.width, c.height).data)};
+    }""", selector)
+    return np.array(data["d"], np.uint8).reshape(data["h"], data["w"], 4)
+
+
+def topmost_thumbs(page):
+    """Entry ids of map thumbnails whose centre is not covered by another thumbnail."""
+    return page.evaluate("""[...document.querySelectorAll('.dg-thumb')].filter(t => {
+        const r = t.getBoundingClientRect();
+        return document.elementFromPoint(r.x + r.width / 2, r.y + r.height / 2) === t;
+    }).map(t => t.dataset.entry)""")
+
+
+# --------------------------------------------------------------------------- hierarchy
+
+def test_hierarchy_three_levels(page, serve_gallery, hier):
+    doc = open_gallery(page, serve_gallery, hier)
+    roots = doc["arrangement"]["roots"]
+    row = lambda lvl: page.eval_on_selector_all(  # noqa: E731
+        f".dg-row[data-level='{lvl}'] .dg-cell", "cs => cs.map(c => c.dataset.entry)")
+    assert row(0) == [n["entry"] for n in roots]
+    assert row(1) == [] and row(2) == []
+    node = roots[2]
+    page.click(f".dg-row[data-level='0'] [data-entry='{node['entry']}']")
+    assert row(1) == [n["entry"] for n in node["children"]]
+    child = node["children"][5]
+    page.click(f".dg-row[data-level='1'] [data-entry='{child['entry']}']")
+    assert row(2) == [n["entry"] for n in child["children"]]
+    leaf = child["children"][7]["entry"]
+    page.click(f".dg-row[data-level='2'] [data-entry='{leaf}']")
+    assert page.get_attribute("#dg-chosen", "data-entry") == leaf
+    # choosing another top image replaces the rows below it
+    page.click(f".dg-row[data-level='0'] [data-entry='{roots[0]['entry']}']")
+    assert row(1) == [n["entry"] for n in roots[0]["children"]] and row(2) == []
+    # the images really load
+    page.wait_for_function("() => [...document.querySelectorAll(\".dg-row[data-level='1'] img\")]"
+                           ".every(i => i.complete)")
+    sizes = page.eval_on_selector_all(".dg-row[data-level='1'] img",
+                                      "is => is.map(i => [i.naturalWidth, i.complete])")
+    assert sizes == [[64, True]] * 8
+    # full size on demand: click a chosen image again
+    page.click(f".dg-row[data-level='0'] [data-entry='{roots[0]['entry']}']")
+    page.wait_for_selector("#dg-large img")
+    assert page.get_attribute("#dg-large", "data-entry") == roots[0]["entry"]
+    assert page.get_attribute("#dg-large img", "src").endswith(f"{roots[0]['entry']}.full.png")
+    assert not page.js_errors
+
+
+def test_trace_drawn(page, serve_gallery, hier):
+    doc = open_gallery(page, serve_gallery, hier)
+    pts = page.eval_on_selector_all("#dg-trace polyline",
+                                    "ps => ps.map(p => [p.dataset.series, p.points.length])")
+    n = len(doc["trace"]["evaluations"])
+    assert sorted(pts) == [["mean_nn", n], ["min_nn", n]]
+
+
+@pytest.mark.parametrize("backend", ["gl", "js"])
+def test_palette_composites_in_linear_light(page, serve_gallery, hier, backend):
+    doc = open_gallery(page, serve_gallery, hier, f"?composite={backend}")
+    want = {"gl": "webgl2", "js": "js"}[backend]
+    assert page.get_attribute("#dg-composite", "data-backend") == want
+    a, b = doc["arrangement"]["roots"][1]["entry"], doc["arrangement"]["roots"][4]["entry"]
+    byid = {e["id"]: e for e in doc["entries"]}
+    L = {k: media.read_linear(hier / byid[k]["media"]["linear"]["path"], 64, 50) for k in (a, b)}
+
+    drag(page, f".dg-row[data-level='0'] .dg-cell[data-entry='{a}']", ".dg-pslot[data-slot='0']")
+    drag(page, f".dg-row[data-level='0'] .dg-cell[data-entry='{b}']", ".dg-pslot[data-slot='1']")
+    page.wait_for_selector("#dg-composite[data-lights='2']", timeout=15000)
+    assert page.get_attribute(".dg-pslot[data-slot='0']", "data-entry") == a
+    assert page.get_attribute(".dg-pslot[data-slot='1']", "data-entry") == b
+
+    def check(expected_linear, exposure=1.0):
+        got = canvas_pixels(page, "#dg-composite")[:, :, :3].astype(int)
+        exp = media.tonemap(expected_linear, exposure).astype(int)
+        err = np.abs(got - exp)
+        assert err.max() <= 2 and err.mean() < 0.3, (err.max(), err.mean())
+        return exp
+
+    e0 = check(L[a] + L[b])
+    page.evaluate("dg.palette.set(0, {intensity: 2.5})")
+    e1 = check(2.5 * L[a] + L[b])
+    page.evaluate("dg.palette.set(1, {kelvin: 3000})")
+    e2 = check(2.5 * L[a] + kelvin_to_rgb(3000) * L[b])
+    page.evaluate("""() => { const x = document.getElementById('dg-exposure');
+                     x.value = '-1'; x.dispatchEvent(new Event('input')); }""")
+    e3 = check(2.5 * L[a] + kelvin_to_rgb(3000) * L[b], 0.5)
+    # each step changed the picture a lot, so matching is not an accident
+    for p, q in [(e0, e1), (e1, e2), (e2, e3)]:
+        assert np.abs(p - q).max() > 20
+    # the slider moves the light the other way too: remove one light
+    page.click(".dg-pslot[data-slot='0'] .dg-remove")
+    page.wait_for_selector("#dg-composite[data-lights='1']")
+    check(kelvin_to_rgb(3000) * L[b], 0.5)
+    assert not page.js_errors
+
+
+# --------------------------------------------------------------------------- map
+
+def test_map_pan_and_zoom(page, serve_gallery, mapg):
+    open_gallery(page, serve_gallery, mapg)
+    ids = topmost_thumbs(page)
+    t = f".dg-thumb[data-entry='{ids[0]}']"
+    before = page.locator(t).bounding_box()
+    # find an empty spot of the panel to grab
+    spot = page.evaluate("""() => {
+        const p = document.getElementById('dg-panel').getBoundingClientRect();
+        for (let y = p.top + 5; y < p.bottom; y += 7) for (let x = p.left + 5; x < p.right; x += 7) {
+            const e = document.elementFromPoint(x, y);
+            if (e && (e.id === 'dg-panel' || e.id === 'dg-world')) return [x, y];
+        }}""")
+    page.mouse.move(*spot)
+    page.mouse.down()
+    page.mouse.move(spot[0] + 60, spot[1] + 35, steps=5)
+    page.mouse.up()
+    after = page.locator(t).bounding_box()
+    assert after["x"] - before["x"] == pytest.approx(60, abs=0.6)
+    assert after["y"] - before["y"] == pytest.approx(35, abs=0.6)
+    # zoom in about a point: that point stays put, distances from it grow by the factor
+    s0 = float(page.get_attribute("#dg-world", "data-scale"))
+    cx, cy = spot[0] + 100, spot[1] + 50
+    page.mouse.move(cx, cy)
+    page.mouse.wheel(0, -300)
+    page.wait_for_function(f"() => Number(document.getElementById('dg-world').dataset.scale) > {s0}")
+    s1 = float(page.get_attribute("#dg-world", "data-scale"))
+    f = s1 / s0
+    assert f == pytest.approx(np.exp(300 * 0.0015), rel=1e-3)
+    zoomed = page.locator(t).bounding_box()
+    assert zoomed["width"] == pytest.approx(after["width"] * f, rel=1e-3)
+    assert zoomed["x"] - cx == pytest.approx((after["x"] - cx) * f, abs=0.6)
+    assert zoomed["y"] - cy == pytest.approx((after["y"] - cy) * f, abs=0.6)
+    page.mouse.wheel(0, 300)
+    page.wait_for_function(f"() => Number(document.getElementById('dg-world').dataset.scale) < {s1}")
+    assert float(page.get_attribute("#dg-world", "data-scale")) == pytest.approx(s0, rel=1e-6)
+    assert not page.js_errors
+
+
+def test_map_select_drag_hover_lines(page, serve_gallery, mapg):
+    open_gallery(page, serve_gallery, mapg)
+    ids = topmost_thumbs(page)
+    a, b = ids[0], ids[1]
+    page.click(f".dg-thumb[data-entry='{a}']")                   # full-size image comes up
+    assert page.get_attribute("#dg-preview", "data-entry") == a
+    assert page.get_attribute("#dg-preview img", "src").endswith(f"{a}.full.png")
+    drag(page, "#dg-preview img", ".dg-slot[data-slot='2']")      # … and goes into a slot
+    drag(page, f".dg-thumb[data-entry='{b}']", ".dg-slot[data-slot='13']")
+    assert page.get_attribute(".dg-slot[data-slot='2']", "data-entry") == a
+    assert page.get_attribute(".dg-slot[data-slot='13']", "data-entry") == b
+    hl = lambda sel: "dg-hl" in (page.get_attribute(sel, "class") or "")  # noqa: E731
+    page.hover(".dg-slot[data-slot='2']")                          # slot → thumbnail
+    assert hl(f".dg-thumb[data-entry='{a}']") and not hl(f".dg-thumb[data-entry='{b}']")
+    page.mouse.move(2, 2)
+    assert not hl(f".dg-thumb[data-entry='{a}']")
+    page.hover(f".dg-thumb[data-entry='{b}']")                     # thumbnail → slot
+    assert hl(".dg-slot[data-slot='13']") and not hl(".dg-slot[data-slot='2']")
+    page.mouse.move(2, 2)
+    assert not hl(".dg-slot[data-slot='13']")
+    # lines from slots to thumbnails, off by default
+    assert page.locator("#dg-lines line").count() == 0
+    page.check("#dg-lines-toggle")
+    lines = page.eval_on_selector_all("#dg-lines line", """ls => ls.map(l => [l.dataset.entry,
+        l.x2.baseVal.value, l.y2.baseVal.value])""")
+    root = page.locator("#dg-map").bounding_box()
+    assert sorted(x[0] for x in lines) == sorted([a, b])
+    for eid, x2, y2 in lines:
+        cx, cy = centre(page.locator(f".dg-thumb[data-entry='{eid}']").bounding_box())
+        assert x2 + root["x"] == pytest.approx(cx, abs=1) and y2 + root["y"] == pytest.approx(cy, abs=1)
+    page.uncheck("#dg-lines-toggle")
+    assert page.locator("#dg-lines line").count() == 0
+    assert not page.js_errors
+
+
+def test_popup_and_export(page, serve_gallery, mapg):
+    doc = open_gallery(page, serve_gallery, mapg)
+    entry = doc["entries"][7]
+    eid = entry["id"]
+    page.evaluate(f"dg.view.show('{eid}')")
+    page.click("#dg-preview .dg-info-btn")
+    page.wait_for_selector("#dg-popup .dg-detail-img")
+    assert page.get_attribute("#dg-popup", "data-entry") == eid
+    params = page.eval_on_selector_all("#dg-popup .dg-params tr", """rs => rs.map(r =>
+        [r.dataset.param, r.children[1].textContent])""")
+    assert [p[0] for p in params] == [d["name"] for d in doc["system"]["space"]]
+    for name, text in params:
+        v = entry["input"][name]
+        assert (float(text) == pytest.approx(v, rel=1e-4)) if isinstance(v, float) else text == v
+    details = page.eval_on_selector_all("#dg-popup .dg-details tr", """rs => rs.map(r =>
+        [r.dataset.detail, Number(r.children[1].textContent)])""")
+    assert dict(details) == pytest.approx(entry["detail"], rel=1e-4)
+    page.wait_for_function("() => document.querySelector('#dg-popup .dg-detail-img').naturalWidth > 0")
+    assert page.evaluate("document.querySelector('#dg-popup .dg-detail-img').naturalWidth") == 160
+    with page.expect_download() as dl:
+        page.click("#dg-popup .dg-dl")
+    rec = json.loads(open(dl.value.path()).read())
+    space = doc["system"]["space"]
+    expected = [d["options"].index(entry["input"][d["name"]]) if d["kind"] == "choice"
+                else entry["input"][d["name"]] for d in space]
+    assert rec["entry"] == eid and rec["vector"] == expected and rec["input"] == entry["input"]
+    page.keyboard.press("Escape")
+    assert page.locator("#dg-popup").count() == 0
+    assert not page.js_errors
+
+
+def test_animations_play_together(page, serve_gallery, mapg):
+    doc = open_gallery(page, serve_gallery, mapg)
+    byid = {e["id"]: e for e in doc["entries"]}
+    ids = topmost_thumbs(page)[:2]
+    for k, eid in enumerate(ids):
+        drag(page, f".dg-thumb[data-entry='{eid}']", f".dg-slot[data-slot='{k}']")
+    sel = [f"canvas.dg-anim[data-entry='{eid}']" for eid in ids]
+    for s in sel:
+        page.wait_for_selector(f"{s}[data-frame='0']")
+    frames = {eid: media.read_animation_frames(mapg / byid[eid]["media"]["animation"]["path"],
+                                               byid[eid]["media"]["animation"]) for eid in ids}
+
+    def shown(eid, s):
+        px = canvas_pixels(page, s)[:, :, :3]
+        hits = [i for i, f in enumerate(frames[eid]) if np.array_equal(f[:, :, :3], px)]
+        assert hits, "canvas shows no frame of its sprite sheet"
+        return hits, px
+
+    still = [shown(eid, s)[1] for eid, s in zip(ids, sel)]
+    page.click(".dg-slot[data-slot='1']")                        # plays all slots
+    page.wait_for_function(f"() => Number(document.querySelector(\"{sel[0]}\").dataset.frame) >= 3")
+    page.evaluate("dg.animator.stop()")
+    idx = [int(page.get_attribute(s, "data-frame")) for s in sel]
+    assert idx[0] == idx[1]                                      # one clock, same fps: in sync
+    for (eid, s), before, i in zip(zip(ids, sel), still, idx):
+        hits, px = shown(eid, s)
+        assert i in hits and not np.array_equal(px, before)
+    assert not page.js_errors
+
+
+# --------------------------------------------------------------------------- server in the page
+
+def test_page_cannot_read_outside(page, serve_gallery, tmp_path):
+    g = hierarchy_gallery(tmp_path / "g", branching=2, height=2, size=(16, 10))
+    (tmp_path / "secret.txt").write_text("top secret")
+    open_gallery(page, serve_gallery, g)
+    res = page.evaluate("""async () => {
+        const out = {};
+        for (const p of ['gallery/%2e%2e/secret.txt', 'gallery/..%2fsecret.txt',
+                         '%2e%2e/%2e%2e/etc/passwd', 'gallery/gallery.json']) {
+            const r = await fetch(p); out[p] = [r.status, (await r.text()).includes('top secret')];
+        }
+        return out; }""")
+    assert res.pop("gallery/gallery.json") == [200, False]
+    for p, (status, leaked) in res.items():
+        assert status in (403, 404) and not leaked, p
+
+
+def test_bad_gallery_says_what_is_wrong(page, serve_gallery, tmp_path):
+    (tmp_path / "gallery.json").write_text(json.dumps(
+        {"entries": [{"id": "a"}], "system": {}, "arrangement": {"kind": "grid"}}))
+    page.goto(serve_gallery(tmp_path))
+    page.wait_for_selector("body[data-ready='error']")
+    assert "arrangement.kind" in page.text_content("#dg-error")
