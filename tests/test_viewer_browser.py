@@ -5,10 +5,13 @@ temperature function (viewer._colour.kelvin_to_rgb) and tone curve (media.tonema
 """
 from __future__ import annotations
 
+import base64
+import io
 import json
 
 import numpy as np
 import pytest
+from PIL import Image
 
 from designgallery import media
 from designgallery.viewer._colour import kelvin_to_rgb
@@ -51,14 +54,15 @@ def drag(page, src, dst):
 
 
 def canvas_pixels(page, selector):
-    """RGBA uint8 pixels of a canvas (2-D or WebGL) as (h, w, 4)."""
-    data = page.evaluate("""(sel) => {
+    """RGBA uint8 pixels of a canvas (2-D or WebGL) as (h, w, 4), copied losslessly via PNG."""
+    url = page.evaluate("""(sel) => {
         const c = document.querySelector(sel);
         const o = document.createElement('canvas'); o.width = c.width; o.height = c.height;
-        const x = o.getContext('2d'); x.drawImage(c, 0, 0);
-        return {w: c.width, h: c.height, d: Array.from(x.getImageData(0, 0, c.width, c.height).data)};
+        o.getContext('2d').drawImage(c, 0, 0);
+        return o.toDataURL('image/png');
     }""", selector)
-    return np.array(data["d"], np.uint8).reshape(data["h"], data["w"], 4)
+    png = base64.b64decode(url.split(",", 1)[1])
+    return np.asarray(Image.open(io.BytesIO(png)).convert("RGBA"))
 
 
 def topmost_thumbs(page):
