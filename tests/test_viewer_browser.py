@@ -116,11 +116,11 @@ def test_trace_drawn(page, serve_gallery, hier):
     assert sorted(pts) == [["mean_nn", n], ["min_nn", n]]
 
 
-@pytest.mark.parametrize("backend", ["gl", "js"])
+@pytest.mark.parametrize("backend", ["gl", "js", "auto"])
 def test_palette_composites_in_linear_light(page, serve_gallery, hier, backend):
     doc = open_gallery(page, serve_gallery, hier, f"?composite={backend}")
-    want = {"gl": "webgl2", "js": "js"}[backend]
-    assert page.get_attribute("#dg-composite", "data-backend") == want
+    want = {"gl": ["webgl2"], "js": ["js"], "auto": ["webgl2", "js"]}[backend]
+    assert page.get_attribute("#dg-composite", "data-backend") in want
     a, b = doc["arrangement"]["roots"][1]["entry"], doc["arrangement"]["roots"][4]["entry"]
     byid = {e["id"]: e for e in doc["entries"]}
     L = {k: media.read_linear(hier / byid[k]["media"]["linear"]["path"], 64, 50) for k in (a, b)}
@@ -130,6 +130,11 @@ def test_palette_composites_in_linear_light(page, serve_gallery, hier, backend):
     page.wait_for_selector("#dg-composite[data-lights='2']", timeout=15000)
     assert page.get_attribute(".dg-pslot[data-slot='0']", "data-entry") == a
     assert page.get_attribute(".dg-pslot[data-slot='1']", "data-entry") == b
+    if backend == "auto":   # both were timed on the real lights; the faster one is shown
+        t = page.evaluate("dg.palette.timings")
+        assert set(t["ms"]) == {"webgl2", "js"} and t["chosen"] == min(t["ms"], key=t["ms"].get)
+        assert page.get_attribute("#dg-composite", "data-backend") == t["chosen"]
+        assert page.locator("#dg-composite").count() == 1
 
     def check(expected_linear, exposure=1.0):
         got = canvas_pixels(page, "#dg-composite")[:, :, :3].astype(int)

@@ -60,7 +60,7 @@ def _trace(n: int, rng) -> dict:
 
 
 def hierarchy_gallery(folder, *, branching: int = 8, height: int = 3, size=(64, 50),
-                      linear_size=None, linear_count: int | None = None, full: bool = True,
+                      linear_size=None, linear_levels=None, full: bool = True,
                       seed: int = 0, title: str = "Spotlights (synthetic)") -> Path:
     """Write a hierarchy gallery of ``sum(branching**j)`` spotlights; returns the folder.
 
@@ -70,8 +70,8 @@ def hierarchy_gallery(folder, *, branching: int = 8, height: int = 3, size=(64, 
         of the medium and full PNGs (thumbnails are half of it).
     linear_size : (width, height) or None
         of the linear-light images (default: ``size``).
-    linear_count : int or None
-        only the first ``linear_count`` entries (in tree order) get linear media (None: all).
+    linear_levels : set of int or None
+        only entries at these tree levels (0 = the top row) get linear media (None: all).
     full : bool
         also write full-size PNGs.
     """
@@ -81,7 +81,7 @@ def hierarchy_gallery(folder, *, branching: int = 8, height: int = 3, size=(64, 
     rng = np.random.default_rng(seed)
     w, h = size
     lw, lh = linear_size or size
-    entries, params = [], []
+    entries, params, levels = [], [], []
 
     def make(parent, level):
         nodes = []
@@ -99,6 +99,7 @@ def hierarchy_gallery(folder, *, branching: int = 8, height: int = 3, size=(64, 
                          kelvin=float(np.clip(parent["kelvin"] + rng.normal(0, 600), 2000, 10000)))
             idx = len(params)
             params.append(p)
+            levels.append(level)
             node = {"entry": idx, "children": []}
             nodes.append(node)
             if level + 1 < height:
@@ -117,7 +118,7 @@ def hierarchy_gallery(folder, *, branching: int = 8, height: int = 3, size=(64, 
         if full:
             rec["full"] = f"media/{eid}.full.png"
             media.write_png(md / f"{eid}.full.png", media.tonemap(img))
-        if linear_count is None or i < linear_count:
+        if linear_levels is None or levels[i] in linear_levels:
             lin = img if (lw, lh) == (w, h) else spotlight(lw, lh, p["cx"], p["cy"], p["z"],
                                                           p["cone"], colour)
             rec["linear"] = {"path": f"media/{eid}.full.f16.gz",

@@ -5,8 +5,9 @@
 //   GLCompositor: WebGL2; the float16 words go to a TEXTURE_2D_ARRAY as HALF_FLOAT, one
 //                 fragment pass sums the layers (texelFetch, no filtering) and tone-maps;
 //   JSCompositor: float32 loops over the decoded images and a 65536-entry tone-curve table.
-// benchmarks/viewer.py measures both; the page uses WebGL2 where it exists (?composite=js forces
-// the other).
+// Which is faster depends on the machine (software GL in headless Chromium: JS; a real GPU: GL),
+// so by default the palette times both on its first lights and keeps the faster ("auto");
+// ?composite=gl or ?composite=js forces one. benchmarks/viewer.py measures both.
 
 import { halfToFloat } from "./linear.js";
 
@@ -191,17 +192,34 @@ export class JSCompositor {
     this.ctx.putImageData(this.image, 0, 0);
   }
 
-  finish() {}
+  /** Read a pixel back so the composite is surely on the canvas (timing only). */
+  finish() {
+    this.ctx.getImageData(0, 0, 1, 1);
+  }
 }
 
-/** A compositor on a fresh canvas: kind "gl" (falls back to "js" without WebGL2) or "js". */
-export function makeCompositor(kind = "gl") {
-  const canvas = document.createElement("canvas");
-  canvas.id = "dg-composite";
+/** Compositors to choose from: kind "gl" (JS where WebGL2 is missing), "js", or "auto" (both). */
+export function makeCompositors(kind = "auto") {
+  const out = [];
   if (kind !== "js") {
-    try { return new GLCompositor(canvas); } catch (e) { console.warn(`palette: ${e.message}; using JS`); }
+    try { out.push(new GLCompositor(document.createElement("canvas"))); } catch (e) {
+      console.warn(`palette: ${e.message}; using the JS compositor`);
+    }
   }
-  const c2 = document.createElement("canvas");
-  c2.id = "dg-composite";
-  return new JSCompositor(c2);
+  if (kind !== "gl" || !out.length) out.push(new JSCompositor(document.createElement("canvas")));
+  return out;
+}
+
+/** Time `reps` finished frames of each compositor on the same input; fastest first. */
+export function race(comps, lights, weights, exposure, reps = 3) {
+  const ms = comps.map((c) => {
+    c.setLights(lights);
+    c.render(weights, exposure);                   // warm-up: upload, decode, JIT
+    c.finish();
+    const t0 = performance.now();
+    for (let r = 0; r < reps; r++) { c.render(weights, exposure); c.finish(); }
+    return (performance.now() - t0) / reps;
+  });
+  const order = comps.map((c, i) => i).sort((a, b) => ms[a] - ms[b]);
+  return { best: comps[order[0]], ms: Object.fromEntries(comps.map((c, i) => [c.kind, ms[i]])) };
 }

@@ -83,7 +83,7 @@ async function start() {
   const onLarge = (id) => large(gallery, id);
   const onPopup = (id) => popup(gallery, id);
   const palette = gallery.system.palette
-    ? new Palette(gallery, { onChoose, kind: params.get("composite") || "gl" }) : null;
+    ? new Palette(gallery, { onChoose, kind: params.get("composite") || "auto" }) : null;
   dg.palette = palette;
   dg.animator = new Animator();
   const View = gallery.arrangement.kind === "hierarchy" ? HierarchyView : MapView;

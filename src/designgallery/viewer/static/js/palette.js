@@ -2,20 +2,20 @@
 // with an intensity and a colour temperature; the composite is shown full-size and updates live.
 
 import { kelvinToRgb, T_NEUTRAL } from "./colour.js";
-import { makeCompositor, MAX_LIGHTS } from "./composite.js";
+import { makeCompositors, MAX_LIGHTS, race } from "./composite.js";
 import { loadLinear } from "./linear.js";
 import { dropTarget, el, fmt, picture } from "./util.js";
 
 export class Palette {
-  constructor(gallery, { onChoose = () => {}, kind = "gl" } = {}) {
+  constructor(gallery, { onChoose = () => {}, kind = "auto" } = {}) {
     this.gallery = gallery;
     this.byId = gallery.byId;
     this.onChoose = onChoose;
-    this.comp = makeCompositor(kind);
-    this.canvas = this.comp.canvas;
-    this.canvas.dataset.lights = "0";
-    this.canvas.dataset.frame = "0";
-    this.canvas.dataset.backend = this.comp.kind;
+    this.candidates = makeCompositors(kind);
+    this.raced = this.candidates.length > 1 ? 0 : Infinity;   // lights count of the last race
+    this.timings = null;
+    this.frame = el("div", { class: "dg-composite-frame" });
+    this._use(this.candidates[0]);
     this.exposure = 1;
     this.slots = Array.from({ length: MAX_LIGHTS }, () => null);
     this.frames = 0;
@@ -31,11 +31,24 @@ export class Palette {
     this.slotEls = this.slots.map((_, i) => this._slot(i));
     this.root = el("section", { id: "dg-palette" },
       el("div", { class: "dg-composite-wrap" },
-        el("div", { class: "dg-composite-frame" }, this.canvas),
+        this.frame,
         el("label", { class: "dg-quiet" }, "exposure ", expo, " ", expoOut)),
       el("div", { class: "dg-pslots" }, el("div", { class: "dg-caption dg-quiet",
         text: "palette: drag images here" }), ...this.slotEls));
     this.render();
+  }
+
+  _use(comp) {
+    if (this.comp === comp) return;
+    if (this.canvas) this.canvas.removeAttribute("id");
+    this.comp = comp;
+    this.canvas = comp.canvas;
+    this.canvas.id = "dg-composite";
+    this.canvas.dataset.backend = comp.kind;
+    this.canvas.dataset.lights = String(this._key ? this._key.length : 0);
+    this.canvas.dataset.frame = String(this.frames || 0);
+    this.frame.replaceChildren(this.canvas);
+    this._key = null;
   }
 
   accepts(id) {
@@ -135,6 +148,14 @@ export class Palette {
 
   render() {
     const { lights, weights } = this._inputs();
+    // choose the faster back end by measuring both on the real lights: at the first light and
+    // again once there are four (cost grows with the number of lights for both)
+    if (lights.length && (this.raced === 0 || (this.raced < 4 && lights.length >= 4))) {
+      const { best, ms } = race(this.candidates, lights, weights, this.exposure);
+      this.raced = lights.length;
+      this.timings = { lights: lights.length, ms, chosen: best.kind };
+      this._use(best);
+    }
     const key = lights.map((l) => l.half);
     if (!this._key || key.length !== this._key.length || key.some((h, k) => h !== this._key[k])) {
       this.comp.setLights(lights);
