@@ -162,31 +162,47 @@ export class JSCompositor {
   }
 
   render(weights, exposure) {
-    if (!this.lights.length) {
+    const Ls = this.lights;
+    if (!Ls.length) {
       this.ctx.fillStyle = "#000";
       this.ctx.fillRect(0, 0, this.canvas.width, this.canvas.height);
       return;
     }
-    const acc = this.acc, n = acc.length;
-    for (let k = 0; k < this.lights.length; k++) {
-      const L = this.lights[k];
-      const r = weights[3 * k] * exposure, g = weights[3 * k + 1] * exposure,
-        b = weights[3 * k + 2] * exposure;
-      if (k === 0) {
+    // Lights in groups of four (missing ones are a zero image with weight 0): the first groups
+    // sum into `acc`, the last adds its four and tone-maps straight into the 8-bit pixels, so
+    // 8 lights cost two passes over memory instead of nine.
+    const acc = this.acc, n = acc.length, groups = Math.ceil(Ls.length / 4);
+    if (!this.zero || this.zero.length !== n) this.zero = new Float32Array(n);
+    const tone = toneTable(), out = this.image.data, N = TONE_N;
+    for (let g = 0; g < groups; g++) {
+      const L = [0, 1, 2, 3].map((j) => Ls[4 * g + j] || this.zero);
+      const w = new Float32Array(12);
+      for (let j = 0; j < 4; j++) {
+        if (!Ls[4 * g + j]) continue;
+        for (let c = 0; c < 3; c++) w[3 * j + c] = weights[3 * (4 * g + j) + c] * exposure;
+      }
+      const [A, B, C, D] = L;
+      const ar = w[0], ag = w[1], ab = w[2], br = w[3], bg = w[4], bb = w[5];
+      const cr = w[6], cg = w[7], cb = w[8], dr = w[9], dg = w[10], db = w[11];
+      if (g < groups - 1) {
+        const keep = g > 0 ? 1 : 0;
         for (let i = 0; i < n; i += 3) {
-          acc[i] = L[i] * r; acc[i + 1] = L[i + 1] * g; acc[i + 2] = L[i + 2] * b;
+          const i1 = i + 1, i2 = i + 2;
+          acc[i] = keep * acc[i] + A[i] * ar + B[i] * br + C[i] * cr + D[i] * dr;
+          acc[i1] = keep * acc[i1] + A[i1] * ag + B[i1] * bg + C[i1] * cg + D[i1] * dg;
+          acc[i2] = keep * acc[i2] + A[i2] * ab + B[i2] * bb + C[i2] * cb + D[i2] * db;
         }
       } else {
-        for (let i = 0; i < n; i += 3) {
-          acc[i] += L[i] * r; acc[i + 1] += L[i + 1] * g; acc[i + 2] += L[i + 2] * b;
+        const P = g > 0 ? acc : this.zero;
+        for (let i = 0, q = 0; i < n; i += 3, q += 4) {
+          const i1 = i + 1, i2 = i + 2;
+          const r = P[i] + A[i] * ar + B[i] * br + C[i] * cr + D[i] * dr;
+          const gg = P[i1] + A[i1] * ag + B[i1] * bg + C[i1] * cg + D[i1] * dg;
+          const b = P[i2] + A[i2] * ab + B[i2] * bb + C[i2] * cb + D[i2] * db;
+          out[q] = tone[r >= 1 ? N : r > 0 ? (r * N + 0.5) | 0 : 0];
+          out[q + 1] = tone[gg >= 1 ? N : gg > 0 ? (gg * N + 0.5) | 0 : 0];
+          out[q + 2] = tone[b >= 1 ? N : b > 0 ? (b * N + 0.5) | 0 : 0];
         }
-      }
-    }
-    const tone = toneTable(), out = this.image.data;
-    for (let i = 0, q = 0; i < n; i += 3, q += 4) {
-      for (let c = 0; c < 3; c++) {
-        const v = acc[i + c];
-        out[q + c] = tone[v >= 1 ? TONE_N : v > 0 ? (v * TONE_N + 0.5) | 0 : 0];
       }
     }
     this.ctx.putImageData(this.image, 0, 0);
