@@ -42,7 +42,10 @@ FRAME_LOOP = """async ([n]) => {
   p.render(); p.comp.finish();                    // warm-up (texture upload, JIT, decode)
   const t0 = performance.now();
   for (let f = 0; f < n; f++) {
-    p.slots.forEach((s, k) => { s.intensity = 0.5 + ((f + k) % 7) / 7; s.kelvin = 2000 + 1000 * ((f + 3 * k) % 9); });
+    p.slots.forEach((s, k) => {
+      s.intensity = 0.5 + ((f + k) % 7) / 7;
+      s.kelvin = 2000 + 1000 * ((f + 3 * k) % 9);
+    });
     p.render();
     p.comp.finish();
   }

@@ -171,7 +171,8 @@ def test_map_pan_and_zoom(page, serve_gallery, mapg):
     # find an empty spot of the panel to grab
     spot = page.evaluate("""() => {
         const p = document.getElementById('dg-panel').getBoundingClientRect();
-        for (let y = p.top + 5; y < p.bottom; y += 7) for (let x = p.left + 5; x < p.right; x += 7) {
+        for (let y = p.top + 5; y < p.bottom; y += 7)
+          for (let x = p.left + 5; x < p.right; x += 7) {
             const e = document.elementFromPoint(x, y);
             if (e && (e.id === 'dg-panel' || e.id === 'dg-world')) return [x, y];
         }}""")
@@ -187,7 +188,8 @@ def test_map_pan_and_zoom(page, serve_gallery, mapg):
     cx, cy = spot[0] + 100, spot[1] + 50
     page.mouse.move(cx, cy)
     page.mouse.wheel(0, -300)
-    page.wait_for_function(f"() => Number(document.getElementById('dg-world').dataset.scale) > {s0}")
+    scale = "() => Number(document.getElementById('dg-world').dataset.scale)"
+    page.wait_for_function(f"{scale} > {s0}")
     s1 = float(page.get_attribute("#dg-world", "data-scale"))
     f = s1 / s0
     assert f == pytest.approx(np.exp(300 * 0.0015), rel=1e-3)
@@ -196,7 +198,7 @@ def test_map_pan_and_zoom(page, serve_gallery, mapg):
     assert zoomed["x"] - cx == pytest.approx((after["x"] - cx) * f, abs=0.6)
     assert zoomed["y"] - cy == pytest.approx((after["y"] - cy) * f, abs=0.6)
     page.mouse.wheel(0, 300)
-    page.wait_for_function(f"() => Number(document.getElementById('dg-world').dataset.scale) < {s1}")
+    page.wait_for_function(f"{scale} < {s1}")
     assert float(page.get_attribute("#dg-world", "data-scale")) == pytest.approx(s0, rel=1e-6)
     assert not page.js_errors
 
@@ -230,7 +232,8 @@ def test_map_select_drag_hover_lines(page, serve_gallery, mapg):
     assert sorted(x[0] for x in lines) == sorted([a, b])
     for eid, x2, y2 in lines:
         cx, cy = centre(page.locator(f".dg-thumb[data-entry='{eid}']").bounding_box())
-        assert x2 + root["x"] == pytest.approx(cx, abs=1) and y2 + root["y"] == pytest.approx(cy, abs=1)
+        assert x2 + root["x"] == pytest.approx(cx, abs=1)
+        assert y2 + root["y"] == pytest.approx(cy, abs=1)
     page.uncheck("#dg-lines-toggle")
     assert page.locator("#dg-lines line").count() == 0
     assert not page.js_errors
@@ -253,7 +256,8 @@ def test_popup_and_export(page, serve_gallery, mapg):
     details = page.eval_on_selector_all("#dg-popup .dg-details tr", """rs => rs.map(r =>
         [r.dataset.detail, Number(r.children[1].textContent)])""")
     assert dict(details) == pytest.approx(entry["detail"], rel=1e-4)
-    page.wait_for_function("() => document.querySelector('#dg-popup .dg-detail-img').naturalWidth > 0")
+    page.wait_for_function(
+        "() => document.querySelector('#dg-popup .dg-detail-img').naturalWidth > 0")
     assert page.evaluate("document.querySelector('#dg-popup .dg-detail-img').naturalWidth") == 160
     with page.expect_download() as dl:
         page.click("#dg-popup .dg-dl")

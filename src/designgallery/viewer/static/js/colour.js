@@ -1,5 +1,6 @@
-// Colour temperature → linear-RGB multipliers; the same function as designgallery/viewer/_colour.py.
-// Kim et al. (2002) cubic fit of the Planckian locus (1667–25000 K) → XYZ (Y = 1) → linear sRGB,
+// Colour temperature → linear-RGB multipliers; the same function as
+// designgallery/viewer/_colour.py. Kim et al. (2002) cubic fit of the Planckian locus
+// (1667–25000 K) → XYZ (Y = 1) → linear sRGB,
 // divided by the value at 6500 K (neutral), clipped at 0, scaled to unit Rec. 709 luminance.
 
 export const T_MIN = 1667, T_MAX = 25000, T_NEUTRAL = 6500;

@@ -25,13 +25,16 @@ function check(doc) {
   }
   const byId = new Map();
   doc.entries.forEach((e, i) => {
-    if (!e || typeof e.id !== "string") throw new Error(`${where}: entries[${i}] has no string "id"`);
+    if (!e || typeof e.id !== "string") {
+      throw new Error(`${where}: entries[${i}] has no string "id"`);
+    }
     if (byId.has(e.id)) throw new Error(`${where}: entries[${i}]: duplicate id "${e.id}"`);
     byId.set(e.id, e);
   });
   const walk = (nodes, path) => nodes.forEach((n, i) => {
     if (!byId.has(n.entry)) {
-      throw new Error(`${where}: arrangement.roots${path}[${i}].entry "${n.entry}" is not an entry id`);
+      throw new Error(`${where}: arrangement.roots${path}[${i}].entry "${n.entry}" ` +
+        "is not an entry id");
     }
     n.children = n.children || [];
     walk(n.children, `${path}[${i}].children`);
@@ -50,7 +53,8 @@ function header(gallery) {
   document.title = `${gallery.title || "Design Gallery"} — designgallery`;
   document.getElementById("dg-title").textContent = gallery.title || "Design Gallery";
   document.getElementById("dg-count").textContent =
-    `${gallery.entries.length} entries · ${gallery.system.name || "?"} · ${gallery.arrangement.kind}`;
+    `${gallery.entries.length} entries · ${gallery.system.name || "?"} · ` +
+    gallery.arrangement.kind;
   drawTrace(document.getElementById("dg-trace"), gallery.trace);
   const chosen = document.getElementById("dg-chosen");
   const buttons = ["dg-info", "dg-download", "dg-copy"].map((b) => document.getElementById(b));

@@ -49,7 +49,8 @@ export class MapView {
     const coords = this.gallery.arrangement.coords;
     const ids = this.gallery.entries.map((e) => e.id).filter((id) => coords[id]);
     const xs = ids.map((id) => coords[id][0]), ys = ids.map((id) => coords[id][1]);
-    const [x0, x1] = [Math.min(...xs), Math.max(...xs)], [y0, y1] = [Math.min(...ys), Math.max(...ys)];
+    const x0 = Math.min(...xs), x1 = Math.max(...xs);
+    const y0 = Math.min(...ys), y1 = Math.max(...ys);
     const W = this.panel.clientWidth || 800, H = this.panel.clientHeight || 500, m = 50;
     const k = Math.min((W - 2 * m) / (x1 - x0 || 1), (H - 2 * m) / (y1 - y0 || 1));
     const ox = (W - k * (x1 - x0)) / 2, oy = (H - k * (y1 - y0)) / 2;

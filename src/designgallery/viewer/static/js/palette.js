@@ -64,7 +64,8 @@ export class Palette {
     const iOut = el("output", { class: "dg-val", text: "1.00" });
     const kOut = el("output", { class: "dg-val", text: `${T_NEUTRAL} K` });
     const pic = el("div", { class: "dg-pslot-pic" });
-    const remove = el("button", { type: "button", class: "dg-remove", title: "remove", text: "×" });
+    const remove = el("button", { type: "button", class: "dg-remove", title: "remove",
+      text: "×" });
     const slot = el("div", { class: "dg-pslot", dataset: { slot: String(i) } },
       pic,
       el("div", { class: "dg-pslot-ctl" },
@@ -131,8 +132,11 @@ export class Palette {
   /** Set a slot's intensity and/or temperature as its sliders would. */
   set(i, { intensity, kelvin } = {}) {
     const c = this.slotEls[i]._controls;
-    if (intensity !== undefined) { c.intensity.value = String(intensity); c.intensity.dispatchEvent(new Event("input")); }
-    if (kelvin !== undefined) { c.kelvin.value = String(kelvin); c.kelvin.dispatchEvent(new Event("input")); }
+    for (const [input, v] of [[c.intensity, intensity], [c.kelvin, kelvin]]) {
+      if (v === undefined) continue;
+      input.value = String(v);
+      input.dispatchEvent(new Event("input"));
+    }
   }
 
   /** The ready slots as compositor input: lights and RGB weights (intensity × temperature). */

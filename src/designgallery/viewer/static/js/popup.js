@@ -54,7 +54,11 @@ export async function copy(gallery, id) {
 }
 
 function closeOnEscape(box) {
-  const key = (e) => { if (e.key === "Escape") { box.remove(); window.removeEventListener("keydown", key); } };
+  const key = (e) => {
+    if (e.key !== "Escape") return;
+    box.remove();
+    window.removeEventListener("keydown", key);
+  };
   window.addEventListener("keydown", key);
 }
 
