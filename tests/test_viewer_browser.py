@@ -325,3 +325,20 @@ def test_bad_gallery_says_what_is_wrong(page, serve_gallery, tmp_path):
     page.goto(serve_gallery(tmp_path))
     page.wait_for_selector("body[data-ready='error']")
     assert "arrangement.kind" in page.text_content("#dg-error")
+
+
+def test_js_colour_and_half_floats_match_python(page, serve_gallery, hier):
+    """The page's temperature function and float16 decoder are the documented ones."""
+    open_gallery(page, serve_gallery, hier)
+    ts = [1000, 1667, 2000, 2222, 2500, 3000, 4000, 4001, 5000, 6500, 9000, 12000, 30000]
+    got = page.evaluate("""async (ts) => {
+        const m = await import('/js/colour.js');
+        return ts.map(t => m.kelvinToRgb(t)); }""", ts)
+    for t, g in zip(ts, got):
+        assert g == pytest.approx(kelvin_to_rgb(t), rel=1e-9, abs=1e-12), t
+    words = np.arange(0, 65536, 7, dtype=np.uint16)
+    words = words[np.isfinite(words.view(np.float16))]
+    js = page.evaluate("""async (w) => {
+        const m = await import('/js/linear.js');
+        return Array.from(m.halfToFloat(Uint16Array.from(w))); }""", words.tolist())
+    assert np.array_equal(np.array(js, np.float32), words.view(np.float16).astype(np.float32))
