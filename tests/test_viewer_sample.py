@@ -7,6 +7,7 @@ import numpy as np
 import pytest
 
 from designgallery import media
+from designgallery.gallery import read_gallery
 from designgallery.viewer._colour import kelvin_to_rgb
 from designgallery.viewer._sample import hierarchy_gallery, map_gallery, spotlight
 
@@ -54,6 +55,7 @@ def test_spotlight_is_inverse_square_cosine_cubed():
 def test_hierarchy_gallery_is_complete_tree(tmp_path):
     g = hierarchy_gallery(tmp_path / "g", branching=3, height=3, size=(16, 10),
                           linear_levels={0})
+    assert len(read_gallery(g)) == 3 + 9 + 27            # the format's validator accepts it
     doc = json.loads((g / "gallery.json").read_text())
     assert len(doc["entries"]) == 3 + 9 + 27
     seen = []
@@ -81,6 +83,7 @@ def test_hierarchy_gallery_is_complete_tree(tmp_path):
 
 def test_map_gallery_media(tmp_path):
     g = map_gallery(tmp_path / "m", n=5, frames=6)
+    assert len(read_gallery(g)) == 5
     doc = json.loads((g / "gallery.json").read_text())
     assert set(doc["arrangement"]["coords"]) == {e["id"] for e in doc["entries"]}
     for e in doc["entries"]:

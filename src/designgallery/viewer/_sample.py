@@ -1,8 +1,8 @@
 """Synthetic gallery folders for the viewer's tests, benchmark and screenshots.
 
-They are written directly in the format of docs/gallery-format.md with
-:mod:`designgallery.media`, so the viewer is tested without the dispersion or arrangement
-code. Pictures are analytic, so what the browser shows can be predicted in Python:
+Media are written with :mod:`designgallery.media` and gallery.json with
+:meth:`designgallery.gallery.Gallery.write` (which validates), without the dispersion or
+arrangement code. Pictures are analytic, so what the browser shows can be predicted in Python:
 
 - :func:`hierarchy_gallery`: ``sum(w**j, j=1..h)`` spotlights on a floor plane (the light
   design system of the paper's §2), arranged as a complete w-ary tree whose children sit
@@ -13,7 +13,6 @@ code. Pictures are analytic, so what the browser shows can be predicted in Pytho
 """
 from __future__ import annotations
 
-import json
 from pathlib import Path
 
 import numpy as np
@@ -49,7 +48,10 @@ def spotlight(width: int, height: int, cx: float, cy: float, z: float, cone: flo
 
 
 def _write_json(folder: Path, doc: dict) -> None:
-    (folder / "gallery.json").write_text(json.dumps(doc, indent=1))
+    """Write through the format's own writer (it validates), as any producer should."""
+    from ..gallery import Gallery
+    Gallery.write(folder, **{k: doc[k] for k in ("title", "system", "entries", "arrangement",
+                                                 "trace", "provenance")})
 
 
 def _trace(n: int, rng) -> dict:
@@ -136,7 +138,7 @@ def hierarchy_gallery(folder, *, branching: int = 8, height: int = 3, size=(64, 
                    "space": [{"name": "cx", "kind": "real", "low": 0, "high": 1.28, "log": False},
                              {"name": "cy", "kind": "real", "low": 0, "high": 1, "log": False},
                              {"name": "z", "kind": "real", "low": 0.2, "high": 0.8, "log": False},
-                             {"name": "cone", "kind": "real", "low": 0.2, "high": 1.1,
+                             {"name": "cone", "kind": "real", "low": 0.4, "high": 1.2,
                               "log": False},
                              {"name": "kelvin", "kind": "real", "low": 2000, "high": 10000,
                               "log": False}],
