@@ -266,6 +266,8 @@ def test_popup_and_export(page, serve_gallery, mapg):
     expected = [d["options"].index(entry["input"][d["name"]]) if d["kind"] == "choice"
                 else entry["input"][d["name"]] for d in space]
     assert rec["entry"] == eid and rec["vector"] == expected and rec["input"] == entry["input"]
+    page.click("#dg-popup .dg-cp")                       # clipboard (or its fallback) works
+    page.wait_for_selector("#dg-popup .dg-cp:text('copied')")
     page.keyboard.press("Escape")
     assert page.locator("#dg-popup").count() == 0
     assert not page.js_errors
