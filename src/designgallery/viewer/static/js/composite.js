@@ -3,7 +3,8 @@
 //   display = sRGB(clip(exposure · Σ_k w_k ⊙ L_k, 0, 1))          (8-bit, as media.tonemap)
 // Two interchangeable back ends with one API, setLights(lights) and render(weights, exposure):
 //   GLCompositor: WebGL2; the float16 words go to a TEXTURE_2D_ARRAY as HALF_FLOAT, one
-//                 fragment pass sums the layers (texelFetch, no filtering) and tone-maps;
+//                 fragment pass sums the layers (texelFetch, no filtering; a program per
+//                 light count) and tone-maps;
 //   JSCompositor: float32 loops over the decoded images and a 65536-entry tone-curve table.
 // Which is faster depends on the machine (software GL in headless Chromium: JS; a real GPU: GL),
 // so by default the palette times both on its first lights and keeps the faster ("auto");
@@ -23,11 +24,17 @@ void main() {
   gl_Position = vec4(p * 2.0 - 1.0, 0.0, 1.0);
 }`;
 
-const FS = `#version 300 es
+// One fragment program per light count n, the sum written out (unrolled): SwiftShader runs the
+// unrolled form about twice as fast as a loop with a uniform bound.
+function fragmentShader(n) {
+  let sum = "";
+  for (let i = 0; i < n; i++) {
+    sum += `  s += u_w[${i}] * texelFetch(u_lights, ivec3(p, ${i}), 0).rgb;\n`;
+  }
+  return `#version 300 es
 precision highp float;
 precision highp sampler2DArray;
 uniform sampler2DArray u_lights;
-uniform int u_n;
 uniform int u_height;
 uniform vec3 u_w[${MAX_LIGHTS}];
 uniform float u_exposure;
@@ -37,13 +44,10 @@ void main() {
   ivec2 p = ivec2(gl_FragCoord.xy);
   p.y = u_height - 1 - p.y;                    // image rows run top to bottom
   vec3 s = vec3(0.0);
-  for (int i = 0; i < ${MAX_LIGHTS}; i++) {
-    if (i >= u_n) break;
-    s += u_w[i] * texelFetch(u_lights, ivec3(p, i), 0).rgb;
-  }
-  vec3 c = clamp(s * u_exposure, 0.0, 1.0);
+${sum}  vec3 c = clamp(s * u_exposure, 0.0, 1.0);
   o = vec4(srgb(c.r), srgb(c.g), srgb(c.b), 1.0);
 }`;
+}
 
 export class GLCompositor {
   constructor(canvas) {
@@ -55,27 +59,43 @@ export class GLCompositor {
     this.kind = "webgl2";
     this.canvas = canvas;
     this.gl = gl;
-    const compile = (type, src) => {
-      const s = gl.createShader(type);
-      gl.shaderSource(s, src);
-      gl.compileShader(s);
-      if (!gl.getShaderParameter(s, gl.COMPILE_STATUS)) throw new Error(gl.getShaderInfoLog(s));
-      return s;
-    };
-    const prog = gl.createProgram();
-    gl.attachShader(prog, compile(gl.VERTEX_SHADER, VS));
-    gl.attachShader(prog, compile(gl.FRAGMENT_SHADER, FS));
-    gl.linkProgram(prog);
-    if (!gl.getProgramParameter(prog, gl.LINK_STATUS)) throw new Error(gl.getProgramInfoLog(prog));
-    gl.useProgram(prog);
-    this.u = Object.fromEntries(["u_lights", "u_n", "u_height", "u_w", "u_exposure"]
-      .map((k) => [k, gl.getUniformLocation(prog, k)]));
-    gl.uniform1i(this.u.u_lights, 0);
+    this.programs = new Map();
     this.vao = gl.createVertexArray();
     gl.bindVertexArray(this.vao);
+    this.program(1);
     this.tex = null;
     this.n = 0;
     this.layers = [];
+  }
+
+  /** The program for n lights (compiled on first use), made current. */
+  program(n) {
+    const gl = this.gl;
+    if (!this.programs.has(n)) {
+      const compile = (type, src) => {
+        const sh = gl.createShader(type);
+        gl.shaderSource(sh, src);
+        gl.compileShader(sh);
+        if (!gl.getShaderParameter(sh, gl.COMPILE_STATUS)) throw new Error(gl.getShaderInfoLog(sh));
+        return sh;
+      };
+      const prog = gl.createProgram();
+      gl.attachShader(prog, compile(gl.VERTEX_SHADER, VS));
+      gl.attachShader(prog, compile(gl.FRAGMENT_SHADER, fragmentShader(n)));
+      gl.linkProgram(prog);
+      if (!gl.getProgramParameter(prog, gl.LINK_STATUS)) {
+        throw new Error(gl.getProgramInfoLog(prog));
+      }
+      const u = Object.fromEntries(["u_lights", "u_height", "u_w", "u_exposure"]
+        .map((k) => [k, gl.getUniformLocation(prog, k)]));
+      gl.useProgram(prog);
+      gl.uniform1i(u.u_lights, 0);
+      this.programs.set(n, { prog, u });
+    }
+    const pr = this.programs.get(n);
+    gl.useProgram(pr.prog);
+    this.u = pr.u;
+    return pr;
   }
 
   setLights(lights) {
@@ -97,7 +117,6 @@ export class GLCompositor {
       this.canvas.width = w;
       this.canvas.height = h;
       gl.viewport(0, 0, w, h);
-      gl.uniform1i(this.u.u_height, h);
     }
     gl.pixelStorei(gl.UNPACK_ALIGNMENT, 1);
     lights.forEach((L, i) => {
@@ -111,10 +130,11 @@ export class GLCompositor {
     const gl = this.gl;
     const w = new Float32Array(MAX_LIGHTS * 3);
     w.set(weights.subarray(0, this.n * 3));
-    gl.uniform3fv(this.u.u_w, w);
-    gl.uniform1i(this.u.u_n, this.n);
-    gl.uniform1f(this.u.u_exposure, exposure);
     if (!this.n) { gl.clearColor(0, 0, 0, 1); gl.clear(gl.COLOR_BUFFER_BIT); return; }
+    this.program(this.n);
+    gl.uniform3fv(this.u.u_w, w);
+    gl.uniform1i(this.u.u_height, this.canvas.height);
+    gl.uniform1f(this.u.u_exposure, exposure);
     gl.drawArrays(gl.TRIANGLES, 0, 3);
   }
 
