@@ -132,7 +132,13 @@ def test_not_a_gallery(tmp_path):
 
 def test_shutdown_frees_port(served):
     srv, _ = served
+    kept = http.client.HTTPConnection("127.0.0.1", srv.port, timeout=5)
+    kept.request("GET", "/gallery/gallery.json")
+    assert kept.getresponse().read()                      # a kept-alive connection …
     srv.shutdown()
+    with pytest.raises((OSError, http.client.HTTPException)):
+        kept.request("GET", "/gallery/gallery.json")      # … is closed by shutdown too
+        kept.getresponse()
     with pytest.raises(OSError):
         c = http.client.HTTPConnection("127.0.0.1", srv.port, timeout=2)
         c.request("GET", "/")

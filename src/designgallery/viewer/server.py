@@ -14,6 +14,7 @@ hands it the gallery.
 from __future__ import annotations
 
 import os
+import socket
 import sys
 import threading
 import webbrowser
@@ -170,6 +171,31 @@ class _Server(ThreadingHTTPServer):
     daemon_threads = True
     allow_reuse_address = True
 
+    def __init__(self, *a, **kw):
+        self.open_connections: set = set()
+        self._lock = threading.Lock()
+        super().__init__(*a, **kw)
+
+    def process_request(self, request, client_address):
+        with self._lock:
+            self.open_connections.add(request)
+        super().process_request(request, client_address)
+
+    def shutdown_request(self, request):
+        with self._lock:
+            self.open_connections.discard(request)
+        super().shutdown_request(request)
+
+    def close_connections(self):
+        """End kept-alive connections too, so a stopped server serves nothing more."""
+        with self._lock:
+            conns = list(self.open_connections)
+        for c in conns:
+            try:
+                c.shutdown(socket.SHUT_RDWR)
+            except OSError:
+                pass
+
 
 @dataclass
 class ViewerServer:
@@ -193,6 +219,7 @@ class ViewerServer:
             self._httpd.shutdown()
             self._thread.join(5)
         self._httpd.server_close()
+        self._httpd.close_connections()
 
     def __enter__(self):
         return self
