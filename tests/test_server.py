@@ -5,6 +5,7 @@ import gzip
 import http.client
 import json
 import os
+import signal
 import subprocess
 import sys
 import threading
@@ -170,6 +171,8 @@ def test_serve_subprocess_prints_url_first_line(tmp_path):
         c = http.client.HTTPConnection("127.0.0.1", port, timeout=10)
         c.request("GET", "/gallery/gallery.json")
         assert json.loads(c.getresponse().read()) == {"title": "x"}
+        p.send_signal(signal.SIGINT)                     # Ctrl-C stops it cleanly
+        assert p.wait(10) == 0
     finally:
         p.terminate()
         p.wait(10)
