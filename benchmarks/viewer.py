@@ -140,8 +140,8 @@ def screenshots(out: Path) -> None:
             const p = dg.palette;
             await p.put(r[1].entry, 0); await p.put(r[3].children[2].entry, 1);
             await p.put(r[6].entry, 2);
-            p.set(0, {intensity: 1.4, kelvin: 3200}); p.set(1, {kelvin: 9000});
-            p.set(2, {intensity: 0.8, kelvin: 5200});
+            p.set(0, {intensity: 0.9, kelvin: 3000}); p.set(1, {intensity: 0.7, kelvin: 9500});
+            p.set(2, {intensity: 0.5, kelvin: 5200});
         }""")
         pg.wait_for_timeout(300)
         pg.screenshot(path=str(out / "hierarchy.png"))

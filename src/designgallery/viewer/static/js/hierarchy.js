@@ -12,7 +12,6 @@ export class HierarchyView {
     this.onLarge = onLarge;
     const arr = gallery.arrangement;
     this.height = Math.max(1, arr.height || depth(arr.roots));
-    this.branching = arr.branching || Math.max(...arr.roots.map(() => arr.roots.length));
     this.rows = Array.from({ length: this.height }, (_, level) =>
       el("div", { class: "dg-row", dataset: { level: String(level) } }));
     this.path = [];                                      // chosen node per level

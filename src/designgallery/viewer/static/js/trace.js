@@ -20,8 +20,8 @@ export function drawTrace(svg, trace) {
     const pts = ev.map((x, i) => `${X(x).toFixed(1)},${Y(trace[k][i]).toFixed(1)}`).join(" ");
     svg.append(svgEl("polyline", { points: pts, class: cls, "data-series": k }));
   }
-  const label = svgEl("text", { x: W - m - 1, y: 11, class: "dg-trace-label",
-    "text-anchor": "end" });
+  const label = svgEl("text", { x: m + 2, y: 11, class: "dg-trace-label",
+    "text-anchor": "start" });
   label.textContent = "min / mean NN";
   svg.append(label);
   const last = ev.length - 1;
