@@ -1,0 +1,136 @@
+"""The designgallery command: help, systems, exit codes, demos."""
+from __future__ import annotations
+
+import os
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+from designgallery.cli import DEMOS, main
+from designgallery.config import load_config
+from designgallery.systems import REGISTRY
+
+REPO = Path(__file__).resolve().parents[1]
+
+
+def _env():
+    env = dict(os.environ)
+    env["PYTHONPATH"] = os.pathsep.join([str(REPO / "src"), str(REPO / "tests"), env.get("PYTHONPATH", "")])
+    return env
+
+
+def _cli(*args, cwd=None, timeout=120):
+    return subprocess.run([sys.executable, "-m", "designgallery", *args], capture_output=True, text=True,
+                          env=_env(), cwd=cwd, timeout=timeout)
+
+
+@pytest.mark.parametrize("cmd", [[], ["run"], ["demo"], ["systems"], ["serve"]])
+def test_help_on_each_command(cmd, capsys):
+    with pytest.raises(SystemExit) as e:
+        main([*cmd, "--help"])
+    assert e.value.code == 0
+    out = capsys.readouterr().out
+    assert out.startswith("usage: designgallery")
+    for word in {(): ["run", "demo", "systems", "serve"], ("run",): ["--out", "--workers", "--cluster", "--restart"],
+                 ("demo",): ["--no-serve", "--out"], ("systems",): ["systems"],
+                 ("serve",): ["--port", "--no-browser"]}[tuple(cmd)]:
+        assert word in out
+
+
+def test_systems_lists_every_registered_system(capsys):
+    assert main(["systems"]) == 0
+    lines = capsys.readouterr().out.strip().splitlines()
+    assert [ln.split()[0] for ln in lines] == list(REGISTRY)
+    for ln, (name, (_, _, summary)) in zip(lines, REGISTRY.items()):
+        assert summary in ln
+
+
+def test_bad_config_in_a_real_process_exits_2(tmp_path):
+    p = tmp_path / "c.toml"
+    p.write_text("[system]\nname = 'toy_systems:Toy'\n[dispersion]\nn = 0\n")
+    r = _cli("run", str(p))
+    assert r.returncode == 2
+    assert r.stderr.count("\n") == 1 and "[dispersion] n" in r.stderr and "Traceback" not in r.stderr
+
+
+def test_unknown_demo_and_missing_gallery_exit_2(tmp_path, capsys):
+    assert main(["demo", "no_such_demo", "--no-serve"]) == 2
+    assert "no demo 'no_such_demo'" in capsys.readouterr().err
+    assert main(["serve", str(tmp_path), "--no-browser"]) == 2
+    assert "no gallery.json" in capsys.readouterr().err
+
+
+def test_usage_error_exits_2(capsys):
+    with pytest.raises(SystemExit) as e:
+        main(["run"])
+    assert e.value.code == 2
+
+
+@pytest.mark.parametrize("path", sorted(DEMOS.glob("*.toml")) + sorted((REPO / "examples").glob("*.toml")),
+                         ids=lambda p: f"{p.parent.name}/{p.name}")
+def test_shipped_configs_are_valid(path):
+    try:
+        cfg = load_config(path)
+    except Exception as e:  # a system from another part that is not merged yet
+        if "not available in this version" in str(e):
+            pytest.skip(str(e))
+        raise
+    assert cfg.system
+
+
+def _needs_pipeline():
+    for mod in ("designgallery.dispersion", "designgallery.arrangement", "designgallery.gallery"):
+        pytest.importorskip(mod)
+
+
+@pytest.mark.slow
+def test_custom_system_example_builds_a_gallery(tmp_path):
+    _needs_pipeline()
+    from designgallery.gallery import read_gallery
+    out = tmp_path / "liss"
+    r = subprocess.run([sys.executable, str(REPO / "examples" / "custom_system.py"), str(out), "--n", "10",
+                        "--trials", "40", "--workers", "2"], capture_output=True, text=True, env=_env(),
+                       timeout=300)
+    assert r.returncode == 0, r.stderr
+    g = read_gallery(out)
+    assert len(g.entries) == 10 and g.system["name"] == "lissajous"
+    assert all((out / e["media"]["thumb"]).is_file() for e in g.entries)
+
+
+@pytest.mark.slow
+def test_demo_blobs_builds_then_serve_prints_the_url_first(tmp_path):
+    _needs_pipeline()
+    pytest.importorskip("designgallery.systems.blobs")
+    out = tmp_path / "blobs"
+    r = _cli("demo", "blobs", "--no-serve", "--out", str(out), "--quiet", timeout=300)
+    assert r.returncode == 0, r.stderr
+    assert r.stdout.strip() == str(out)
+    from designgallery.gallery import read_gallery
+    g = read_gallery(out)
+    assert len(g.entries) == load_config(DEMOS / "blobs.toml").dispersion["n"]
+    pytest.importorskip("designgallery.viewer.server")
+    import urllib.request
+    p = subprocess.Popen([sys.executable, "-m", "designgallery", "serve", str(out), "--no-browser"],
+                         stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, env=_env())
+    try:
+        url = p.stdout.readline().strip()
+        assert url.startswith("http://127.0.0.1:")
+        import urllib.error
+        try:  # the page layout is the viewer's business: any HTTP answer shows it serves
+            with urllib.request.urlopen(url, timeout=10) as resp:
+                assert resp.status == 200
+        except urllib.error.HTTPError as e:
+            assert e.code in (403, 404)
+    finally:
+        p.terminate()
+        p.wait(timeout=30)
+
+
+def test_dg_build_is_the_function_even_after_the_cli_imported_it():
+    import designgallery as dg
+    from designgallery import cli  # noqa: F401 — imports the build machinery
+    import designgallery._build  # noqa: F401
+    assert callable(dg.build) and dg.build.__name__ == "build"
+    assert dg.run_config.__name__ == "run_config"
