@@ -16,7 +16,7 @@ res = dg.disperse(system.space, system.map, n=32, method="evolution", trials=400
 with tempfile.TemporaryDirectory() as tmp:
     recs = system.render(res.inputs, Path(tmp), [f"e{i:02d}" for i in range(32)])
     thumbs = [np.asarray(Image.open(Path(tmp) / Path(r["thumb"]).name)) for r in recs]
-pad = lambda im: np.pad(im, ((1, 1), (1, 1), (0, 0)), constant_values=200)
+pad = lambda im: np.pad(im, ((1, 1), (1, 1), (0, 0)), constant_values=60)
 rows = [np.concatenate([pad(t) for t in thumbs[r * 8:(r + 1) * 8]], 1) for r in range(4)]
 out = Path(__file__).with_name("pendulum-thumbs.png")
 Image.fromarray(np.concatenate(rows, 0)).save(out, optimize=True)

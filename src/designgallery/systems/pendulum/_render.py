@@ -26,11 +26,12 @@ from ...media import write_animation, write_png
 
 __all__ = ["render_media", "draw_frames", "world_to_pixel"]
 
-BACKGROUND = np.array([250.0, 250.0, 246.0])
-ROD = np.array([70.0, 70.0, 74.0])
-BOB1 = np.array([45.0, 95.0, 200.0])
-BOB2 = np.array([215.0, 70.0, 45.0])
-TRAIL = np.array([225.0, 95.0, 60.0])
+# A dark ground like the viewer's (overlapping thumbnails on the map stay legible).
+BACKGROUND = np.array([24.0, 26.0, 31.0])
+ROD = np.array([222.0, 222.0, 228.0])
+BOB1 = np.array([80.0, 145.0, 255.0])
+BOB2 = np.array([255.0, 105.0, 65.0])
+TRAIL = np.array([255.0, 135.0, 80.0])
 
 
 @njit(cache=True, inline="always")
@@ -82,15 +83,19 @@ def draw_frames(pts, ends, trail_len, rad1, rad2, lw, h, w, bg, rod, bob1, bob2,
 
     Parameters
     ----------
-    pts : float array (T, 6)
-        Pixel coordinates per sample: pivot x, y is the image centre; columns
-        ``x1, y1, x2, y2`` then unused; only the first four are read.
+    pts : float array (T, 4)
+        Pixel coordinates ``x1, y1, x2, y2`` of the bobs per sample (the attachment
+        point is the image centre).
     ends : int array (F,)
         Sample index shown by each frame.
     trail_len : int
-        Samples of lower-bob trail behind each frame.
+        Samples of lower-bob trail behind each frame (opacity rising from 0.12 to 0.9).
     rad1, rad2, lw : float
         Bob radii and rod half-width (px).
+    h, w : int
+        Frame size (px).
+    bg, rod, bob1, bob2, trail : float arrays (3,)
+        Colours (sRGB 0–255).
 
     Returns
     -------
