@@ -10,8 +10,9 @@ Prints, in one run:
   solve_ivp`` (RK45, rtol 1e-6, atol 1e-9) of the same equations in plain Python, with
   the statistics computed from its 0.01 s dense output; goal ≥ 50×.
 
-The machine's load average is printed before and after: on a shared machine the figures
-move by tens of percent.
+The machine's load average is printed before and after: on a shared machine the wall-clock
+figures move by tens of percent (or several times). CPU time (``time.process_time``) is
+printed too, with the projection to idle cores it implies.
 
 Run: PYTHONPATH=src python benchmarks/pendulum.py [--n 20000] [--baseline 30]
 """
@@ -44,12 +45,12 @@ def angle_rhs(t, s, p, g):
             (M * r1 * f2 - m2 * r2 * cd * f1) / (m2 * r1 * r2 * r2 * D)]
 
 
-def baseline(system, X):
+def baseline(system, X, rtol=1e-6, atol=1e-9):
     t_eval = np.arange(system.n_steps + 1) * system.dt
     out = []
     for x in X:
         sol = solve_ivp(angle_rhs, (0, system.duration), x[4:8], t_eval=t_eval, args=(x, system.gravity),
-                        rtol=1e-6, atol=1e-9)
+                        rtol=rtol, atol=atol)
         out.append(trajectory_statistics(sol.y.T, x))
     return np.array(out)
 
@@ -64,9 +65,9 @@ def main():
           f"{' '.join(f'{v:.2f}' for v in os.getloadavg())}")
     X = system.space.sample(args.n, rng=2026)
     system.map(X[:8])                                   # compile / load the cache
-    t0 = time.perf_counter()
+    t0, c0 = time.perf_counter(), time.process_time()
     Y = system.map(X)
-    t_one = time.perf_counter() - t0
+    t_one, c_one = time.perf_counter() - t0, time.process_time() - c0
     t0 = time.perf_counter()
     for i in range(0, args.n, 64):
         system.map(X[i:i + 64])
@@ -74,9 +75,10 @@ def main():
     from designgallery.systems.pendulum import simulate_statistics, MAX_SUBSTEPS
     sub = simulate_statistics(X[:2000], system.n_steps, system.dt, system.gravity, system.dtheta, MAX_SUBSTEPS)[:, -1]
     Xb = X[:args.baseline]
-    t0 = time.perf_counter()
+    t0, c0 = time.perf_counter(), time.process_time()
     Yb = baseline(system, Xb)
     t_base = (time.perf_counter() - t0) / len(Xb)
+    c_base = (time.process_time() - c0) / len(Xb)
     rate_one, rate_64 = args.n / t_one, args.n / t_64
     print(f"mapping, one batch of {args.n}: {t_one:.2f} s = {rate_one:,.0f} evaluations/s "
           f"({np.nanmean(sub) * rate_one / 1e6:.1f} M RK4 sub-steps/s, {np.nanmean(sub):.0f} sub-steps per evaluation)")
@@ -87,6 +89,17 @@ def main():
     print(f"baseline solve_ivp per pendulum ({len(Xb)} measured): {t_base * 1e3:.1f} ms = {1 / t_base:.1f} evaluations/s")
     print(f"speed-up over the baseline: {rate_one * t_base:.0f}x one batch, {rate_64 * t_base:.0f}x batches of 64 "
           f"(goal >= 50x)")
+    t0 = time.perf_counter()
+    baseline(system, Xb[:10], rtol=1e-3, atol=1e-6)
+    t_loose = (time.perf_counter() - t0) / 10
+    print(f"(solve_ivp at its default, looser tolerances, rtol 1e-3: {t_loose * 1e3:.1f} ms per pendulum, "
+          f"speed-up {rate_one * t_loose:.0f}x)")
+    ncpu = os.cpu_count() or 1
+    cpu_per_1000 = c_one / args.n * 1000
+    print(f"CPU time (steadier under load): mapping {cpu_per_1000:.2f} core-s per 1,000 evaluations -> "
+          f"170,000 evaluations = {170 * cpu_per_1000 / ncpu:.1f} s if {ncpu} idle cores; baseline "
+          f"{c_base * 1e3:.1f} core-ms per pendulum; speed-up per core {c_base * 1000 / cpu_per_1000:.0f}x, "
+          f"on {ncpu} cores {ncpu * c_base * 1000 / cpu_per_1000:.0f}x")
     agree = np.nanmedian(np.abs(Yb - Y[:len(Xb)]), axis=0)
     print(f"median |output difference| to the baseline per dimension: {np.array2string(agree, precision=3)}")
     print(f"load average after: {' '.join(f'{v:.2f}' for v in os.getloadavg())}")
