@@ -64,21 +64,21 @@ potential scale (m1 + m2) g r1 + m2 g r2, unforced; state error at t = 2 s, driv
 sub-steps per 20 s evaluation):
 
     ==================  ==========  =========  =========  ==========  =========
-    integrator          drift med   drift 99%  drift max  err(2 s)    sub-steps
+    integrator          drift med   drift 99%  drift max  err@2s max  sub-steps
     ==================  ==========  =========  =========  ==========  =========
-    RK4 fixed 0.01 s    4.1e-05     0.97       1.2        4.7 rad     2000
-    RK4 fixed 0.005 s   1.3e-06     0.099      0.17       1.35 rad    4000
-    RK4 fixed 0.0025 s  6.7e-08     0.0068     0.012      0.041 rad   8000
-    0.01 s, dθ 0.1      1.5e-05     0.034      0.099      1.37 rad    3130
-    0.01 s, dθ 0.07     4.3e-06     0.0094     0.043      0.048 rad   4120
-    0.01 s, dθ 0.05     1.1e-06     0.0027     0.014      0.023 rad   5290
+    RK4 fixed 0.01 s    4.1e-05     0.87       1.2        4.7 rad     2000
+    RK4 fixed 0.005 s   1.3e-06     0.079      0.18       1.35 rad    4000
+    RK4 fixed 0.0025 s  6.7e-08     0.0039     0.012      0.041 rad   8000
+    0.01 s, dθ 0.1      1.5e-05     0.028      0.099      1.37 rad    3120
+    0.01 s, dθ 0.07     4.3e-06     0.0099     0.043      0.048 rad   4120
+    0.01 s, dθ 0.05     1.1e-06     0.0021     0.014      0.023 rad   5300
     ==================  ==========  =========  =========  ==========  =========
 
 Fixed steps have a fat tail (a few whipping pendulums lose or gain their whole energy);
 the adaptive sub-steps cut it tenfold at equal cost. The default (0.01 s, dθ = 0.1) is
 the most accurate setting within the issue's budget (170,000 evaluations in ≤ 60 s on 2
 cores, ≈ 3,400 sub-steps per evaluation at ~10 M sub-steps/s): 99 % of unforced
-pendulums keep their energy within 3.4 % of m g r over 20 s, i.e. within about one
+pendulums keep their energy within 2.8 % of m g r over 20 s, i.e. within about one
 pixel of swing height on the 256×200 full image. ``dtheta=0.05`` buys another tenfold
 for 1.7× the time.
 """
@@ -108,9 +108,10 @@ def deriv(th1, th2, w1, w2, tau1, tau2, m1, m2, r1, r2, g):
     M = m1 + m2
     f1 = tau1 - tau2 - m2 * r1 * r2 * sd * w2 * w2 - M * g * r1 * s1
     f2 = tau2 + m2 * r1 * r2 * sd * w1 * w1 - m2 * g * r2 * s2
-    D = m1 + m2 * sd * sd
-    a1 = (r2 * f1 - r1 * cd * f2) / (r1 * r1 * r2 * D)
-    a2 = (M * r1 * f2 - m2 * r2 * cd * f1) / (m2 * r1 * r2 * r2 * D)
+    iD = 1.0 / (m1 + m2 * sd * sd)
+    # the constant factors are loop-invariant: the compiler hoists their divisions
+    a1 = (r2 * f1 - r1 * cd * f2) * (1.0 / (r1 * r1 * r2)) * iD
+    a2 = (M * r1 * f2 - m2 * r2 * cd * f1) * (1.0 / (m2 * r1 * r2 * r2)) * iD
     return a1, a2
 
 
