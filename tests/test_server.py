@@ -12,7 +12,9 @@ import threading
 
 import pytest
 
+from designgallery.gallery import GalleryError
 from designgallery.viewer import STATIC, serve, start_server
+from designgallery.viewer._sample import hierarchy_gallery
 
 
 @pytest.fixture
@@ -148,19 +150,27 @@ def test_shutdown_frees_port(served):
 
 
 def test_serve_prints_url_first(tmp_path, capsys):
-    (tmp_path / "gallery.json").write_text("{}")
+    g = hierarchy_gallery(tmp_path / "g", branching=2, height=1, size=(8, 5))
     stop = threading.Event()
     stop.set()
-    srv = serve(tmp_path, open_browser=False, stop=stop)
+    srv = serve(g, open_browser=False, stop=stop)
     first = capsys.readouterr().out.splitlines()[0]
     assert first == srv.url
+
+
+def test_serve_validates_first(tmp_path, capsys):
+    g = hierarchy_gallery(tmp_path / "g", branching=2, height=1, size=(8, 5))
+    (g / "media" / "e0001.thumb.png").unlink()
+    with pytest.raises(GalleryError, match=r"entries\[1\]\.media\.thumb"):
+        serve(g, open_browser=False)
+    assert capsys.readouterr().out == ""                  # no URL for a broken gallery
 
 
 def test_serve_subprocess_prints_url_first_line(tmp_path):
     """A parent process can read the URL from the first line while the server runs."""
     (tmp_path / "gallery.json").write_text('{"title": "x"}')
     code = ("import sys; from designgallery.viewer import serve; "
-            "serve(sys.argv[1], open_browser=False)")
+            "serve(sys.argv[1], open_browser=False, validate=False)")
     env = dict(os.environ, PYTHONPATH=str(STATIC.parents[2]))
     p = subprocess.Popen([sys.executable, "-c", code, str(tmp_path)], stdout=subprocess.PIPE,
                          env=env, text=True)

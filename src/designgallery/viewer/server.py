@@ -273,12 +273,20 @@ def start_server(folder, port: int = 0, host: str = "127.0.0.1", allow_runs: boo
 
 
 def serve(folder, port: int | None = None, open_browser: bool = True, *,
-          host: str = "127.0.0.1", quiet: bool = True, stop: threading.Event | None = None):
+          host: str = "127.0.0.1", quiet: bool = True, validate: bool = True,
+          stop: threading.Event | None = None):
     """Serve a gallery until Ctrl-C (or until ``stop`` is set).
 
-    Prints the URL as the first line of output (flushed, so a parent process can read it),
-    then opens it with :mod:`webbrowser` unless ``open_browser`` is false.
+    With ``validate`` the folder is first checked with
+    :func:`designgallery.gallery.read_gallery`, so a bad gallery fails here with one
+    :class:`~designgallery.gallery.GalleryError` naming the file, key and problem, instead of
+    as a broken page. Then prints the URL as the first line of output (flushed, so a parent
+    process can read it) and opens it with :mod:`webbrowser` unless ``open_browser`` is false.
     """
+    _check_folder(folder)
+    if validate:
+        from ..gallery import read_gallery
+        read_gallery(folder)
     srv = start_server(folder, port=port or 0, host=host, quiet=quiet)
     print(srv.url, flush=True)
     print(f"serving {srv.folder} (read-only); press Ctrl-C to stop", flush=True)
