@@ -124,6 +124,10 @@ def test_foreign_host_header_refused(served):
     srv, _ = served
     assert _get(srv, "/", host="evil.example:80")[0].status == 403
     assert _get(srv, "/", host=f"localhost:{srv.port}")[0].status == 200
+    assert _get(srv, "/", host="[::1]")[0].status == 200
+    assert _get(srv, "/", host="[::1]:80")[0].status == 200
+    assert _get(srv, "/", host="[evil::1]:80")[0].status == 403
+    assert _get(srv, "/", host="")[0].status == 403
 
 
 def test_not_a_gallery(tmp_path):

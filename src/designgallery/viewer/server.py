@@ -130,7 +130,8 @@ class _Handler(BaseHTTPRequestHandler):
 
     def _serve(self, head: bool):
         if self.check_host:
-            host = (self.headers.get("Host") or "").rsplit(":", 1)[0].strip("[]")
+            raw = (self.headers.get("Host") or "").strip()
+            host = raw[1:raw.find("]")] if raw.startswith("[") else raw.rsplit(":", 1)[0]
             if host not in _LOOPBACK:
                 return self._refuse(HTTPStatus.FORBIDDEN, "unexpected Host header", head)
         try:
