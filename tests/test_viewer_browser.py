@@ -114,6 +114,8 @@ def test_trace_drawn(page, serve_gallery, hier):
                                     "ps => ps.map(p => [p.dataset.series, p.points.length])")
     n = len(doc["trace"]["evaluations"])
     assert sorted(pts) == [["mean_nn", n], ["min_nn", n]]
+    marks = page.evaluate("performance.getEntriesByName('dg-first-paint').length")
+    assert marks == 1 and page.evaluate("dg.firstPaint") > 0
 
 
 @pytest.mark.parametrize("backend", ["gl", "js", "auto"])
@@ -236,6 +238,9 @@ def test_map_select_drag_hover_lines(page, serve_gallery, mapg):
         assert y2 + root["y"] == pytest.approx(cy, abs=1)
     page.uncheck("#dg-lines-toggle")
     assert page.locator("#dg-lines line").count() == 0
+    # every picture of an entry says which entry it shows
+    assert page.eval_on_selector_all("img, canvas.dg-anim",
+                                     "es => es.filter(e => !e.dataset.entry).length") == 0
     assert not page.js_errors
 
 
