@@ -11,10 +11,11 @@ export function drawTrace(svg, trace) {
   const series = [["min_nn", "dg-trace-min"], ["mean_nn", "dg-trace-mean"]]
     .filter(([k]) => Array.isArray(trace[k]) && trace[k].length === ev.length);
   const all = series.flatMap(([k]) => trace[k]).filter(Number.isFinite);
-  const y1 = Math.max(...all, 1e-12), y0 = Math.min(0, ...all);
+  const y1 = Math.max(...all), y0 = Math.min(...all);          // the data range: shows the climb
   const x0 = Math.min(...ev), x1 = Math.max(...ev);
   const X = (x) => m + ((x - x0) / (x1 - x0 || 1)) * (W - 2 * m);
-  const Y = (y) => H - m - ((y - y0) / (y1 - y0 || 1)) * (H - 2 * m);
+  const top = 14;                                   // room for the legend
+  const Y = (y) => H - m - ((y - y0) / (y1 - y0 || 1)) * (H - m - top);
   svg.append(svgEl("rect", { x: 0, y: 0, width: W, height: H, class: "dg-trace-bg" }));
   for (const [k, cls] of series) {
     const pts = ev.map((x, i) => `${X(x).toFixed(1)},${Y(trace[k][i]).toFixed(1)}`).join(" ");
