@@ -73,13 +73,18 @@ export function popup(gallery, id) {
     return el("tr", { dataset: { param: k } }, el("th", { text: k }),
       el("td", { text: fmt(v) }), el("td", { class: "dg-quiet", text: range }));
   });
-  const details = Object.entries(entry.detail || {}).map(([k, v]) =>
+  // media.detail is the system's picture (a path); tolerate {path} and, from a render record
+  // that skipped make_entries, a dict of key/values
+  const m = entry.media || {};
+  const md = m.detail;
+  const detailPic = typeof md === "string" ? md : md && typeof md.path === "string" ? md.path : null;
+  const kv = { ...(md && typeof md === "object" && !md.path ? md : {}), ...(entry.detail || {}) };
+  const details = Object.entries(kv).map(([k, v]) =>
     el("tr", { dataset: { detail: k } }, el("th", { text: k }),
       el("td", { text: typeof v === "object" ? JSON.stringify(v) : fmt(v) })));
   const close = el("button", { type: "button", class: "dg-remove", text: "×", title: "close" });
   const dl = el("button", { type: "button", class: "dg-dl", text: "download JSON" });
   const cp = el("button", { type: "button", class: "dg-cp", text: "copy" });
-  const m = entry.media || {};
   const box = el("div", { id: "dg-popup", role: "dialog", dataset: { entry: id } },
     el("div", { class: "dg-popup-head" }, el("strong", { text: id }), close),
     el("div", { class: "dg-popup-body" },
@@ -87,8 +92,8 @@ export function popup(gallery, id) {
         dataset: { entry: id } }),
       el("div", {},
         el("table", { class: "dg-params" }, ...rows),
-        typeof m.detail === "string"
-          ? el("img", { class: "dg-detail-img", src: mediaUrl(m.detail), alt: "detail",
+        detailPic
+          ? el("img", { class: "dg-detail-img", src: mediaUrl(detailPic), alt: "detail",
             dataset: { entry: id } }) : null,
         details.length ? el("table", { class: "dg-details" }, ...details) : null,
         el("div", { class: "dg-popup-actions" }, dl, " ", cp))));
