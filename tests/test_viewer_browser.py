@@ -153,6 +153,14 @@ def test_palette_composites_in_linear_light(page, serve_gallery, hier, backend):
     page.evaluate("""() => { const x = document.getElementById('dg-exposure');
                      x.value = '-1'; x.dispatchEvent(new Event('input')); }""")
     e3 = check(2.5 * L[a] + kelvin_to_rgb(3000) * L[b], 0.5)
+    with page.expect_download() as dl:                  # the lighting design, as JSON
+        page.click("#dg-palette-export")
+    design = json.loads(open(dl.value.path()).read())
+    assert design["exposure"] == 0.5
+    assert [(x["slot"], x["entry"], x["intensity"], x["kelvin"]) for x in design["lights"]] == \
+        [(0, a, 2.5, 6500), (1, b, 1.0, 3000)]
+    assert design["lights"][1]["rgb"] == pytest.approx(kelvin_to_rgb(3000))
+    assert design["lights"][0]["input"] == byid[a]["input"]
     # each step changed the picture a lot, so matching is not an accident
     for p, q in [(e0, e1), (e1, e2), (e2, e3)]:
         assert np.abs(p - q).max() > 20

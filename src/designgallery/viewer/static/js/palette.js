@@ -4,6 +4,7 @@
 import { kelvinToRgb, T_NEUTRAL } from "./colour.js";
 import { makeCompositors, MAX_LIGHTS, race } from "./composite.js";
 import { loadLinear } from "./linear.js";
+import { inputVector, saveJSON } from "./popup.js";
 import { dropTarget, el, fmt, picture } from "./util.js";
 
 export class Palette {
@@ -32,10 +33,34 @@ export class Palette {
     this.root = el("section", { id: "dg-palette" },
       el("div", { class: "dg-composite-wrap" },
         this.frame,
-        el("label", { class: "dg-quiet" }, "exposure ", expo, " ", expoOut)),
+        el("div", { class: "dg-composite-ctl" },
+          el("label", { class: "dg-quiet" }, "exposure ", expo, " ", expoOut),
+          this._exportButton())),
       el("div", { class: "dg-pslots" }, el("div", { class: "dg-caption dg-quiet",
         text: "palette: drag images here" }), ...this.slotEls));
     this.render();
+  }
+
+  _exportButton() {
+    const b = el("button", { type: "button", id: "dg-palette-export", text: "export lighting" });
+    b.addEventListener("click", () => saveJSON(this.lighting(), "lighting.json"));
+    return b;
+  }
+
+  /** The palette as a lighting design: each light's entry, input and slot settings. */
+  lighting() {
+    const g = this.gallery;
+    return {
+      gallery: g.title || null,
+      system: g.system.name,
+      exposure: this.exposure,
+      names: (g.system.space || []).map((d) => d.name),
+      lights: this.slots.map((s, slot) => s && {
+        slot, entry: s.entry, input: this.byId.get(s.entry).input,
+        vector: inputVector(g, this.byId.get(s.entry)), intensity: s.intensity, kelvin: s.kelvin,
+        rgb: kelvinToRgb(s.kelvin),
+      }).filter(Boolean),
+    };
   }
 
   _use(comp) {

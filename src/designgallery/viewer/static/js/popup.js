@@ -28,9 +28,14 @@ export function exportRecord(gallery, id) {
 }
 
 export function download(gallery, id) {
-  const text = JSON.stringify(exportRecord(gallery, id), null, 2) + "\n";
+  return saveJSON(exportRecord(gallery, id), `${id}.input.json`);
+}
+
+/** Offer `obj` as a JSON file download named `name`; returns the text. */
+export function saveJSON(obj, name) {
+  const text = JSON.stringify(obj, null, 2) + "\n";
   const url = URL.createObjectURL(new Blob([text], { type: "application/json" }));
-  const a = el("a", { href: url, download: `${id}.input.json` });
+  const a = el("a", { href: url, download: name });
   document.body.append(a);
   a.click();
   a.remove();
