@@ -160,7 +160,7 @@ export class JSCompositor {
   constructor(canvas) {
     this.kind = "js";
     this.canvas = canvas;
-    this.ctx = canvas.getContext("2d", { alpha: false });
+    this.ctx = canvas.getContext("2d", { alpha: false, willReadFrequently: true });
     this.lights = [];
     this.decoded = new WeakMap();
   }

@@ -75,7 +75,7 @@ function header(gallery) {
 
 async function start() {
   const params = new URLSearchParams(location.search);
-  const resp = await fetch(GALLERY + "gallery.json", { cache: "no-cache" });
+  const resp = await fetch(GALLERY + "gallery.json");    // preloaded by index.html
   if (!resp.ok) throw new Error(`gallery/gallery.json: HTTP ${resp.status}`);
   const gallery = check(await resp.json());
   dg.gallery = gallery;
