@@ -3,7 +3,8 @@
 1. First paint of a 584-entry hierarchy gallery (w = 8, h = 3; 128×100 medium images): time from
    navigation start to the ``dg-first-paint`` mark (gallery.json parsed, the first row decoded,
    one animation frame later). Goal ≤ 1 s. Baseline in the same run: a page that only fetches and
-   parses the same gallery.json (what any viewer must pay).
+   parses the same gallery.json (what any viewer must pay). Also the map interface with 256
+   entries (the paper's volume-rendering count), where first paint waits for every thumbnail.
 2. Palette recomposite rate with 8 full-size 512×400 linear lights, every weight changing every
    frame (intensity and temperature of all 8 slots), composite + tone map + read back from the
    canvas. Goal ≥ 30 frames/s. Both back ends are measured side by side (WebGL2 and the JS float
@@ -99,6 +100,21 @@ def bench(frames: int, repeats: int) -> None:
                   f"ratio goal/measured = {1000 / fp:.2f}")
             print(f"  baseline (fetch + parse gallery.json only): {fb:.0f} ms → viewer/baseline "
                   f"= {fp / fb:.2f}")
+            mg = map_gallery(Path(tmp) / "m256", n=256, frames=8)
+            msrv = start_server(mg)
+            mp = []
+            for _ in range(repeats):
+                ctx = browser.new_context(viewport={"width": 1400, "height": 900})
+                pg = ctx.new_page()
+                pg.goto(msrv.url)
+                pg.wait_for_selector("body[data-ready='1']", timeout=60000)
+                mp.append(pg.evaluate(
+                    "performance.getEntriesByName('dg-first-paint')[0].startTime"))
+                ctx.close()
+            msrv.shutdown()
+            print(f"first paint, 256-entry map (all thumbnails decoded): median "
+                  f"{statistics.median(mp):.0f} ms; goal 1000 ms → ratio "
+                  f"{1000 / statistics.median(mp):.2f}")
             rates = {}
             for backend in ("gl", "js", "auto"):
                 ctx = browser.new_context(viewport={"width": 1400, "height": 900})

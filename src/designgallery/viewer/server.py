@@ -90,6 +90,9 @@ class _Handler(BaseHTTPRequestHandler):
     server_version = "designgallery"
     sys_version = ""
     protocol_version = "HTTP/1.1"
+    # headers and body go out in two writes: with Nagle's algorithm and the client's delayed
+    # ACK every kept-alive response would wait ~40 ms (256 thumbnails: 2.5 s instead of 0.3 s)
+    disable_nagle_algorithm = True
 
     # set on the subclass made per server
     gallery: Path
