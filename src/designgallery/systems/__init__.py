@@ -8,8 +8,9 @@ import importlib
 import importlib.util
 
 from ._base import System
+from ._restrict import Restricted
 
-__all__ = ["System", "system", "available", "REGISTRY"]
+__all__ = ["System", "Restricted", "system", "available", "REGISTRY"]
 
 #: name → ("module", "class", one-line summary). Heavy systems import their extras only here.
 REGISTRY: dict[str, tuple[str, str, str]] = {
