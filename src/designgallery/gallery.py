@@ -132,6 +132,21 @@ class Gallery:
             return None
         return self.folder / (m["path"] if isinstance(m, dict) else m)
 
+    # -- notebooks -------------------------------------------------------------------
+    #: how many thumbnails :meth:`_repr_html_` embeds
+    html_limit = 64
+
+    def _repr_html_(self) -> str:
+        """The gallery in a Jupyter notebook: a grid of the first :attr:`html_limit` thumbnails.
+
+        Thumbnails are embedded as ``data:`` URIs, so the page works in a static notebook
+        (nbviewer, an exported HTML file); each carries ``data-entry="<id>"`` and a tooltip
+        with its input vector. A last line says how to browse the whole gallery
+        (``designgallery serve FOLDER``).
+        """
+        from ._notebook import gallery_html
+        return gallery_html(self, limit=self.html_limit)
+
     # -- writing ---------------------------------------------------------------------
     @classmethod
     def write(cls, folder, *, title: str, system, entries: Sequence[dict], arrangement,
