@@ -66,3 +66,14 @@ def test_rejects_inputs_outside_the_wrapped_space():
 def test_refuses_a_space_that_is_not_a_sub_space(dims, message):
     with pytest.raises(ValueError, match=message):
         Restricted(Tiny(), Space(dims))
+
+
+def test_neighbourhoods_at_the_bounds_stay_inside_them():
+    tiny = Tiny()
+    for x in ([0.0, 0.1, 0, 0], [1.0, 10.0, 9, 2], [0.999, 9.99, 8, 1]):
+        for radius in (0.05, 0.2, 0.7):
+            sub = tiny.space.neighbourhood(np.array(x, float), radius)
+            assert np.all(sub.low >= tiny.space.low) and np.all(sub.high <= tiny.space.high), (x, radius)
+            r = Restricted(tiny, sub)
+            assert r.space.contains(r.space.sample(20, rng=0)).all()
+            r.map(r.space.sample(20, rng=0))

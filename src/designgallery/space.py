@@ -274,7 +274,9 @@ class Space:
         for i, dim in enumerate(self.dimensions):
             lo_u, hi_u = max(0.0, u[i] - fraction), min(1.0, u[i] + fraction)
             if dim.kind == "real":
-                lo, hi = float(dim.from_unit(lo_u)), float(dim.from_unit(hi_u))
+                # clamped: exp(log(low) + 1·(log(high) - log(low))) may round above high
+                lo = min(max(float(dim.from_unit(lo_u)), dim.low), dim.high)
+                hi = min(max(float(dim.from_unit(hi_u)), dim.low), dim.high)
                 if hi <= lo:  # degenerate at a bound: keep a sliver
                     hi = np.nextafter(lo, np.inf)
                 dims.append(Real(dim.name, lo, hi, log=dim.log))

@@ -62,7 +62,8 @@ class Restricted(System):
                     raise ValueError(f"dimension {dim.name!r}: options {missing} are not among {list(dim.options)}")
                 if tuple(sub.options) != tuple(dim.options):
                     self._choice_maps[i] = np.array([dim.options.index(o) for o in sub.options], float)
-            elif sub.low < dim.low or sub.high > dim.high:
+            elif sub.low < dim.low - 1e-12 * (dim.high - dim.low) or \
+                    sub.high > dim.high + 1e-12 * (dim.high - dim.low):
                 raise ValueError(f"dimension {dim.name!r}: restricted range [{sub.low}, {sub.high}] "
                                  f"is not inside [{dim.low}, {dim.high}]")
         self.system = system
