@@ -18,12 +18,11 @@ def _neighbourhood(radius=0.1):
 
 def test_samples_map_as_the_wrapped_system_on_translated_inputs():
     tiny, x, r = _neighbourhood()
-    assert r.space.d == tiny.space.d and r.space["shape"].options == ("bar",)
+    assert r.space.d == tiny.space.d and r.space["shape"].allowed == (2,)
     X = r.space.sample(50, rng=1)
-    assert np.all(X[:, 3] == 0)                             # the only restricted option
     Xi = r.to_inner(X)
-    assert np.all(Xi[:, 3] == 2)                            # "bar" in the full space
-    np.testing.assert_array_equal(Xi[:, :3], X[:, :3])
+    assert np.all(Xi[:, 3] == 2)                            # "bar", fixed
+    np.testing.assert_array_equal(Xi, X)                    # native units are shared
     np.testing.assert_array_equal(r.map(X), tiny.map(Xi))
     # inside ±radius of the centre, in the full space's unit coordinates (reals and log reals)
     du = np.abs(tiny.space.to_unit(Xi) - tiny.space.to_unit(x[None]))
@@ -48,10 +47,23 @@ def test_passes_the_contract_kit_and_pickles():
     np.testing.assert_array_equal(r2.map(X), r.map(X))
 
 
+def test_a_subset_of_options_is_translated_to_the_full_indices():
+    tiny = Tiny()
+    dims = list(tiny.space.dimensions[:3]) + [Choice("shape", ["bar", "dot"])]
+    r = Restricted(tiny, Space(dims))
+    X = np.array([[0.5, 1.0, 4, 0], [0.5, 1.0, 4, 1]])
+    np.testing.assert_array_equal(r.to_inner(X)[:, 3], [2, 0])
+    np.testing.assert_array_equal(r.map(X), tiny.map(r.to_inner(X)))
+    with pytest.raises(ValueError, match="option index 2.0 is not one of 0..1"):
+        r.map(np.array([[0.5, 1.0, 4.0, 2.0]]))
+
+
 def test_rejects_inputs_outside_the_wrapped_space():
-    tiny, x, r = _neighbourhood()
-    with pytest.raises(ValueError, match="option index 1"):
-        r.map(np.array([[0.5, 1.0, 4.0, 1.0]]))            # the restricted choice has one option
+    tiny = Tiny()
+    narrow = Space(list(tiny.space.dimensions[:3]) + [Choice("shape", ["dot", "ring", "bar"], allowed=(0, 2))])
+    r = Restricted(Restricted(tiny, narrow), narrow)
+    with pytest.raises(ValueError, match="input vector 0 .* outside tiny's space"):
+        r.map(np.array([[0.5, 1.0, 4.0, 1.0]]))            # option 1 is not allowed in the wrapped space
     wide = Restricted(tiny, tiny.space)
     with pytest.raises(ValueError, match="input vector 1 .* outside tiny's space"):
         wide.map(np.array([[0.5, 1.0, 4, 0], [1.5, 1.0, 4, 0]]))
@@ -68,6 +80,12 @@ def test_refuses_a_space_that_is_not_a_sub_space(dims, message):
         Restricted(Tiny(), Space(dims))
 
 
+def test_refuses_options_the_wrapped_space_does_not_allow():
+    tiny = Tiny()
+    opts = ["dot", "ring", "bar"]
+    inner = Restricted(tiny, Space(list(tiny.space.dimensions[:3]) + [Choice("shape", opts, allowed=(0,))]))
+    with pytest.raises(ValueError, match=r"allowed options \[1\] are not among \[0\]"):
+        Restricted(inner, Space(list(tiny.space.dimensions[:3]) + [Choice("shape", opts, allowed=(1,))]))
 def test_neighbourhoods_at_the_bounds_stay_inside_them():
     tiny = Tiny()
     for x in ([0.0, 0.1, 0, 0], [1.0, 10.0, 9, 2], [0.999, 9.99, 8, 1]):

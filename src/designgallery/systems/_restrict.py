@@ -7,9 +7,10 @@ any system and replaces its input space with a smaller one (usually
 delegated to the wrapped system, so dispersion, the run store and the gallery see an
 ordinary system with a smaller space.
 
-Native units are shared, except for a ``Choice`` whose options were cut down: its native
-value is the index into the *restricted* options, translated back to the wrapped system's
-index before every call. Every batch is checked to lie inside the wrapped system's space.
+Native units are shared (a neighbourhood's ``Choice`` keeps the full options and narrows
+``allowed``), except for a ``Choice`` given a subset of the options: its native value is
+the index into that subset, translated back to the wrapped system's index before every
+call. Every batch is checked to lie inside the wrapped system's space.
 """
 from __future__ import annotations
 
@@ -33,8 +34,8 @@ class Restricted(System):
         The wrapped system.
     space : Space
         Same dimension names, kinds and order as ``system.space``; each ``Real`` or
-        ``Integer`` range inside the original one, each ``Choice``'s options a subset of
-        the original options.
+        ``Integer`` range inside the original one, each ``Choice`` the same options with
+        ``allowed`` a subset of the original's, or a subset of the original options.
 
     Notes
     -----
@@ -60,8 +61,14 @@ class Restricted(System):
                 missing = [o for o in sub.options if o not in dim.options]
                 if missing:
                     raise ValueError(f"dimension {dim.name!r}: options {missing} are not among {list(dim.options)}")
-                if tuple(sub.options) != tuple(dim.options):
+                if tuple(sub.options) != tuple(dim.options):     # a subset: translate indices
                     self._choice_maps[i] = np.array([dim.options.index(o) for o in sub.options], float)
+                    sub_allowed = {dim.options.index(sub.options[k]) for k in sub.allowed}
+                else:                                            # same options, fewer allowed
+                    sub_allowed = set(sub.allowed)
+                if not sub_allowed <= set(dim.allowed):
+                    raise ValueError(f"dimension {dim.name!r}: allowed options {sorted(sub_allowed)} are not "
+                                     f"among {list(dim.allowed)}")
             elif sub.low < dim.low - 1e-12 * (dim.high - dim.low) or \
                     sub.high > dim.high + 1e-12 * (dim.high - dim.low):
                 raise ValueError(f"dimension {dim.name!r}: restricted range [{sub.low}, {sub.high}] "
@@ -105,6 +112,9 @@ class Restricted(System):
                                  f"{k[~ok][0]} is not one of 0..{len(table) - 1}")
             X[:, i] = table[k.astype(int)]
         inside = self.system.space.contains(X)
+        for i, dim in enumerate(self.system.space.dimensions):
+            if dim.kind == "choice":
+                inside &= np.isin(X[:, i], dim.allowed)
         if not inside.all():
             j = int(np.flatnonzero(~inside)[0])
             raise ValueError(f"input vector {j} {X[j].tolist()} lies outside {self.system.name}'s space")
