@@ -87,3 +87,17 @@ def test_cli_to_stdout_and_bad_format(gallery, capsysbinary):
     assert _cli(["export", str(g.folder), "e0004", "-f", "obj"]) == 2
     err = capsysbinary.readouterr().err.decode()
     assert err.startswith("designgallery: error:") and "'json', 'csv'" in err and err.count("\n") == 1
+
+
+def test_a_built_in_system_is_rebuilt_by_name(tmp_path):
+    import designgallery as dg
+    from designgallery.gallery import Gallery, make_entries
+    blobs = dg.system("blobs", blobs=2)
+    X = blobs.space.sample(3, rng=0)
+    folder = tmp_path / "b"
+    media = blobs.render(X, folder / "media", ["a", "b", "c"])
+    Gallery.write(folder, title="b", system=blobs, entries=make_entries(blobs.space, X, blobs.map(X), media, ["a", "b", "c"]),
+                  arrangement={"kind": "map", "coords": {}})
+    assert system_of(folder).options() == blobs.options()
+    rec = json.loads(export_entry(folder, "b")[1])
+    np.testing.assert_allclose(blobs.space.from_dicts([rec["input"]])[0], X[1], rtol=1e-12)

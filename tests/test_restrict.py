@@ -95,3 +95,12 @@ def test_neighbourhoods_at_the_bounds_stay_inside_them():
             r = Restricted(tiny, sub)
             assert r.space.contains(r.space.sample(20, rng=0)).all()
             r.map(r.space.sample(20, rng=0))
+
+
+def test_a_blobs_neighbourhood_passes_the_contract_kit():
+    import designgallery as dg
+    blobs = dg.system("blobs", blobs=2)
+    r = Restricted(blobs, blobs.space.neighbourhood(blobs.space.sample(1, rng=5)[0], 0.15))
+    check_system(r)
+    X = r.space.sample(4, rng=0)
+    np.testing.assert_array_equal(r.map(X), blobs.map(X))
