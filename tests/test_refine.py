@@ -1,20 +1,16 @@
 """refine: a gallery in the ±radius neighbourhood of one entry, linked to its parent."""
 import argparse
-import importlib.util
 import json
 from pathlib import Path
 
 import numpy as np
 import pytest
 
-if importlib.util.find_spec("designgallery.build") is None:
-    pytest.skip("refine builds with designgallery.build (runtime)", allow_module_level=True)
-
-import designgallery as dg  # noqa: E402
-from _extras_systems import Tiny  # noqa: E402
-from designgallery.export import ExportError, export_entry  # noqa: E402
-from designgallery.gallery import read_gallery  # noqa: E402
-from designgallery.refine import add_refine_parser, refine  # noqa: E402
+import designgallery as dg
+from _extras_systems import Tiny
+from designgallery.export import ExportError, export_entry
+from designgallery.gallery import read_gallery
+from designgallery.refine import add_refine_parser, refine
 
 QUIET = {"executor": "serial", "progress": False}
 

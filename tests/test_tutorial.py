@@ -1,5 +1,4 @@
 """docs/tutorial.md: its Python blocks, run in order as one script, do what the text says."""
-import importlib.util
 import json
 import os
 import re
@@ -29,8 +28,6 @@ def test_the_blocks_form_one_script_with_a_short_system():
 
 @pytest.mark.slow
 def test_the_tutorial_runs(tmp_path):
-    if importlib.util.find_spec("designgallery.build") is None:
-        pytest.skip("the tutorial calls dg.build (runtime)")
     (tmp_path / "supershapes.py").write_text(tutorial_script(TUTORIAL.read_text()))
     env = dict(os.environ, PYTHONPATH=str(REPO / "src"))
     r = subprocess.run([sys.executable, "supershapes.py"], cwd=tmp_path, env=env, capture_output=True,

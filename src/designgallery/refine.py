@@ -63,8 +63,8 @@ def refine(gallery_folder, entry_id: str, *, radius: float = 0.2, n: int = 64, o
     Path
         The new gallery folder.
     """
-    import designgallery as dg          # dg.build, not `from .build import build`: importing the
-    from .systems import Restricted      # submodule first would shadow the function dg.build
+    from ._build import build
+    from .systems import Restricted
 
     if isinstance(radius, bool) or not isinstance(radius, (int, float)) or not math.isfinite(radius) \
             or not 0 < radius <= 1:
@@ -77,7 +77,7 @@ def refine(gallery_folder, entry_id: str, *, radius: float = 0.2, n: int = 64, o
     out = Path(out) if out is not None else parent.resolve().parent / f"{parent.resolve().name}-{entry_id}-r{radius:g}"
     title = f"{g.title} · around {entry_id} (±{radius:g})"
     build_kw.setdefault("title", title)
-    folder = Path(dg.build(Restricted(system, sub), out=out, n=n, seed=seed, **build_kw))
+    folder = Path(build(Restricted(system, sub), out=out, n=n, seed=seed, **build_kw))
     link = {"gallery": Path(os.path.relpath(parent.resolve(), folder.resolve())).as_posix(),
             "entry": entry_id, "radius": float(radius)}
     # the wrapped class, for system_of (the build recorded the Restricted wrapper's)
