@@ -61,6 +61,8 @@ def main(work: Path):
             page.goto(srv.url)
             page.wait_for_selector("[data-entry]")
             time.sleep(1.5)
+            page.locator('[data-entry="e0044"]').first.click(force=True)   # an entry on top of the map
+            time.sleep(1.0)
             page.screenshot(path=IMAGES / "tutorial-viewer.png")
         finally:
             srv.shutdown()
