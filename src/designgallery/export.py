@@ -21,10 +21,7 @@ import json
 import sys
 from pathlib import Path
 
-import numpy as np
-
-from .gallery import Gallery, GalleryError, read_gallery
-
+# numpy and the gallery module load on first use, so that `designgallery --help` stays fast
 __all__ = ["export_entry", "write_export", "system_of", "entry_vector", "ExportError",
            "add_export_parser", "cli_export"]
 
@@ -62,6 +59,7 @@ def system_of(gallery):
     ExportError
         When the system cannot be rebuilt, saying why.
     """
+    from .gallery import Gallery, read_gallery
     from .systems import REGISTRY, system as make_system
     g = gallery if isinstance(gallery, Gallery) else read_gallery(gallery)
     name, options = g.system["name"], dict(g.system.get("options") or {})
@@ -88,7 +86,7 @@ def system_of(gallery):
     return sys_
 
 
-def _entry(gallery: Gallery, entry_id: str) -> dict:
+def _entry(gallery, entry_id: str) -> dict:
     try:
         return gallery.entry(entry_id)
     except KeyError:
@@ -96,7 +94,7 @@ def _entry(gallery: Gallery, entry_id: str) -> dict:
         raise ExportError(f"{gallery.path}: no entry {entry_id!r} (ids run {ids[0]} … {ids[-1]})") from None
 
 
-def entry_vector(gallery: Gallery, entry_id: str, space) -> np.ndarray:
+def entry_vector(gallery, entry_id: str, space) -> np.ndarray:
     """The input vector ``(d,)`` of entry ``entry_id``, in ``space``'s native units."""
     return space.from_dicts([_entry(gallery, entry_id)["input"]])[0]
 
@@ -125,6 +123,7 @@ def export_entry(gallery_folder, entry_id: str, fmt: str = "json", *, system=Non
         Unknown entry; a format the system does not offer (the message lists those it
         does); a system that cannot be rebuilt, for a format other than JSON.
     """
+    from .gallery import read_gallery
     g = read_gallery(gallery_folder, check_media=False)
     if system is None:
         try:
@@ -180,6 +179,7 @@ def add_export_parser(subparsers, parents=()):
 
 def cli_export(args) -> int:
     """Run ``designgallery export``; returns the exit code (2 with one sentence on bad input)."""
+    from .gallery import GalleryError
     try:
         if args.out == "-":
             sys.stdout.buffer.write(export_entry(args.gallery, args.entry, args.format)[1])

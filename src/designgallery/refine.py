@@ -28,7 +28,6 @@ import sys
 from pathlib import Path
 
 from .export import ExportError, entry_vector, system_of
-from .gallery import Gallery, GalleryError, read_gallery
 
 __all__ = ["refine", "add_refine_parser", "cli_refine"]
 
@@ -64,6 +63,7 @@ def refine(gallery_folder, entry_id: str, *, radius: float = 0.2, n: int = 64, o
         The new gallery folder.
     """
     from ._build import build
+    from .gallery import Gallery, read_gallery
     from .systems import Restricted
 
     if isinstance(radius, bool) or not isinstance(radius, (int, float)) or not math.isfinite(radius) \
@@ -114,6 +114,7 @@ def add_refine_parser(subparsers, parents=()):
 
 def cli_refine(args) -> int:
     """Run ``designgallery refine``; prints the new folder; 2 with one sentence on bad input."""
+    from .gallery import GalleryError
     kw = {"radius": args.radius, "n": args.n, "out": args.out, "seed": args.seed,
           "progress": not args.quiet, "restart": args.restart}
     if args.trials is not None:
