@@ -73,6 +73,11 @@ def _parser() -> argparse.ArgumentParser:
     s.add_argument("folder", metavar="DIR")
     s.add_argument("--port", type=int, default=0, help="port (default: a free one)")
     s.add_argument("--no-browser", action="store_true", help="do not open a browser")
+
+    from .export import add_export_parser
+    from .refine import add_refine_parser
+    add_refine_parser(sub, parents=[common])
+    add_export_parser(sub, parents=[common])
     return p
 
 
@@ -162,7 +167,10 @@ def main(argv=None) -> int:
     if hasattr(signal, "SIGTERM"):
         signal.signal(signal.SIGTERM, on_term)
     try:
-        return {"run": _cmd_run, "demo": _cmd_demo, "systems": _cmd_systems, "serve": _cmd_serve}[a.command](a)
+        from .export import cli_export
+        from .refine import cli_refine
+        return {"run": _cmd_run, "demo": _cmd_demo, "systems": _cmd_systems, "serve": _cmd_serve,
+                "refine": cli_refine, "export": cli_export}[a.command](a)
     except KeyboardInterrupt:
         if debug:
             raise
