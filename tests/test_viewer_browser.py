@@ -5,17 +5,15 @@ temperature function (viewer._colour.kelvin_to_rgb) and tone curve (media.tonema
 """
 from __future__ import annotations
 
-import base64
-import io
 import json
 
 import numpy as np
 import pytest
-from PIL import Image
 
 from designgallery import media
 from designgallery.viewer._colour import kelvin_to_rgb
 
+from _browser import canvas_pixels, centre, drag, open_gallery, topmost_thumbs
 from _galleries import hierarchy_gallery, map_gallery
 
 pytestmark = pytest.mark.browser
@@ -29,48 +27,6 @@ def hier(tmp_path_factory):
 @pytest.fixture(scope="module")
 def mapg(tmp_path_factory):
     return map_gallery(tmp_path_factory.mktemp("map") / "g", n=30, frames=16, fps=20)
-
-
-def open_gallery(page, serve_gallery, folder, query=""):
-    page.goto(serve_gallery(folder) + query)
-    page.wait_for_selector("body[data-ready]", timeout=30000)
-    assert page.evaluate("document.body.dataset.ready") == "1", page.js_errors
-    return json.loads((folder / "gallery.json").read_text())
-
-
-def centre(box):
-    return box["x"] + box["width"] / 2, box["y"] + box["height"] / 2
-
-
-def drag(page, src, dst):
-    """Press on `src`, move in steps, release over `dst` (selectors)."""
-    x0, y0 = centre(page.locator(src).bounding_box())
-    x1, y1 = centre(page.locator(dst).bounding_box())
-    page.mouse.move(x0, y0)
-    page.mouse.down()
-    page.mouse.move(x0 + 8, y0 + 8, steps=2)
-    page.mouse.move(x1, y1, steps=6)
-    page.mouse.up()
-
-
-def canvas_pixels(page, selector):
-    """RGBA uint8 pixels of a canvas (2-D or WebGL) as (h, w, 4), copied losslessly via PNG."""
-    url = page.evaluate("""(sel) => {
-        const c = document.querySelector(sel);
-        const o = document.createElement('canvas'); o.width = c.width; o.height = c.height;
-        o.getContext('2d').drawImage(c, 0, 0);
-        return o.toDataURL('image/png');
-    }""", selector)
-    png = base64.b64decode(url.split(",", 1)[1])
-    return np.asarray(Image.open(io.BytesIO(png)).convert("RGBA"))
-
-
-def topmost_thumbs(page):
-    """Entry ids of map thumbnails whose centre is not covered by another thumbnail."""
-    return page.evaluate("""[...document.querySelectorAll('.dg-thumb')].filter(t => {
-        const r = t.getBoundingClientRect();
-        return document.elementFromPoint(r.x + r.width / 2, r.y + r.height / 2) === t;
-    }).map(t => t.dataset.entry)""")
 
 
 # --------------------------------------------------------------------------- hierarchy
