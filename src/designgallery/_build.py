@@ -196,9 +196,7 @@ def build(system, *, out, n=None, method=None, trials=None, samples=None, batch=
         A = arrange(np.asarray(points, float), kind=arr["kind"], metric=metric,
                     **({"branching": arr["branching"], "height": arr["height"]} if arr["kind"] == "hierarchy" else {}),
                     seed=seed)
-        arr_json = A.to_json(ids)
-        if arr["kind"] == "map":
-            arr_json.setdefault("on", on)
+        arr_json = A.to_json(ids, on=on) if arr["kind"] == "map" else A.to_json(ids)
         timings["arrangement_s"] = time.perf_counter() - t0
 
         entries = make_entries(system.space, res.inputs, res.outputs, [records[eid] for eid in ids], ids)

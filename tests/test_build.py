@@ -1,0 +1,67 @@
+"""dg.build: defaults, arrangement on media features, and argument checks."""
+from __future__ import annotations
+
+import json
+
+import numpy as np
+import pytest
+from PIL import Image
+
+pytest.importorskip("designgallery.dispersion")
+pytest.importorskip("designgallery.arrangement")
+pytest.importorskip("designgallery.gallery")
+
+import designgallery as dg  # noqa: E402
+from toy_systems import Toy  # noqa: E402
+
+
+class ToyWithMedia(Toy):
+    """Arranges on features of its rendered thumbnails (the paper's §3.3 recommendation)."""
+
+    def __init__(self, **kw):
+        super().__init__(**kw)
+        self.defaults = {**self.defaults, "arrange_on": "media"}
+
+    def arrangement_features(self, media_folder, X):
+        files = sorted(media_folder.glob("*.thumb.png"))
+        return np.stack([np.asarray(Image.open(f), float).ravel() for f in files])
+
+
+def test_build_uses_the_system_defaults_and_records_provenance(tmp_path):
+    out = dg.build(Toy(invalid_below=0.1), out=tmp_path / "g", executor="serial", progress=False)
+    g = json.loads((out / "gallery.json").read_text())
+    d = Toy().defaults
+    assert len(g["entries"]) == d["n"]
+    prov = g["provenance"]
+    assert prov["config"]["dispersion"] == {"method": d["method"], "n": d["n"], "trials": d["trials"],
+                                            "batch": d["batch"], "seed": 0}
+    assert prov["evaluation"]["n_evaluations"] >= d["n"] + d["trials"]
+    assert prov["evaluation"]["n_invalid"] > 0 and "non-finite" in prov["evaluation"]["first_error"]
+    assert set(prov["timings"]) >= {"dispersion_s", "render_s", "arrangement_s", "total_s"}
+    assert {"designgallery", "numpy", "python"} <= set(prov["versions"])
+    # every chosen input is valid and its recorded output is the mapping's output
+    X = dg.Space.from_dict_list(g["system"]["space"]).from_dicts([e["input"] for e in g["entries"]])
+    assert np.all(X[:, 0] >= 0.1)
+    np.testing.assert_allclose([e["output"] for e in g["entries"]], Toy().map(X), rtol=1e-7, atol=1e-12)
+    assert g["entries"][0]["detail"]["sum"] == pytest.approx(X[0].sum())
+
+
+def test_build_arranges_on_media_features(tmp_path):
+    system = ToyWithMedia()
+    out = dg.build(system, out=tmp_path / "g", executor="serial", progress=False, n=9, trials=20)
+    g = json.loads((out / "gallery.json").read_text())
+    assert g["arrangement"]["kind"] == "map" and g["arrangement"]["on"] == "media"
+    ids = [e["id"] for e in g["entries"]]
+    want = dg.arrange(system.arrangement_features(out / "media", None), kind="map", metric="euclidean").to_json(ids)
+    for i in ids:
+        np.testing.assert_allclose(g["arrangement"]["coords"][i], want["coords"][i], atol=1e-6)
+
+
+def test_build_refuses_mismatched_budget_arguments(tmp_path):
+    with pytest.raises(ValueError, match="trials belong to evolution"):
+        dg.build(Toy(), out=tmp_path / "a", method="selection", trials=10, executor="serial")
+    with pytest.raises(ValueError, match="samples belong to selection"):
+        dg.build(Toy(), out=tmp_path / "b", method="evolution", samples=10, executor="serial")
+    with pytest.raises(ValueError, match="arrangement kind"):
+        dg.build(Toy(), out=tmp_path / "c", arrangement="tree", executor="serial")
+    assert not any((tmp_path / x).exists() for x in "abc")
