@@ -65,3 +65,38 @@ def test_build_refuses_mismatched_budget_arguments(tmp_path):
     with pytest.raises(ValueError, match="arrangement kind"):
         dg.build(Toy(), out=tmp_path / "c", arrangement="tree", executor="serial")
     assert not any((tmp_path / x).exists() for x in "abc")
+
+
+class FlakyRender(Toy):
+    """Its render fails once at entry e0005 (while ``fail_once`` exists) and logs what it draws."""
+
+    def __init__(self, *, log: str, fail_once: str):
+        super().__init__()
+        self.log, self.fail_once = log, fail_once
+        self._options = {**self._options, "log": log, "fail_once": fail_once}
+
+    def render(self, X, folder, ids, progress=None):
+        from pathlib import Path
+        if "e0005" in ids and Path(self.fail_once).exists():
+            Path(self.fail_once).unlink()
+            raise RuntimeError("render crashed")
+        with open(self.log, "a") as f:
+            f.write("".join(f"{i}\n" for i in ids))
+        return super().render(X, folder, ids, progress)
+
+
+def test_an_interrupted_render_resumes_with_the_missing_entries_only(tmp_path):
+    log, flag = tmp_path / "log", tmp_path / "flag"
+    flag.touch()
+    system = FlakyRender(log=str(log), fail_once=str(flag))
+    out = tmp_path / "g"
+    with pytest.raises(RuntimeError, match="render crashed"):
+        dg.build(system, out=out, executor="serial", progress=False)
+    first = log.read_text().split()
+    assert first == [f"e{i:04d}" for i in range(5)]
+    log.write_text("")
+    dg.build(system, out=out, executor="serial", progress=False)
+    assert log.read_text().split() == [f"e{i:04d}" for i in range(5, system.defaults["n"])]
+    ref = dg.build(Toy(), out=tmp_path / "ref", executor="serial", progress=False)
+    a, b = (json.loads((p / "gallery.json").read_text()) for p in (out, ref))
+    assert a["entries"] == b["entries"] and a["trace"] == b["trace"] and a["arrangement"] == b["arrangement"]

@@ -233,8 +233,10 @@ def _render(system, ev, store, X, ids, media, progress):
         return done
     media.mkdir(parents=True, exist_ok=True)
     remote = ev.kind == "dask"
-    k = max(1, ev.n_workers * 4) if ev.kind != "serial" else max(1, math.ceil(len(todo) / 16))
-    size = max(1, math.ceil(len(todo) / k))
+    if ev.kind == "serial":  # small chunks: a fine progress bar, little lost when interrupted
+        size = max(1, min(16, math.ceil(len(todo) / 32)))
+    else:  # a few chunks per worker, for load balance
+        size = max(1, math.ceil(len(todo) / (4 * ev.n_workers)))
     groups = [todo[j:j + size] for j in range(0, len(todo), size)]
     args = [(system, X[g], [ids[i] for i in g], None if remote else media) for g in groups]
     from tqdm.auto import tqdm
