@@ -414,7 +414,9 @@ class Evaluator:
             raise RuntimeError(f"every candidate of the first batch failed, so the output width is unknown: {msg}")
         Y = np.full((b, self.d_out), np.nan)
         elapsed = 0.0
-        for s, (Yc, errs, dt, code) in ((s, r if len(r) == 4 else (*r, ERROR)) for s, r in parts):
+        for s, r in parts:
+            # a chunk result is (Y or None, [(row, message)], seconds[, status code of its errors])
+            Yc, errs, dt, code = r if len(r) == 4 else (*r, ERROR)
             elapsed += dt
             if Yc is not None and Yc.shape[1] == self.d_out:
                 Y[s] = Yc
