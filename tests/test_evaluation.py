@@ -240,3 +240,18 @@ def test_workers_stop_when_the_parent_is_killed(script, method, tmp_path):
         alive = [pid for pid in pids if Path(f"/proc/{pid}").exists()
                  and "Z" not in Path(f"/proc/{pid}/stat").read_text().split()[2]]
     assert not alive, f"worker processes {alive} outlived their parent"
+
+
+@pytest.mark.slow
+def test_dask_scheduler_address_equals_serial():
+    distributed = pytest.importorskip("distributed")
+    import logging
+    X = _batch(30, 4)
+    want = Evaluator(raise_when_big)(X)
+    with distributed.LocalCluster(n_workers=1, threads_per_worker=2, processes=False, dashboard_address=None,
+                                  silence_logs=logging.ERROR) as cluster:
+        assert cluster.scheduler_address.startswith("tcp://")
+        with Evaluator(raise_when_big, executor="dask", cluster=cluster.scheduler_address) as ev:
+            got = ev(X)
+            assert ev.n_workers == 2
+    assert want.tobytes() == got.tobytes()
