@@ -8,9 +8,10 @@ folder*: its ``run.sqlite`` (:mod:`designgallery.store`) records every evaluatio
   replays the recorded batches, maps only the missing ones and ends with exactly the
   result of an uninterrupted run (same seed, same entries, same trace);
 - a finished build is never recomputed: rerunning returns the folder at once;
-- a build with other run-defining arguments (system and its options, dispersion,
-  arrangement, title) in the same folder is refused; ``restart=True`` discards the old
-  run, or choose another ``out``.
+- a build with other run-defining arguments (system class and options, dispersion,
+  arrangement, title, designgallery version) in the same folder is refused;
+  ``restart=True`` discards the old run, or choose another ``out``. (A mapping whose
+  code changed without any of these is caught when a replayed batch's inputs differ.)
 
 The executor (serial, processes, Dask) is not run-defining: results are identical on
 every executor, so a run may be resumed on another one.
@@ -150,7 +151,8 @@ def build(system, *, out, n=None, method=None, trials=None, samples=None, batch=
         disp["trials"] = int(trials if trials is not None else d.get("trials", 20 * n))
     arr = _resolve_arrangement(arrangement, d)
     title = title or getattr(system, "title", None) or f"{system.name} gallery"
-    run_def = {"title": title,
+    from . import __version__
+    run_def = {"title": title, "designgallery": __version__,
                "system": {"name": system.name, "class": f"{type(system).__module__}:{type(system).__qualname__}",
                           "options": system.options()},
                "dispersion": disp, "arrangement": arr}
