@@ -248,8 +248,8 @@ def test_dask_scheduler_address_equals_serial():
     import logging
     X = _batch(30, 4)
     want = Evaluator(raise_when_big)(X)
-    with distributed.LocalCluster(n_workers=1, threads_per_worker=2, processes=False, protocol="tcp://", dashboard_address=None,
-                                  silence_logs=logging.ERROR) as cluster:
+    with distributed.LocalCluster(n_workers=1, threads_per_worker=2, processes=False, protocol="tcp://",
+                                  dashboard_address=None, silence_logs=logging.ERROR) as cluster:
         assert cluster.scheduler_address.startswith("tcp://")
         with Evaluator(raise_when_big, executor="dask", cluster=cluster.scheduler_address) as ev:
             got = ev(X)
