@@ -269,6 +269,7 @@ class Evaluator:
         self._client = None
         self._cluster = None
         self._fn_future = None
+        self._dask_threads = None
         self.start_method = start_method
         if self.kind == "processes":
             self._payload, why = _pickled(mapping)
@@ -285,8 +286,12 @@ class Evaluator:
             return 1
         if self.kind == "processes":
             return self.workers or len(os.sched_getaffinity(0))
-        client = self._get_client()
-        return max(1, sum(w.get("nthreads", 1) for w in client.scheduler_info()["workers"].values()))
+        now = time.monotonic()
+        if self._dask_threads is None or now - self._dask_threads[1] > 10.0:  # a cluster may grow
+            client = self._get_client()
+            n = sum(w.get("nthreads", 1) for w in client.scheduler_info()["workers"].values())
+            self._dask_threads = (max(1, n), now)
+        return self._dask_threads[0]
 
     def __call__(self, X) -> np.ndarray:
         X = np.ascontiguousarray(np.atleast_2d(np.asarray(X, float)))
@@ -521,11 +526,13 @@ class Evaluator:
             d_wait(futs, timeout=self.timeout)
         except TimeoutError:
             pass
+        finished = [f for f in futs if f.status == "finished"]
+        results = dict(zip((f.key for f in finished), client.gather(finished))) if finished else {}
         out = []
         for s, f in zip(slices, futs):
             m = s.stop - s.start
-            if f.status == "finished":
-                out.append(f.result())
+            if f.key in results:
+                out.append(results[f.key])
             elif f.status in ("error", "lost", "cancelled"):
                 try:
                     f.result()
