@@ -134,3 +134,19 @@ def test_dg_build_is_the_function_even_after_the_cli_imported_it():
     import designgallery._build  # noqa: F401
     assert callable(dg.build) and dg.build.__name__ == "build"
     assert dg.run_config.__name__ == "run_config"
+
+
+@pytest.mark.slow
+def test_a_users_system_next_to_its_config_runs_on_processes(tmp_path):
+    _needs_pipeline()
+    proj = tmp_path / "proj"
+    proj.mkdir()
+    (proj / "my_sys.py").write_text("from toy_systems import Toy\n\nclass Mine(Toy):\n    name = 'mine'\n")
+    (proj / "run.toml").write_text("[system]\nname = 'my_sys:Mine'\n[dispersion]\nn = 6\ntrials = 12\n"
+                                   "[evaluation]\nexecutor = 'processes'\nworkers = 2\n")
+    elsewhere = tmp_path / "elsewhere"
+    elsewhere.mkdir()
+    r = _cli("run", str(proj / "run.toml"), "--out", str(tmp_path / "g"), "--quiet", cwd=elsewhere, timeout=300)
+    assert r.returncode == 0, r.stderr
+    from designgallery.gallery import read_gallery
+    assert read_gallery(tmp_path / "g").system["name"] == "mine"

@@ -276,7 +276,8 @@ def run_config(path, *, out=None, workers=None, cluster=None, executor=None, res
 
     cfg = load_config(path)
     kw = cfg.build_kwargs()
-    cls = resolve_system_class(cfg.system)
+    from .config import _search
+    cls = resolve_system_class(cfg.system, search=_search(cfg.path))
     try:
         system = cls(**cfg.system_options)
     except (TypeError, ValueError) as e:

@@ -4,8 +4,9 @@ A configuration names everything a run needs::
 
     title = "Gaussian blobs"
 
-    [system]              # name = a built-in system (``designgallery systems``) or "module:Class";
-    name = "blobs"        # every other key is one of the system's keyword options
+    [system]              # name = a built-in system (``designgallery systems``) or "module:Class"
+    name = "blobs"        # (a module in the config's folder, the current one or on PYTHONPATH);
+                          # every other key is one of the system's keyword options
 
     [dispersion]
     method = "evolution"  # "selection", "evolution", or another method dg.disperse knows
@@ -105,16 +106,25 @@ def _methods() -> tuple[str, ...]:
     return tuple(methods) if methods else KNOWN_METHODS
 
 
-def resolve_system_class(name: str, where: str = "[system] name"):
-    """The class of a built-in system name, or of ``"module:Class"`` (a user's system)."""
+def resolve_system_class(name: str, where: str = "[system] name", *, search=()):
+    """The class of a built-in system name, or of ``"module:Class"`` (a user's system).
+
+    A user's module is looked up on ``sys.path`` after the folders in ``search`` (the
+    config's folder and the current directory, for a config), which are added to it.
+    """
+    import sys
     from .systems import REGISTRY, System, _load
     if ":" in name:
         mod_name, _, cls_name = name.partition(":")
+        for folder in search:
+            folder = str(Path(folder).resolve())
+            if folder not in sys.path:
+                sys.path.append(folder)  # worker processes inherit sys.path
         try:
             cls = getattr(importlib.import_module(mod_name), cls_name)
         except (ImportError, AttributeError) as e:
             raise ConfigError(f"{where} = {name!r} cannot be imported ({e}); expected 'module:Class' "
-                              f"importable from the current directory or PYTHONPATH") from None
+                              f"in the config's folder, the current directory or on PYTHONPATH") from None
         if not (isinstance(cls, type) and issubclass(cls, System)):
             raise ConfigError(f"{where} = {name!r} is not a designgallery.System subclass")
         return cls
@@ -193,7 +203,7 @@ def parse_config(data: dict, *, where: str = "<config>", path: Path | None = Non
         c.fail("[system] name", "is missing; expected the name of a system (see `designgallery systems`)")
     name = c.string("system", "name", sysd.pop("name"))
     try:
-        cls = resolve_system_class(name, "[system] name")
+        cls = resolve_system_class(name, "[system] name", search=_search(path))
     except ConfigError as e:
         raise ConfigError(f"{where}: {e}") from None
     allowed = _option_names(cls)
@@ -263,6 +273,11 @@ def parse_config(data: dict, *, where: str = "<config>", path: Path | None = Non
         c.string("output", "folder", out["folder"])
     return RunConfig(path=path, title=title, system=name, system_options=sysd, dispersion=disp,
                      evaluation=ev, arrangement=arr, output=out)
+
+
+def _search(path: Path | None) -> list[Path]:
+    """Where a config's ``module:Class`` system is looked for: its folder, then the current one."""
+    return ([path.parent] if path is not None else []) + [Path.cwd()]
 
 
 def _check_cluster(c: _Checker, value):
