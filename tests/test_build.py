@@ -100,3 +100,17 @@ def test_an_interrupted_render_resumes_with_the_missing_entries_only(tmp_path):
     ref = dg.build(Toy(), out=tmp_path / "ref", executor="serial", progress=False)
     a, b = (json.loads((p / "gallery.json").read_text()) for p in (out, ref))
     assert a["entries"] == b["entries"] and a["trace"] == b["trace"] and a["arrangement"] == b["arrangement"]
+
+
+PARENT = {"gallery": "../g0", "entry": "e0001", "radius": 0.2}
+
+
+def test_deleted_media_are_rendered_again_and_extra_provenance_is_kept(tmp_path):
+    out = dg.build(Toy(), out=tmp_path / "g", executor="serial", progress=False)
+    (out / "media" / "e0003.thumb.png").unlink()
+    (out / "gallery.json").unlink()        # the gallery must be written again
+    dg.build(Toy(), out=out, executor="serial", progress=False, provenance={"parent": PARENT})
+    assert (out / "media" / "e0003.thumb.png").is_file()
+    g = dg.read_gallery(out)
+    assert g.provenance["parent"] == PARENT
+    assert g.provenance["system_class"] == "toy_systems:Toy"

@@ -92,7 +92,7 @@ def _resolve_arrangement(arrangement, defaults):
 
 def build(system, *, out, n=None, method=None, trials=None, samples=None, batch=None, seed=0,
           arrangement=None, executor="processes", workers=None, progress=True, title=None,
-          cluster=None, timeout=None, chunk=None, restart=False, config=None) -> Path:
+          cluster=None, timeout=None, chunk=None, restart=False, config=None, provenance=None) -> Path:
     """Run a Design Gallery for ``system`` and write its gallery folder ``out``.
 
     Parameters
@@ -120,6 +120,8 @@ def build(system, *, out, n=None, method=None, trials=None, samples=None, batch=
         Discard an earlier run in ``out`` instead of resuming it or refusing a change.
     config : dict, optional
         The configuration this build came from, stored in the provenance.
+    provenance : dict, optional
+        Extra provenance keys (e.g. ``parent`` for a refined gallery); not run-defining.
 
     Returns
     -------
@@ -210,6 +212,8 @@ def build(system, *, out, n=None, method=None, trials=None, samples=None, batch=
                            "workers": ev.n_workers if ev.kind != "dask" else None,
                            "n_evaluations": int(res.n_evaluations), "n_invalid": int(res.n_invalid),
                            "first_error": res.first_error, "replayed": int(ev.n_replayed)},
+            "system_class": run_def["system"]["class"],
+            **(provenance or {}),
         }
         Gallery.write(out, title=title, system=system, entries=entries, arrangement=arr_json,
                       trace=res.trace, provenance=provenance)
@@ -227,9 +231,20 @@ def build(system, *, out, n=None, method=None, trials=None, samples=None, batch=
     return out
 
 
+def _media_present(folder: Path, record: dict) -> bool:
+    """Whether every file a media record names exists under the gallery ``folder``."""
+    for kind, v in record.items():
+        if kind == "detail" and isinstance(v, dict) and "path" not in v:
+            continue  # pop-up key/values, not a file
+        path = v.get("path") if isinstance(v, dict) else v
+        if isinstance(path, str) and not (folder / path).is_file():
+            return False
+    return True
+
+
 def _render(system, ev, store, X, ids, media, progress):
     """Render the entries' media in chunks on the evaluator's executor, resumably."""
-    done = store.get_media()
+    done = {k: v for k, v in store.get_media().items() if _media_present(media.parent, v)}
     todo = [i for i, eid in enumerate(ids) if eid not in done]
     if not todo:
         return done
