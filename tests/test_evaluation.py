@@ -255,3 +255,17 @@ def test_dask_scheduler_address_equals_serial():
             got = ev(X)
             assert ev.n_workers == 2
     assert want.tobytes() == got.tobytes()
+
+
+@pytest.mark.slow
+def test_dask_timeout_makes_the_slow_chunk_invalid():
+    pytest.importorskip("distributed")
+    X = np.array([[0.1, 0.1], [0.9, 0.1], [0.2, 0.3], [0.3, 0.2]])   # row 1 sleeps 30 s
+    with Evaluator(slow_when_big, executor="local:2", timeout=5.0, d_out=3) as ev:
+        t0 = time.perf_counter()
+        Y = ev(X)
+        assert time.perf_counter() - t0 < 25
+    # two chunks (one per worker): the first holds the slow row and is lost whole
+    bad = np.array([True, True, False, False])
+    np.testing.assert_array_equal(Y, _truth(X, bad))
+    assert ev.n_invalid == 2 and "timed out after 5.0 s" in ev.first_error
