@@ -1,0 +1,99 @@
+"""The pop-up picture of an entry (paper fig. 3): its opacity curve over the colour bands.
+
+Drawn with Pillow: the data histogram (log counts, grey) behind the plot, the opacity as a
+function of data value (white; for the protein the unfiltered polyline and its control
+points in grey, the low-pass-filtered curve in white), and under it the strip of colour
+subranges (protein: red … magenta between the sorted breakpoints; CT: the four tissue
+classes, labelled). The x axis is labelled in the data file's units.
+"""
+from __future__ import annotations
+
+import numpy as np
+from PIL import Image, ImageDraw
+
+from . import _transfer as TF
+
+__all__ = ["detail_image"]
+
+W, H = 360, 240
+L, R, T, B = 34, 10, 10, 62  # plot margins
+STRIP = 20
+
+
+def _histogram(system, lo, hi):
+    c = system._prepare()
+    if "hist" not in c:
+        counts, _ = np.histogram(c["params"].vol, bins=120, range=(lo, hi))
+        c["hist"] = np.log1p(counts) / max(np.log1p(counts).max(), 1e-9)
+    return c["hist"]
+
+
+def detail_image(system, x) -> Image.Image:
+    """A ``360 × 240`` RGB image of the transfer functions of input vector ``x``."""
+    x = np.asarray(x, float)
+    p = system._prepare()["params"]
+    lo, hi = p.lo, p.hi
+    im = Image.new("RGB", (W, H), (24, 24, 28))
+    d = ImageDraw.Draw(im)
+    pw, ph = W - L - R, H - T - B
+
+    def sx(v):
+        return L + (np.asarray(v, float) - lo) / (hi - lo) * pw
+
+    def sy(a):
+        return T + (1 - np.asarray(a, float)) * ph
+
+    hist = _histogram(system, lo, hi)
+    bw = pw / len(hist)
+    for i, hv in enumerate(hist):
+        if hv > 0:
+            d.rectangle([L + i * bw, T + ph * (1 - hv), L + (i + 1) * bw - 1, T + ph], fill=(58, 58, 66))
+    d.rectangle([L, T, L + pw, T + ph], outline=(110, 110, 120))
+    for a in (0.25, 0.5, 0.75):
+        d.line([L, sy(a), L + pw, sy(a)], fill=(45, 45, 52))
+    d.text((4, T - 2), "1", fill=(180, 180, 190))
+    d.text((4, T + ph - 10), "0", fill=(180, 180, 190))
+    d.text((2, T + ph / 2 - 6), "op", fill=(180, 180, 190))
+
+    if system.name == "protein":
+        xs, ys = x[0:16:2], x[1:16:2]
+        o = np.argsort(xs, kind="mergesort")
+        xs, ys = xs[o], ys[o]
+        raw_x = np.concatenate([[lo], xs, [hi]])
+        raw_y = np.concatenate([[ys[0]], ys, [ys[-1]]])
+        d.line(list(zip(sx(raw_x), sy(raw_y))), fill=(130, 130, 140), width=1)
+        for u, v in zip(sx(xs), sy(ys)):
+            d.ellipse([u - 3, v - 3, u + 3, v + 3], outline=(200, 200, 210))
+        vals = np.arange(256.0)
+        curve = TF.protein_opacity(x, system._options["lowpass"])
+        d.line(list(zip(sx(vals), sy(curve))), fill=(255, 255, 255), width=2)
+        edges = np.concatenate([[lo], np.sort(x[16:21]), [hi]])
+        colours, names = TF.PROTEIN_COLOURS, TF.PROTEIN_COLOUR_NAMES
+        label = False
+    else:
+        xs = system.control_x
+        ys = np.clip(x, 0, 1)
+        vals = np.linspace(lo, hi, 600)
+        d.line(list(zip(sx(vals), sy(TF.ct_opacity(ys, xs, vals)))), fill=(255, 255, 255), width=2)
+        for u, v in zip(sx(xs), sy(ys)):
+            d.ellipse([u - 3, v - 3, u + 3, v + 3], outline=(200, 200, 210))
+        edges = np.concatenate([[lo], system._options["thresholds"], [hi]])
+        colours, names = TF.CT_COLOURS, TF.CT_CLASSES
+        label = True
+    y0 = T + ph + 6
+    for k in range(len(edges) - 1):
+        a, b = sx(edges[k]), sx(edges[k + 1])
+        if b <= a:
+            continue
+        col = tuple(int(255 * c) for c in colours[k])
+        d.rectangle([a, y0, b, y0 + STRIP], fill=col)
+        if label and b - a > 22:
+            d.text((a + 2, y0 + 4), names[k], fill=(0, 0, 0))
+    d.rectangle([L, y0, L + pw, y0 + STRIP], outline=(110, 110, 120))
+    f_lo, f_hi = system.to_file_units([lo, hi])
+    d.text((L, y0 + STRIP + 4), f"{f_lo:.4g}", fill=(180, 180, 190))
+    txt = f"{f_hi:.4g}"
+    d.text((L + pw - 6 * len(txt), y0 + STRIP + 4), txt, fill=(180, 180, 190))
+    cap = "data value" + (f" ({system.volume.units})" if system.volume.units else "")
+    d.text((L + pw / 2 - 3 * len(cap), y0 + STRIP + 4), cap, fill=(180, 180, 190))
+    return im

@@ -1,0 +1,378 @@
+"""The two volume-rendering Design Gallery systems of Marks et al. (1997, §3).
+
+``ProteinSystem`` ("protein"): 23 inputs (an 8-point opacity polyline, low-pass filtered,
+and 5 colour breakpoints), a density mapped to [0, 255]. ``CTSystem`` ("ct"): 12 opacity
+heights at fixed HU positions, tissue classes in standard colours. Both output the YUV
+values of 8 pixels of the rendered image (24 values, Euclidean, §3.1).
+
+The mapping never ray-casts: the samples along the 8 output rays (table bin, diffuse and
+specular factor per sample) are computed once per data set and camera, and an evaluation
+builds the transfer-function tables and composites them (``_render.composite``). Full-size
+images likewise precompute every pixel's samples once, then each image is look-ups and
+compositing (``_render.composite_images``).
+"""
+from __future__ import annotations
+
+import json
+from pathlib import Path
+from typing import Sequence
+
+import numpy as np
+
+from ...space import Real, Space
+from .._base import System
+from . import _render as R
+from . import _transfer as TF
+from ._loaders import load_volume
+
+__all__ = ["VolumeSystem", "ProteinSystem", "CTSystem", "yuv", "choose_pixels"]
+
+
+def yuv(rgb: np.ndarray) -> np.ndarray:
+    """BT.601 YUV of display RGB clipped to [0, 1]: ``(..., 3) → (..., 3)``."""
+    c = np.clip(np.asarray(rgb, np.float64), 0.0, 1.0)
+    y = 0.299 * c[..., 0] + 0.587 * c[..., 1] + 0.114 * c[..., 2]
+    return np.stack([y, 0.492 * (c[..., 2] - y), 0.877 * (c[..., 0] - y)], axis=-1)
+
+
+def choose_pixels(params: R.RenderParams, cam: dict, k: int = 8, stride: int = 5) -> np.ndarray:
+    """Pick ``k`` output pixels whose rays cross the most varied data, spread over the image.
+
+    Rays of a ``stride``-spaced grid of pixels are sampled; each is scored by the standard
+    deviation of the data values along it. Among the top quarter of scores (rays crossing
+    data at all), the best ray is taken first, then greedily the ray farthest (in image
+    distance) from those already chosen (farthest-point sampling), so the pixels cover
+    different parts of the image, as the paper's hand-chosen eight did.
+    """
+    w, h = cam["width"], cam["height"]
+    r, c = np.mgrid[stride // 2:h:stride, stride // 2:w:stride]
+    cand = np.stack([c.ravel(), r.ravel()], axis=1).astype(float)
+    O, D = R.pixel_rays(cam, cand)
+    starts, bins, _, _ = R.cast_samples(*params.args(), O, D)
+    vals = params.lo + bins.astype(np.float64) / params.inv_w
+    n = np.diff(starts)
+    ids = np.repeat(np.arange(len(cand)), n)
+    s1 = np.bincount(ids, vals, len(cand))
+    s2 = np.bincount(ids, vals * vals, len(cand))
+    with np.errstate(invalid="ignore", divide="ignore"):
+        score = np.where(n > 1, np.sqrt(np.maximum(s2 / np.maximum(n, 1) - (s1 / np.maximum(n, 1)) ** 2, 0)), 0)
+    ok = np.flatnonzero(score > 0)
+    if len(ok) < k:
+        raise ValueError(f"only {len(ok)} rays cross varied data; set the camera or the pixels by hand")
+    pool = ok[score[ok] >= np.quantile(score[ok], 0.75)] if len(ok) >= 4 * k else ok
+    chosen = [pool[np.argmax(score[pool])]]
+    dmin = np.linalg.norm(cand[pool] - cand[chosen[0]], axis=1)
+    for _ in range(k - 1):
+        j = int(np.argmax(dmin))
+        chosen.append(pool[j])
+        dmin = np.minimum(dmin, np.linalg.norm(cand[pool] - cand[pool[j]], axis=1))
+    return cand[chosen].astype(int)
+
+
+class VolumeSystem(System):
+    """Shared machinery: data, camera, output pixels, the precomputed samples, media."""
+
+    media_kinds = ("thumb", "full", "detail")
+    export_formats = ("json", "paraview")
+    metric = "euclidean"
+    scale = None
+
+    _N_BINS = 1024
+
+    def __init__(self, *, data, azimuth=30.0, elevation=20.0, distance=3.0, zoom=1.0, width=300, height=300,
+                 up="z", pixels=None, thumb_size=100, step=None, n_bins=None, background=(0.0, 0.0, 0.0),
+                 shading=(0.25, 0.75, 0.3, 20.0), loader_options=None):
+        if data is None:
+            raise ValueError(f"{self.name}: the option 'data' (a volume file, DICOM folder or synthetic:NAME) is required")
+        self._options = {"data": str(data), "azimuth": float(azimuth), "elevation": float(elevation),
+                         "distance": float(distance), "zoom": float(zoom), "width": int(width),
+                         "height": int(height), "up": str(up), "thumb_size": int(thumb_size),
+                         "step": None if step is None else float(step),
+                         "n_bins": int(n_bins or self._N_BINS), "background": [float(b) for b in background],
+                         "shading": [float(s) for s in shading], "loader_options": dict(loader_options or {})}
+        if pixels is not None:
+            px = np.asarray(pixels, float)
+            if px.shape != (8, 2) or np.any(px < 0) or np.any(px[:, 0] >= width) or np.any(px[:, 1] >= height):
+                raise ValueError(f"{self.name}: 'pixels' must be 8 [column, row] pairs inside the "
+                                 f"{width}x{height} image, got {pixels!r}")
+            self._options["pixels"] = px.astype(int).tolist()
+        self.output_names = [f"p{i}_{c}" for i in range(8) for c in "YUV"]
+        self.defaults = {"method": "evolution", "n": 256, "trials": 20000, "batch": 1,
+                         "arrangement": "map", "arrange_on": "media"}
+        self._cache = None
+
+    # -- state that is rebuilt after unpickling ------------------------------------------
+    def __getstate__(self):
+        d = dict(self.__dict__)
+        d["_cache"] = None
+        return d
+
+    def _values(self, volume):
+        """Map the file's values to the table domain; returns (data, lo, hi)."""
+        raise NotImplementedError
+
+    def _prepare(self):
+        if self._cache is not None:
+            return self._cache
+        o = self._options
+        vol = load_volume(o["data"], **o["loader_options"])
+        data, lo, hi = self._values(vol)
+        ka, kd, ks, p = o["shading"]
+        params = R.RenderParams(data, vol.spacing, lo, hi, o["n_bins"], step=o["step"], ka=ka, kd=kd, ks=ks,
+                                shininess=p, background=o["background"])
+        cam = R.orbit_camera(params.ext, azimuth=o["azimuth"], elevation=o["elevation"], distance=o["distance"],
+                             zoom=o["zoom"], width=o["width"], height=o["height"], up=o["up"])
+        pixels = np.asarray(o["pixels"]) if "pixels" in o else choose_pixels(params, cam)
+        Oo, Do = R.pixel_rays(cam, pixels)
+        self._cache = {"volume": vol, "params": params, "camera": cam, "pixels": pixels,
+                       "rays": (Oo, Do), "samples": R.cast_samples(*params.args(), Oo, Do), "image_samples": None}
+        return self._cache
+
+    @property
+    def volume(self):
+        return self._prepare()["volume"]
+
+    @property
+    def pixels(self) -> np.ndarray:
+        """The 8 output pixels ``(8, 2)`` as (column, row) of the full-size image."""
+        return self._prepare()["pixels"]
+
+    def _image_samples(self):
+        c = self._prepare()
+        if c["image_samples"] is None:
+            cam = c["camera"]
+            O, D = R.pixel_rays(cam, R.image_pixels(cam["width"], cam["height"]))
+            c["image_samples"] = R.cast_samples(*c["params"].args(), O, D)
+        return c["image_samples"]
+
+    # -- transfer functions ------------------------------------------------------------
+    def tables(self, X) -> np.ndarray:
+        """Look-up tables ``(b, n_bins, 4)`` for a batch of input vectors."""
+        raise NotImplementedError
+
+    def _check(self, X) -> np.ndarray:
+        X = np.asarray(X, np.float64)
+        if X.ndim != 2 or X.shape[1] != self.space.d:
+            raise ValueError(f"{self.name}: expected input vectors of shape (b, {self.space.d}), got {X.shape}")
+        return X
+
+    # -- the mapping -------------------------------------------------------------------
+    def map(self, X) -> np.ndarray:
+        """YUV of the 8 output pixels ``(b, 24)``, by table look-ups on precomputed samples."""
+        X = self._check(X)
+        c = self._prepare()
+        p = c["params"]
+        rgb = R.composite(self.tables(X), *c["samples"], p.t_min, p.background)
+        return yuv(rgb).reshape(len(X), 24)
+
+    def map_plain(self, X) -> np.ndarray:
+        """The same mapping by casting the 8 rays afresh for every input (the baseline)."""
+        X = self._check(X)
+        c = self._prepare()
+        p = c["params"]
+        O, D = c["rays"]
+        rgb = R.cast_composite(self.tables(X), *p.args(), O, D, p.t_min, p.background)
+        return yuv(rgb).reshape(len(X), 24)
+
+    def images(self, X, *, plain: bool = False) -> np.ndarray:
+        """Full-size images ``(b, height, width, 3)`` float32 display RGB (not clipped)."""
+        X = self._check(X)
+        c = self._prepare()
+        p, cam = c["params"], c["camera"]
+        tabs = self.tables(X)
+        if plain:
+            O, D = R.pixel_rays(cam, R.image_pixels(cam["width"], cam["height"]))
+            rgb = R.cast_composite_images(tabs, *p.args(), O, D, p.t_min, p.background)
+        else:
+            rgb = R.composite_images(tabs, *self._image_samples(), p.t_min, p.background)
+        return rgb.reshape(len(X), cam["height"], cam["width"], 3)
+
+    # -- media -------------------------------------------------------------------------
+    def render(self, X, folder: Path, ids: Sequence[str], progress=None) -> list[dict]:
+        from PIL import Image
+
+        from ._detail import detail_image
+        X = self._check(X)
+        folder = Path(folder)
+        folder.mkdir(parents=True, exist_ok=True)
+        ts = self._options["thumb_size"]
+        records = []
+        for s in range(0, len(X), 32):
+            imgs = self.images(X[s:s + 32])
+            for j, img in enumerate(imgs):
+                i = s + j
+                eid = ids[i]
+                im8 = (np.clip(img, 0, 1) * 255 + 0.5).astype(np.uint8)
+                full = Image.fromarray(im8)
+                full.save(folder / f"{eid}.full.png")
+                full.resize((ts, max(1, round(ts * im8.shape[0] / im8.shape[1]))), Image.BOX).save(
+                    folder / f"{eid}.thumb.png")
+                detail_image(self, X[i]).save(folder / f"{eid}.detail.png")
+                records.append({"thumb": f"media/{eid}.thumb.png", "full": f"media/{eid}.full.png",
+                                "detail": f"media/{eid}.detail.png"})
+                if progress:
+                    progress(i + 1, len(X))
+        return records
+
+    def arrangement_features(self, media_folder, X) -> np.ndarray:
+        """YUV of the full-size images, box-filtered 4×4 (§3.3: arrange on full images).
+
+        Re-rendered from ``X`` with the fast path (exact floats, no PNG rounding).
+        """
+        X = self._check(X)
+        feats = []
+        for s in range(0, len(X), 32):
+            img = yuv(self.images(X[s:s + 32]))
+            b, h, w, _ = img.shape
+            h4, w4 = h // 4, w // 4
+            img = img[:, :h4 * 4, :w4 * 4].reshape(b, h4, 4, w4, 4, 3).mean(axis=(2, 4))
+            feats.append(img.reshape(b, -1))
+        return np.concatenate(feats)
+
+    # -- export ------------------------------------------------------------------------
+    def to_file_units(self, v) -> np.ndarray:
+        """Table-domain values → the data file's own values (for exports)."""
+        raise NotImplementedError
+
+    def transfer_function(self, x) -> dict:
+        """The transfer function of one input vector as control points in file units."""
+        raise NotImplementedError
+
+    def export(self, x, fmt: str = "json") -> tuple[str, bytes]:
+        """``"json"``: the input vector and its transfer function; ``"paraview"``: a preset."""
+        from ._paraview import to_paraview
+        x = np.asarray(x, float).ravel()
+        tf = self.transfer_function(x)
+        if fmt == "json":
+            rec = {"system": self.name, "data": self._options["data"],
+                   "input": self.space.to_dicts(x[None])[0], "transfer_function": tf}
+            return ".json", json.dumps(rec, indent=2).encode()
+        if fmt == "paraview":
+            return ".paraview.json", json.dumps(to_paraview(tf, name=f"designgallery {self.name}"), indent=2).encode()
+        raise ValueError(f"{self.name} exports {', '.join(self.export_formats)}, not {fmt!r}")
+
+
+class ProteinSystem(VolumeSystem):
+    """Opacity and colour transfer functions for a protein density (paper §3.1).
+
+    Parameters (keyword-only)
+    -------------------------
+    data : str
+        Any supported volume file (``.vtk``, ``.nhdr``, ``.mrc``, a ``.pdb``/``.cif``
+        model → simulated density, …) or ``synthetic:molecule``.
+    window : (lo, hi) or None
+        Data values mapped linearly to [0, 255] (clipped outside). Default: the data's
+        minimum and maximum (a uint8 volume such as ironProt is left as it is).
+    lowpass : int
+        Half-width, in data units of [0, 255], of the triangle filter on the opacity polyline.
+    azimuth, elevation, distance, zoom, width, height, up
+        The orbit camera (``_render.orbit_camera``); the full-size image is ``width × height``.
+    pixels : 8 × [column, row] or None
+        Output pixels in full-image coordinates; default chosen by :func:`choose_pixels`.
+    thumb_size, step, n_bins, background, shading
+        Thumbnail width; ray step (default half the smallest voxel); table bins; background
+        RGB; ``(k_a, k_d, k_s, shininess)``.
+    """
+
+    name = "protein"
+    _N_BINS = 1024
+
+    def __init__(self, *, data="synthetic:molecule", window=None, lowpass=6, **kw):
+        super().__init__(data=data, **kw)
+        self._options["window"] = None if window is None else [float(w) for w in window]
+        self._options["lowpass"] = int(lowpass)
+        dims = []
+        for i in range(8):
+            dims += [Real(f"opacity_x{i}", 0.0, 255.0), Real(f"opacity_y{i}", 0.0, 1.0)]
+        dims += [Real(f"colour_b{i}", 0.0, 255.0) for i in range(5)]
+        self.space = Space(dims)
+
+    def _window(self, vol):
+        w = self._options["window"]
+        lo, hi = (w if w is not None else vol.value_range)
+        if not hi > lo:
+            raise ValueError(f"{vol.source}: the data are constant ({lo}); nothing to render")
+        return float(lo), float(hi)
+
+    def _values(self, vol):
+        lo, hi = self._window(vol)
+        data = np.clip((vol.data - lo) * (255.0 / (hi - lo)), 0.0, 255.0).astype(np.float32)
+        return data, 0.0, 255.0
+
+    def tables(self, X):
+        p = self._prepare()["params"]
+        return TF.protein_tables(np.asarray(X, np.float64), p.n_bins, self._options["lowpass"], p.step_ratio,
+                                 TF.PROTEIN_COLOURS)
+
+    def to_file_units(self, v):
+        lo, hi = self._window(self.volume)
+        return lo + np.asarray(v, float) * ((hi - lo) / 255.0)
+
+    def transfer_function(self, x):
+        x = np.asarray(x, float)
+        vals = np.arange(256.0)
+        op = TF.protein_opacity(x, self._options["lowpass"])
+        bps = np.sort(x[16:21])
+        edges = np.concatenate([[0.0], bps, [255.0]])
+        bands = [{"from": float(self.to_file_units(a)), "to": float(self.to_file_units(b)), "colour": name,
+                  "rgb": TF.PROTEIN_COLOURS[k].tolist()}
+                 for k, (a, b, name) in enumerate(zip(edges[:-1], edges[1:], TF.PROTEIN_COLOUR_NAMES))]
+        return {"units": self.volume.units, "opacity": {"x": self.to_file_units(vals).tolist(), "y": op.tolist()},
+                "colour_bands": bands}
+
+
+class CTSystem(VolumeSystem):
+    """Opacity transfer function of a CT scan pre-segmented into tissues (paper §3.4).
+
+    Parameters (keyword-only)
+    -------------------------
+    data : str
+        Any supported volume file in CT numbers, or ``synthetic:ct-phantom``.
+    hu_offset : float or None
+        Added to the file's values to get Hounsfield units. Default: 0 when the data have
+        negative values (already HU), −1024 when they are all ≥ 0 (CT numbers stored
+        with the usual +1024 offset, as VTK's headsq).
+    thresholds : 3 floats
+        HU boundaries air|fat, fat|muscle, muscle|bone (default −200, −30, 150).
+    Other options as :class:`ProteinSystem`.
+    """
+
+    name = "ct"
+    _N_BINS = 2048
+
+    def __init__(self, *, data="synthetic:ct-phantom", hu_offset=None, thresholds=(-200.0, -30.0, 150.0), **kw):
+        super().__init__(data=data, **kw)
+        th = [float(t) for t in thresholds]
+        if len(th) != 3 or not (-1000 < th[0] < th[1] < th[2] < 1500):
+            raise ValueError(f"ct: 'thresholds' must be 3 increasing HU values in (-1000, 1500), got {thresholds!r}")
+        self._options["thresholds"] = th
+        self._options["hu_offset"] = None if hu_offset is None else float(hu_offset)
+        self.control_x = TF.ct_control_x(th)
+        self.space = Space([Real(f"opacity_y{i}_{TF.CT_CLASSES[i // 3]}", 0.0, 1.0) for i in range(12)])
+
+    def _offset(self, vol):
+        off = self._options["hu_offset"]
+        return float(off) if off is not None else (0.0 if vol.value_range[0] < 0 else -1024.0)
+
+    def _values(self, vol):
+        hu = vol.data + np.float32(self._offset(vol))
+        return hu, -1024.0, max(float(hu.max()), 1500.0)
+
+    def tables(self, X):
+        p = self._prepare()["params"]
+        return TF.ct_tables(np.asarray(X, np.float64), self.control_x, np.asarray(self._options["thresholds"]),
+                            p.lo, p.hi, p.n_bins, p.step_ratio, TF.CT_COLOURS)
+
+    def to_file_units(self, v):
+        return np.asarray(v, float) - self._offset(self.volume)
+
+    def transfer_function(self, x):
+        x = np.clip(np.asarray(x, float), 0, 1)
+        p = self._prepare()["params"]
+        edges = np.concatenate([[p.lo], self._options["thresholds"], [p.hi]])
+        bands = [{"from": float(self.to_file_units(a)), "to": float(self.to_file_units(b)), "tissue": name,
+                  "rgb": TF.CT_COLOURS[k].tolist()}
+                 for k, (a, b, name) in enumerate(zip(edges[:-1], edges[1:], TF.CT_CLASSES))]
+        return {"units": "file values", "hu_offset": self._offset(self.volume),
+                "opacity": {"x": self.to_file_units(self.control_x).tolist(), "y": x.tolist()},
+                "colour_bands": bands}
