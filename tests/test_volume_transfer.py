@@ -1,0 +1,131 @@
+"""Transfer functions on hand cases, and the ParaView export round trip."""
+from __future__ import annotations
+
+import json
+
+import numpy as np
+import pytest
+
+import designgallery as dg
+from designgallery.systems.volume import _transfer as TF
+from designgallery.systems.volume import evaluate_paraview, read_paraview
+
+
+def test_lowpass_hand_cases():
+    impulse = np.zeros(21)
+    impulse[10] = 25.0
+    out = TF.lowpass(impulse, 2)  # box of 5 twice = triangle 1 2 3 4 5 4 3 2 1 (/25)
+    np.testing.assert_allclose(out[6:15], [1, 2, 3, 4, 5, 4, 3, 2, 1], atol=1e-12)
+    assert np.all(out[:6] == 0) and np.all(out[15:] == 0)
+    np.testing.assert_allclose(TF.lowpass(np.full(30, 0.3), 4), 0.3, atol=1e-15)
+    ramp = np.arange(50.0)
+    np.testing.assert_allclose(TF.lowpass(ramp, 3)[6:-6], ramp[6:-6], atol=1e-12)  # linear kept inside
+    step = np.r_[np.zeros(25), np.ones(25)]
+    f = TF.lowpass(step, 4)
+    assert np.all(np.diff(f) >= -1e-15) and f[0] == 0 and f[-1] == 1
+    np.testing.assert_allclose(f[24] + f[25], 1.0, atol=1e-12)  # odd symmetry about the step
+    np.testing.assert_array_equal(TF.lowpass(step, 0), step)
+
+
+def _protein_x(points, bps):
+    x = np.zeros(23)
+    x[0:16:2] = [p[0] for p in points]
+    x[1:16:2] = [p[1] for p in points]
+    x[16:21] = bps
+    return x
+
+
+def test_protein_opacity_is_the_filtered_sorted_polyline():
+    pts = [(255, 1.0), (0, 0.0), (100, 0.0), (101, 0.8), (150, 0.8), (151, 0.0), (200, 0.0), (254, 1.0)]
+    x = _protein_x(pts, [50, 100, 150, 200, 250])
+    raw = TF.protein_opacity(x, 0)
+    assert raw[0] == 0 and raw[100] == 0 and raw[101] == pytest.approx(0.8) and raw[125] == pytest.approx(0.8)
+    assert raw[227] == pytest.approx((227 - 200) / 54)
+    f = TF.protein_opacity(x, 6)
+    assert f[125] == pytest.approx(0.8) and f[50] == 0  # far from the corners nothing changes
+    assert 0.2 < f[101] < 0.6 and f.max() <= 1.0  # the sharp edge is smoothed
+
+
+def test_colour_segmentation_hand_case():
+    x = _protein_x([(i * 30, 0.5) for i in range(8)], [200, 50, 100, 150, 250])  # unsorted on purpose
+    vals = np.array([0, 49.75, 50, 99, 100, 199, 200, 254, 255])
+    np.testing.assert_array_equal(TF.protein_bands(x, vals), [0, 0, 1, 1, 2, 3, 4, 5, 5])
+    n_bins = 1021  # bin width 0.25, so all these values are bin centres
+    tab = TF.protein_tables(x[None], n_bins, 0, 1.0, TF.PROTEIN_COLOURS)[0]
+    names = []
+    for v in vals:
+        row = tab[int(round(v / 0.25))]
+        rgb = row[:3] / row[3]
+        names.append(TF.PROTEIN_COLOUR_NAMES[int(np.argmin(np.abs(TF.PROTEIN_COLOURS - rgb).sum(1)))])
+    assert names == ["red", "red", "yellow", "yellow", "green", "cyan", "blue", "magenta", "magenta"]
+
+
+def test_opacity_step_correction():
+    x = _protein_x([(0, 0.36)] * 8, [50, 100, 150, 200, 250])
+    a_half = TF.protein_tables(x[None], 256, 0, 0.5, TF.PROTEIN_COLOURS)[0, :, 3]
+    np.testing.assert_allclose(a_half, 0.2, atol=1e-6)  # two half steps of α 0.2 = one unit of 0.36
+
+
+def test_ct_tables_hand_case():
+    xs = TF.ct_control_x((-200, -30, 150))
+    assert len(xs) == 12 and np.all(np.diff(xs) > 0)
+    assert np.all(xs[:3] < -200) and np.all((xs[3:6] > -200) & (xs[3:6] < -30))
+    assert np.all((xs[6:9] > -30) & (xs[6:9] < 150)) and np.all(xs[9:] > 150)
+    y = np.linspace(0.05, 0.6, 12)
+    lo, hi, nb = -1024.0, 3071.0, 4096  # bin width 1 HU
+    tab = TF.ct_tables(y[None], xs, np.array([-200.0, -30, 150]), lo, hi, nb, 1.0, TF.CT_COLOURS)[0]
+    hu = np.array([-1000, -500, -201, -200, -100, -31, -30, 40, 149, 150, 700, 3000])
+    rows = tab[(hu - lo).astype(int)]
+    np.testing.assert_allclose(rows[:, 3], np.clip(np.interp(hu, xs, y), 0, 1), atol=1e-6)
+    cls = [int(np.argmin(np.abs(TF.CT_COLOURS - r[:3] / r[3]).sum(1))) for r in rows]
+    assert [TF.CT_CLASSES[c] for c in cls] == ["air", "air", "air", "fat", "fat", "fat", "muscle", "muscle",
+                                               "muscle", "bone", "bone", "bone"]
+
+
+@pytest.fixture(scope="module")
+def protein():
+    return dg.system("protein", data="synthetic:molecule", width=48, height=48, window=[0, 4.0])
+
+
+@pytest.fixture(scope="module")
+def ct():
+    return dg.system("ct", data="synthetic:ct-phantom", width=48, height=48)
+
+
+def test_paraview_round_trip_protein(protein):
+    x = protein.space.sample(1, rng=11)[0]
+    suffix, content = protein.export(x, "paraview")
+    preset = json.loads(content)
+    assert suffix.endswith(".json") and isinstance(preset, list) and len(preset) == 1
+    assert {"ColorSpace", "Name", "RGBPoints", "Points"} <= set(preset[0])
+    back = read_paraview(content)
+    v255 = np.arange(256.0)
+    vfile = v255 * 4.0 / 255  # window [0, 4] → [0, 255]
+    rgb, op = evaluate_paraview(back, vfile)
+    np.testing.assert_allclose(op, TF.protein_opacity(x, 6), atol=1e-12)
+    bps = np.sort(x[16:21])
+    away = np.min(np.abs(v255[:, None] - bps[None]), axis=1) > 1e-3
+    np.testing.assert_allclose(rgb[away], TF.PROTEIN_COLOURS[TF.protein_bands(x, v255)][away], atol=1e-9)
+
+
+def test_paraview_round_trip_ct(ct):
+    x = ct.space.sample(1, rng=12)[0]
+    back = read_paraview(ct.export(x, "paraview")[1])
+    off = ct._offset(ct.volume)
+    assert off == 0.0  # the phantom is in HU already
+    np.testing.assert_allclose(back["opacity_x"], ct.control_x - off)
+    np.testing.assert_allclose(back["opacity"], x)
+    hu = np.array([-900.0, -100, 40, 800])
+    rgb, _ = evaluate_paraview(back, hu - off)
+    np.testing.assert_allclose(rgb, TF.CT_COLOURS, atol=1e-12)
+
+
+def test_json_export_and_bad_presets(protein):
+    x = protein.space.sample(1, rng=1)[0]
+    rec = json.loads(protein.export(x, "json")[1])
+    assert rec["system"] == "protein" and set(rec["input"]) == set(protein.space.names)
+    assert len(rec["transfer_function"]["colour_bands"]) == 6
+    with pytest.raises(ValueError, match="RGBPoints"):
+        read_paraview(json.dumps([{"Name": "x", "RGBPoints": [0, 1, 0], "Points": []}]))
+    with pytest.raises(ValueError, match="exports"):
+        protein.export(x, "vtk")
