@@ -21,7 +21,7 @@ def _smooth_volume(shape=(7, 9, 11), seed=0):
 
 def _reference_table(x, n_bins, w, step_ratio):
     """Protein table straight from the definition, with numpy (no numba code)."""
-    pts = sorted(zip(x[0:16:2], x[1:16:2]), key=lambda p: p[0])
+    pts = [(0.0, x[16])] + sorted(zip(x[0:16:2], x[1:16:2]), key=lambda p: p[0]) + [(255.0, x[17])]
     xs, ys = np.array([p[0] for p in pts]), np.array([p[1] for p in pts])
     raw = np.interp(np.arange(256.0), xs, ys)
     curve = raw
@@ -32,7 +32,7 @@ def _reference_table(x, n_bins, w, step_ratio):
     v = np.linspace(0, 255, n_bins)
     y = np.interp(v, np.arange(256.0), curve)
     a = 1 - (1 - y) ** step_ratio
-    band = np.searchsorted(np.sort(x[16:21]), v, side="right")
+    band = np.searchsorted(np.sort(x[18:23]), v, side="right")
     rgb = TF.PROTEIN_COLOURS[band]
     return a, rgb
 
@@ -85,7 +85,7 @@ def test_renderer_matches_reference_ray_caster(spacing):
     cam = R.orbit_camera(params.ext, azimuth=40, elevation=25, distance=2.5, width=24, height=20)
     pix = np.array([[12, 10], [5, 4], [18, 15], [3, 17], [20, 2], [0, 0], [23, 19]])
     O, D = R.pixel_rays(cam, pix)
-    x = np.array([0, 0.0, 40, 0.05, 80, 0.2, 120, 0.1, 160, 0.6, 200, 0.3, 230, 0.9, 255, 1.0,
+    x = np.array([10, 0.0, 40, 0.05, 80, 0.2, 120, 0.1, 160, 0.6, 200, 0.3, 230, 0.9, 250, 1.0, 0.02, 0.7,
                   60, 100, 140, 180, 220], float)
     tab = TF.protein_tables(x[None], params.n_bins, 4, params.step_ratio, TF.PROTEIN_COLOURS)
     a_ref, rgb_ref = _reference_table(x, params.n_bins, 4, params.step_ratio)
@@ -105,7 +105,8 @@ def test_early_termination_is_the_only_approximation():
     p_early = R.RenderParams(vol, (1, 1, 1), 0, 255, 256)
     cam = R.orbit_camera(p_exact.ext, width=16, height=16)
     O, D = R.pixel_rays(cam, R.image_pixels(16, 16))
-    x = np.array([0, 0.5, 40, 0.5, 80, 0.6, 120, 0.7, 160, 0.8, 200, 0.9, 230, 0.9, 255, 1.0, 50, 90, 130, 170, 210.])
+    x = np.array([0, 0.5, 40, 0.5, 80, 0.6, 120, 0.7, 160, 0.8, 200, 0.9, 230, 0.9, 255, 1.0, 0.5, 1.0,
+                  50, 90, 130, 170, 210.])
     tab = TF.protein_tables(x[None], 256, 3, 0.5, TF.PROTEIN_COLOURS)
     a = R.cast_composite(tab, *p_exact.args(), O, D, 0.0, p_exact.background)
     b = R.cast_composite(tab, *p_early.args(), O, D, p_early.t_min, p_early.background)
@@ -118,7 +119,8 @@ def test_fast_path_equals_plain_path_rays_and_images():
     cam = R.orbit_camera(params.ext, azimuth=-70, elevation=50, width=32, height=24)
     O, D = R.pixel_rays(cam, R.image_pixels(32, 24))
     rng = np.random.default_rng(3)
-    X = np.column_stack([rng.uniform(0, 255, (9, 1)), rng.uniform(0, 0.5, (9, 1))] * 8 + [rng.uniform(0, 255, (9, 5))])
+    X = np.column_stack([rng.uniform(0, 255, (9, 1)), rng.uniform(0, 0.5, (9, 1))] * 8
+                        + [rng.uniform(0, 0.5, (9, 2)), rng.uniform(0, 255, (9, 5))])
     tabs = TF.protein_tables(X, 1024, 6, params.step_ratio, TF.PROTEIN_COLOURS)
     S = R.cast_samples(*params.args(), O, D)
     fast = R.composite(tabs, *S, params.t_min, params.background)

@@ -27,20 +27,25 @@ def test_lowpass_hand_cases():
     np.testing.assert_array_equal(TF.lowpass(step, 0), step)
 
 
-def _protein_x(points, bps):
+def _protein_x(points, bps, ends=None):
     x = np.zeros(23)
     x[0:16:2] = [p[0] for p in points]
     x[1:16:2] = [p[1] for p in points]
-    x[16:21] = bps
+    x[16:18] = ends if ends is not None else (min(points)[1], max(points)[1])
+    x[18:23] = bps
     return x
 
 
 def test_protein_opacity_is_the_filtered_sorted_polyline():
-    pts = [(255, 1.0), (0, 0.0), (100, 0.0), (101, 0.8), (150, 0.8), (151, 0.0), (200, 0.0), (254, 1.0)]
-    x = _protein_x(pts, [50, 100, 150, 200, 250])
+    pts = [(254, 1.0), (20, 0.0), (100, 0.0), (101, 0.8), (150, 0.8), (151, 0.0), (200, 0.0), (230, 0.4)]
+    x = _protein_x(pts, [50, 100, 150, 200, 250], ends=(0.5, 0.2))
     raw = TF.protein_opacity(x, 0)
-    assert raw[0] == 0 and raw[100] == 0 and raw[101] == pytest.approx(0.8) and raw[125] == pytest.approx(0.8)
-    assert raw[227] == pytest.approx((227 - 200) / 54)
+    assert raw[0] == 0.5 and raw[10] == pytest.approx(0.25) and raw[100] == 0 and raw[255] == pytest.approx(0.2)
+    assert raw[101] == pytest.approx(0.8) and raw[125] == pytest.approx(0.8)
+    assert raw[215] == pytest.approx(0.2) and raw[242] == pytest.approx(0.7)
+    x2 = x.copy()
+    x2[0:16] = x2[0:16].reshape(8, 2)[::-1].ravel()  # the order of the control points does not matter
+    np.testing.assert_array_equal(TF.protein_opacity(x2, 6), TF.protein_opacity(x, 6))
     f = TF.protein_opacity(x, 6)
     assert f[125] == pytest.approx(0.8) and f[50] == 0  # far from the corners nothing changes
     assert 0.2 < f[101] < 0.6 and f.max() <= 1.0  # the sharp edge is smoothed
@@ -61,7 +66,7 @@ def test_colour_segmentation_hand_case():
 
 
 def test_opacity_step_correction():
-    x = _protein_x([(0, 0.36)] * 8, [50, 100, 150, 200, 250])
+    x = _protein_x([(0, 0.36)] * 8, [50, 100, 150, 200, 250], ends=(0.36, 0.36))
     a_half = TF.protein_tables(x[None], 256, 0, 0.5, TF.PROTEIN_COLOURS)[0, :, 3]
     np.testing.assert_allclose(a_half, 0.2, atol=1e-6)  # two half steps of α 0.2 = one unit of 0.36
 
@@ -103,7 +108,7 @@ def test_paraview_round_trip_protein(protein):
     vfile = v255 * 4.0 / 255  # window [0, 4] → [0, 255]
     rgb, op = evaluate_paraview(back, vfile)
     np.testing.assert_allclose(op, TF.protein_opacity(x, 6), atol=1e-12)
-    bps = np.sort(x[16:21])
+    bps = np.sort(x[18:23])
     away = np.min(np.abs(v255[:, None] - bps[None]), axis=1) > 1e-3
     np.testing.assert_allclose(rgb[away], TF.PROTEIN_COLOURS[TF.protein_bands(x, v255)][away], atol=1e-9)
 

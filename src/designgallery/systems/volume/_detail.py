@@ -60,14 +60,14 @@ def detail_image(system, x) -> Image.Image:
         o = np.argsort(xs, kind="mergesort")
         xs, ys = xs[o], ys[o]
         raw_x = np.concatenate([[lo], xs, [hi]])
-        raw_y = np.concatenate([[ys[0]], ys, [ys[-1]]])
+        raw_y = np.concatenate([[x[16]], ys, [x[17]]])
         d.line(list(zip(sx(raw_x), sy(raw_y))), fill=(130, 130, 140), width=1)
         for u, v in zip(sx(xs), sy(ys)):
             d.ellipse([u - 3, v - 3, u + 3, v + 3], outline=(200, 200, 210))
         vals = np.arange(256.0)
         curve = TF.protein_opacity(x, system._options["lowpass"])
         d.line(list(zip(sx(vals), sy(curve))), fill=(255, 255, 255), width=2)
-        edges = np.concatenate([[lo], np.sort(x[16:21]), [hi]])
+        edges = np.concatenate([[lo], np.sort(x[18:23]), [hi]])
         colours, names = TF.PROTEIN_COLOURS, TF.PROTEIN_COLOUR_NAMES
         label = False
     else:

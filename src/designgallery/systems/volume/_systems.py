@@ -284,6 +284,7 @@ class ProteinSystem(VolumeSystem):
         dims = []
         for i in range(8):
             dims += [Real(f"opacity_x{i}", 0.0, 255.0), Real(f"opacity_y{i}", 0.0, 1.0)]
+        dims += [Real("opacity_at_0", 0.0, 1.0), Real("opacity_at_255", 0.0, 1.0)]
         dims += [Real(f"colour_b{i}", 0.0, 255.0) for i in range(5)]
         self.space = Space(dims)
 
@@ -312,7 +313,7 @@ class ProteinSystem(VolumeSystem):
         x = np.asarray(x, float)
         vals = np.arange(256.0)
         op = TF.protein_opacity(x, self._options["lowpass"])
-        bps = np.sort(x[16:21])
+        bps = np.sort(x[18:23])
         edges = np.concatenate([[0.0], bps, [255.0]])
         bands = [{"from": float(self.to_file_units(a)), "to": float(self.to_file_units(b)), "colour": name,
                   "rgb": TF.PROTEIN_COLOURS[k].tolist()}

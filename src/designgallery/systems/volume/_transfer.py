@@ -7,12 +7,14 @@ opacity-weighted colour and the opacity of one ray step. A sample of value ``v``
 rendering an image for a new transfer function is a table build plus compositing.
 
 Protein (23 inputs)
-    The opacity over data values [0, 255] is a polyline through 8 control points
-    ``(x_i, y_i)`` (sorted by x, held constant beyond the first and last point), sampled at
-    the 256 integer values and low-pass filtered (§3.1) by a triangle filter of half-width
-    ``w`` (two passes of a ``w``-wide moving average, edges replicated). Five breakpoints
-    ``b_1..b_5`` (sorted) split [0, 255] into six subranges coloured red, yellow, green,
-    cyan, blue, magenta; a value equal to a breakpoint belongs to the upper subrange.
+    The opacity over data values [0, 255] is a polyline through 8 free control points
+    ``(x_i, y_i)`` (inputs 0..15, sorted by x) and the two ends ``(0, y_lo)``,
+    ``(255, y_hi)`` (inputs 16, 17), sampled at the 256 integer values and low-pass
+    filtered (§3.1) by a triangle filter of half-width ``w`` (two passes of a ``2w+1``-wide
+    moving average, edges replicated). Five breakpoints ``b_1..b_5`` (inputs 18..22,
+    sorted) split [0, 255] into six subranges coloured red, yellow, green, cyan, blue,
+    magenta; a value equal to a breakpoint belongs to the upper subrange. The paper counts
+    23 inputs but names only 16 + 5; the two end heights are our reading of the other two.
 CT (12 inputs)
     The opacity is the polyline through 12 control points at fixed HU positions (three
     spread inside each tissue class) whose heights are the inputs; no filtering. Colours
@@ -104,11 +106,14 @@ def _polyline(xs, ys, v):
 @njit(cache=True)
 def _protein_curve(row, w):
     """Filtered opacity at the 256 integer data values for one 23-vector ``row``."""
-    xs = row[0:16:2].copy()
-    ys = row[1:16:2].copy()
-    order = np.argsort(xs, kind="mergesort")
-    xs = xs[order]
-    ys = ys[order]
+    order = np.argsort(row[0:16:2], kind="mergesort")
+    xs = np.empty(10)
+    ys = np.empty(10)
+    xs[0], ys[0] = 0.0, row[16]
+    xs[9], ys[9] = 255.0, row[17]
+    for i in range(8):
+        xs[i + 1] = row[2 * order[i]]
+        ys[i + 1] = row[2 * order[i] + 1]
     raw = np.empty(256)
     for v in range(256):
         raw[v] = _polyline(xs, ys, float(v))
@@ -129,13 +134,13 @@ def _band(bps, v):
 
 @njit(cache=True)
 def protein_tables(X, n_bins, w, step_ratio, colours):
-    """Look-up tables ``(b, n_bins, 4)`` float32 for a batch ``(b, 23)`` of protein inputs."""
+    """Look-up tables ``(b, n_bins, 4)`` float32 for a batch ``(b, 23)`` of protein inputs (layout above)."""
     B = X.shape[0]
     out = np.empty((B, n_bins, 4), np.float32)
     scale = 255.0 / (n_bins - 1)
     for i in range(B):
         curve = _protein_curve(X[i], w)
-        bps = _sorted_copy(X[i, 16:21])
+        bps = _sorted_copy(X[i, 18:23])
         for b in range(n_bins):
             v = b * scale
             j = min(int(v), 254)
@@ -160,7 +165,7 @@ def protein_opacity(x, width: int = 6, at=None) -> np.ndarray:
 
 def protein_bands(x, at) -> np.ndarray:
     """Colour subrange index 0..5 of the data values ``at`` for one protein input vector."""
-    bps = np.sort(np.asarray(x, float)[16:21])
+    bps = np.sort(np.asarray(x, float)[18:23])
     return np.searchsorted(bps, np.asarray(at, float), side="right")
 
 
