@@ -28,6 +28,23 @@ from ._loaders import load_volume
 __all__ = ["VolumeSystem", "ProteinSystem", "CTSystem", "yuv", "choose_pixels"]
 
 
+def _resolve(data: str) -> str:
+    """A path as given; a missing ``…/shared/data/REST`` is looked up under ``$DESIGNGALLERY_DATA``.
+
+    The example configs name the real data as ``../shared/data/...`` (from a checkout next
+    to ``shared/``); the same variable the tests use points elsewhere.
+    """
+    import os
+    if data.startswith("synthetic:") or Path(data).exists() or "shared/data/" not in data.replace("\\", "/"):
+        return data
+    root = os.environ.get("DESIGNGALLERY_DATA")
+    if root:
+        alt = Path(root) / data.replace("\\", "/").split("shared/data/", 1)[1]
+        if alt.exists():
+            return str(alt)
+    return data
+
+
 def yuv(rgb: np.ndarray) -> np.ndarray:
     """BT.601 YUV of display RGB clipped to [0, 1]: ``(..., 3) → (..., 3)``."""
     c = np.clip(np.asarray(rgb, np.float64), 0.0, 1.0)
@@ -115,7 +132,7 @@ class VolumeSystem(System):
         if self._cache is not None:
             return self._cache
         o = self._options
-        vol = load_volume(o["data"], **o["loader_options"])
+        vol = load_volume(_resolve(o["data"]), **o["loader_options"])
         data, lo, hi = self._values(vol)
         ka, kd, ks, p = o["shading"]
         params = R.RenderParams(data, vol.spacing, lo, hi, o["n_bins"], step=o["step"], ka=ka, kd=kd, ks=ks,
