@@ -21,6 +21,7 @@ import numpy as np
 
 from ...space import Real, Space
 from .._base import System
+from . import _mapping as M
 from . import _render as R
 from . import _transfer as TF
 from ._loaders import load_volume
@@ -141,8 +142,12 @@ class VolumeSystem(System):
                              zoom=o["zoom"], width=o["width"], height=o["height"], up=o["up"])
         pixels = np.asarray(o["pixels"]) if "pixels" in o else choose_pixels(params, cam)
         Oo, Do = R.pixel_rays(cam, pixels)
-        self._cache = {"volume": vol, "params": params, "camera": cam, "pixels": pixels,
-                       "rays": (Oo, Do), "samples": R.cast_samples(*params.args(), Oo, Do), "image_samples": None}
+        starts, bins, dif, spec = R.cast_samples(*params.args(), Oo, Do)
+        used = np.unique(bins).astype(np.int64)  # the table rows these rays can read
+        compact = np.searchsorted(used, bins).astype(np.uint16)
+        self._cache = {"volume": vol, "params": params, "camera": cam, "pixels": pixels, "rays": (Oo, Do),
+                       "samples": (starts, compact, dif, spec), "used_bins": used,
+                       "all_bins": np.arange(params.n_bins), "image_samples": None}
         return self._cache
 
     @property
@@ -168,19 +173,22 @@ class VolumeSystem(System):
         raise NotImplementedError
 
     def _check(self, X) -> np.ndarray:
-        X = np.asarray(X, np.float64)
+        X = np.ascontiguousarray(X, np.float64)
         if X.ndim != 2 or X.shape[1] != self.space.d:
             raise ValueError(f"{self.name}: expected input vectors of shape (b, {self.space.d}), got {X.shape}")
         return X
 
     # -- the mapping -------------------------------------------------------------------
+    def _tf_args(self) -> tuple:
+        """The transfer-function arguments of this system's ``_mapping`` kernels."""
+        raise NotImplementedError
+
     def map(self, X) -> np.ndarray:
         """YUV of the 8 output pixels ``(b, 24)``, by table look-ups on precomputed samples."""
         X = self._check(X)
         c = self._prepare()
         p = c["params"]
-        rgb = R.composite(self.tables(X), *c["samples"], p.t_min, p.background)
-        return yuv(rgb).reshape(len(X), 24)
+        return self._fast(X, c["used_bins"], *self._tf_args(), *c["samples"], p.t_min, p.background)
 
     def map_plain(self, X) -> np.ndarray:
         """The same mapping by casting the 8 rays afresh for every input (the baseline)."""
@@ -188,8 +196,7 @@ class VolumeSystem(System):
         c = self._prepare()
         p = c["params"]
         O, D = c["rays"]
-        rgb = R.cast_composite(self.tables(X), *p.args(), O, D, p.t_min, p.background)
-        return yuv(rgb).reshape(len(X), 24)
+        return self._plain(X, c["all_bins"], *self._tf_args(), *p.args(), O, D, p.t_min, p.background)
 
     def images(self, X, *, plain: bool = False) -> np.ndarray:
         """Full-size images ``(b, height, width, 3)`` float32 display RGB (not clipped)."""
@@ -317,10 +324,15 @@ class ProteinSystem(VolumeSystem):
         data = np.clip((vol.data - lo) * (255.0 / (hi - lo)), 0.0, 255.0).astype(np.float32)
         return data, 0.0, 255.0
 
-    def tables(self, X):
+    _fast = staticmethod(M.protein_map_fast)
+    _plain = staticmethod(M.protein_map_plain)
+
+    def _tf_args(self):
         p = self._prepare()["params"]
-        return TF.protein_tables(np.asarray(X, np.float64), p.n_bins, self._options["lowpass"], p.step_ratio,
-                                 TF.PROTEIN_COLOURS)
+        return p.n_bins, self._options["lowpass"], p.step_ratio, TF.PROTEIN_COLOURS
+
+    def tables(self, X):
+        return TF.protein_tables(np.ascontiguousarray(X, np.float64), *self._tf_args())
 
     def to_file_units(self, v):
         lo, hi = self._window(self.volume)
@@ -376,10 +388,19 @@ class CTSystem(VolumeSystem):
         hu = vol.data + np.float32(self._offset(vol))
         return hu, -1024.0, max(float(hu.max()), 1500.0)
 
+    _fast = staticmethod(M.ct_map_fast)
+    _plain = staticmethod(M.ct_map_plain)
+
+    def _tf_args(self):
+        c = self._prepare()
+        if "ct_args" not in c:
+            p = c["params"]
+            c["ct_args"] = (self.control_x, np.asarray(self._options["thresholds"], float), p.lo, p.hi, p.n_bins,
+                            p.step_ratio, TF.CT_COLOURS)
+        return c["ct_args"]
+
     def tables(self, X):
-        p = self._prepare()["params"]
-        return TF.ct_tables(np.asarray(X, np.float64), self.control_x, np.asarray(self._options["thresholds"]),
-                            p.lo, p.hi, p.n_bins, p.step_ratio, TF.CT_COLOURS)
+        return TF.ct_tables(np.ascontiguousarray(X, np.float64), *self._tf_args())
 
     def to_file_units(self, v):
         return np.asarray(v, float) - self._offset(self.volume)

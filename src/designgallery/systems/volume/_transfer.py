@@ -28,6 +28,8 @@ step size.
 """
 from __future__ import annotations
 
+import math
+
 import numpy as np
 from numba import njit
 
@@ -87,23 +89,6 @@ def _sorted_copy(v):
 
 
 @njit(cache=True)
-def _polyline(xs, ys, v):
-    """Piecewise-linear through (xs, ys) (xs sorted), constant beyond the ends (as np.interp)."""
-    n = xs.shape[0]
-    if v <= xs[0]:
-        return ys[0]
-    if v >= xs[n - 1]:
-        return ys[n - 1]
-    for i in range(n - 1):
-        if v <= xs[i + 1]:
-            dx = xs[i + 1] - xs[i]
-            if dx <= 0.0:
-                return ys[i + 1]
-            return ys[i] + (v - xs[i]) / dx * (ys[i + 1] - ys[i])
-    return ys[n - 1]
-
-
-@njit(cache=True)
 def _protein_curve(row, w):
     """Filtered opacity at the 256 integer data values for one 23-vector ``row``."""
     order = np.argsort(row[0:16:2], kind="mergesort")
@@ -115,12 +100,26 @@ def _protein_curve(row, w):
         xs[i + 1] = row[2 * order[i]]
         ys[i + 1] = row[2 * order[i] + 1]
     raw = np.empty(256)
-    for v in range(256):
-        raw[v] = _polyline(xs, ys, float(v))
+    j = 0
+    for v in range(256):  # walk the segments as v increases
+        while j < 8 and v > xs[j + 1]:
+            j += 1
+        dx = xs[j + 1] - xs[j]
+        raw[v] = ys[j + 1] if dx <= 0.0 else ys[j] + (v - xs[j]) / dx * (ys[j + 1] - ys[j])
     out = lowpass(raw, w)
     for v in range(256):
         out[v] = min(max(out[v], 0.0), 1.0)
     return out
+
+
+@njit(cache=True)
+def _alpha(y, r):
+    """Opacity of one ray step of ``r`` unit lengths: ``1 − (1 − y)^r`` (fast for r = ½, 1)."""
+    if r == 0.5:
+        return 1.0 - math.sqrt(1.0 - y)
+    if r == 1.0:
+        return y
+    return 1.0 - (1.0 - y) ** r
 
 
 @njit(cache=True)
@@ -133,25 +132,34 @@ def _band(bps, v):
 
 
 @njit(cache=True)
+def protein_table_into(row, idx, n_bins, w, step_ratio, colours, out):
+    """Fill ``out`` ``(len(idx), 4)`` with the table rows ``idx`` (sorted bin numbers; all of
+    them for a full table) of one protein input vector ``row`` (23,)."""
+    curve = _protein_curve(row, w)
+    bps = _sorted_copy(row[18:23])
+    scale = 255.0 / (n_bins - 1)
+    k = 0
+    for q in range(idx.shape[0]):
+        v = idx[q] * scale
+        j = min(int(v), 254)
+        f = v - j
+        y = curve[j] + f * (curve[j + 1] - curve[j])
+        a = _alpha(y, step_ratio)
+        while k < 5 and v >= bps[k]:
+            k += 1
+        out[q, 0] = a * colours[k, 0]
+        out[q, 1] = a * colours[k, 1]
+        out[q, 2] = a * colours[k, 2]
+        out[q, 3] = a
+
+
+@njit(cache=True)
 def protein_tables(X, n_bins, w, step_ratio, colours):
     """Look-up tables ``(b, n_bins, 4)`` float32 for a batch ``(b, 23)`` of protein inputs (layout above)."""
-    B = X.shape[0]
-    out = np.empty((B, n_bins, 4), np.float32)
-    scale = 255.0 / (n_bins - 1)
-    for i in range(B):
-        curve = _protein_curve(X[i], w)
-        bps = _sorted_copy(X[i, 18:23])
-        for b in range(n_bins):
-            v = b * scale
-            j = min(int(v), 254)
-            f = v - j
-            y = curve[j] + f * (curve[j + 1] - curve[j])
-            a = 1.0 - (1.0 - y) ** step_ratio
-            k = _band(bps, v)
-            out[i, b, 0] = a * colours[k, 0]
-            out[i, b, 1] = a * colours[k, 1]
-            out[i, b, 2] = a * colours[k, 2]
-            out[i, b, 3] = a
+    out = np.empty((X.shape[0], n_bins, 4), np.float32)
+    idx = np.arange(n_bins)
+    for i in range(X.shape[0]):
+        protein_table_into(X[i], idx, n_bins, w, step_ratio, colours, out[i])
     return out
 
 
@@ -181,24 +189,40 @@ def ct_control_x(thresholds=(-200.0, -30.0, 150.0), lo: float = -1000.0, hi: flo
 
 
 @njit(cache=True)
+def ct_table_into(ys, idx, xs, thresholds, lo, hi, n_bins, step_ratio, colours, out):
+    """Fill ``out`` ``(len(idx), 4)`` with the table rows ``idx`` (sorted bin numbers) of one
+    CT input vector ``ys`` (12,)."""
+    scale = (hi - lo) / (n_bins - 1)
+    n = xs.shape[0]
+    j = 0  # segment of the polyline, walked as v increases
+    k = 0  # tissue class
+    for q in range(idx.shape[0]):
+        v = lo + idx[q] * scale
+        while j < n - 1 and v > xs[j + 1]:
+            j += 1
+        if v <= xs[0]:
+            y = ys[0]
+        elif v >= xs[n - 1]:
+            y = ys[n - 1]
+        else:
+            y = ys[j] + (v - xs[j]) / (xs[j + 1] - xs[j]) * (ys[j + 1] - ys[j])
+        y = min(max(y, 0.0), 1.0)
+        a = _alpha(y, step_ratio)
+        while k < thresholds.shape[0] and v >= thresholds[k]:
+            k += 1
+        out[q, 0] = a * colours[k, 0]
+        out[q, 1] = a * colours[k, 1]
+        out[q, 2] = a * colours[k, 2]
+        out[q, 3] = a
+
+
+@njit(cache=True)
 def ct_tables(Y, xs, thresholds, lo, hi, n_bins, step_ratio, colours):
     """Look-up tables ``(b, n_bins, 4)`` float32 for a batch ``(b, 12)`` of CT opacity heights."""
-    B = Y.shape[0]
-    out = np.empty((B, n_bins, 4), np.float32)
-    scale = (hi - lo) / (n_bins - 1)
-    cls = np.empty(n_bins, np.int64)
-    for b in range(n_bins):
-        cls[b] = _band(thresholds, lo + b * scale)
-    for i in range(B):
-        ys = Y[i]
-        for b in range(n_bins):
-            y = min(max(_polyline(xs, ys, lo + b * scale), 0.0), 1.0)
-            a = 1.0 - (1.0 - y) ** step_ratio
-            k = cls[b]
-            out[i, b, 0] = a * colours[k, 0]
-            out[i, b, 1] = a * colours[k, 1]
-            out[i, b, 2] = a * colours[k, 2]
-            out[i, b, 3] = a
+    out = np.empty((Y.shape[0], n_bins, 4), np.float32)
+    idx = np.arange(n_bins)
+    for i in range(Y.shape[0]):
+        ct_table_into(Y[i], idx, xs, thresholds, lo, hi, n_bins, step_ratio, colours, out[i])
     return out
 
 
