@@ -42,14 +42,16 @@ __all__ = ["RenderParams", "orbit_camera", "pixel_rays", "cast_samples", "compos
 class RenderParams:
     """Everything the kernels need about a volume and the shading, as plain arrays/floats."""
 
-    def __init__(self, data, spacing, lo, hi, n_bins, *, step=None, ka=0.25, kd=0.75, ks=0.3,
+    def __init__(self, data, spacing, lo, hi, n_bins, *, step=None, unit=None, ka=0.25, kd=0.75, ks=0.3,
                  shininess=20.0, t_min=1.0 / 512, background=(0.0, 0.0, 0.0)):
         self.vol = np.ascontiguousarray(data, np.float32)
         self.sp = np.asarray(spacing, np.float64)
         nz, ny, nx = self.vol.shape
         self.ext = np.array([(nx - 1) * self.sp[0], (ny - 1) * self.sp[1], (nz - 1) * self.sp[2]])
-        self.unit = float(self.sp.min())
-        self.step = float(step if step is not None else 0.5 * self.unit)
+        self.unit = float(unit if unit is not None else self.sp.min())  # opacity unit length
+        if not self.unit > 0:
+            raise ValueError(f"the opacity unit length must be positive, got {unit}")
+        self.step = float(step if step is not None else 0.5 * self.sp.min())
         self.lo, self.hi, self.n_bins = float(lo), float(hi), int(n_bins)
         if not (self.hi > self.lo) or not (2 <= self.n_bins <= 65535):
             raise ValueError(f"bad table range [{lo}, {hi}] or bin count {n_bins}")

@@ -99,7 +99,7 @@ class VolumeSystem(System):
 
     def __init__(self, *, data, azimuth=30.0, elevation=20.0, distance=3.0, zoom=1.0, width=300, height=300,
                  up="z", pixels=None, thumb_size=100, step=None, n_bins=None, background=(0.0, 0.0, 0.0),
-                 shading=(0.25, 0.75, 0.3, 20.0), loader_options=None):
+                 shading=(0.25, 0.75, 0.3, 20.0), opacity_unit=None, loader_options=None):
         if data is None:
             raise ValueError(f"{self.name}: the option 'data' (a volume file, DICOM folder or synthetic:NAME) is required")
         self._options = {"data": str(data), "azimuth": float(azimuth), "elevation": float(elevation),
@@ -107,7 +107,9 @@ class VolumeSystem(System):
                          "height": int(height), "up": str(up), "thumb_size": int(thumb_size),
                          "step": None if step is None else float(step),
                          "n_bins": int(n_bins or self._N_BINS), "background": [float(b) for b in background],
-                         "shading": [float(s) for s in shading], "loader_options": dict(loader_options or {})}
+                         "shading": [float(s) for s in shading],
+                         "opacity_unit": None if opacity_unit is None else float(opacity_unit),
+                         "loader_options": dict(loader_options or {})}
         if pixels is not None:
             px = np.asarray(pixels, float)
             if px.shape != (8, 2) or np.any(px < 0) or np.any(px[:, 0] >= width) or np.any(px[:, 1] >= height):
@@ -115,7 +117,9 @@ class VolumeSystem(System):
                                  f"{width}x{height} image, got {pixels!r}")
             self._options["pixels"] = px.astype(int).tolist()
         self.output_names = [f"p{i}_{c}" for i in range(8) for c in "YUV"]
-        self.defaults = {"method": "evolution", "n": 256, "trials": 20000, "batch": 1,
+        # fig. 4 evolution, 256 entries (§3.4); 64 trials per mapping call keeps the
+        # dispersion's own bookkeeping from dominating the ~10 µs evaluations
+        self.defaults = {"method": "evolution", "n": 256, "trials": 100_000, "batch": 64,
                          "arrangement": "map", "arrange_on": "media"}
         self._cache = None
 
@@ -136,8 +140,8 @@ class VolumeSystem(System):
         vol = load_volume(_resolve(o["data"]), **o["loader_options"])
         data, lo, hi = self._values(vol)
         ka, kd, ks, p = o["shading"]
-        params = R.RenderParams(data, vol.spacing, lo, hi, o["n_bins"], step=o["step"], ka=ka, kd=kd, ks=ks,
-                                shininess=p, background=o["background"])
+        params = R.RenderParams(data, vol.spacing, lo, hi, o["n_bins"], step=o["step"], unit=o["opacity_unit"],
+                                ka=ka, kd=kd, ks=ks, shininess=p, background=o["background"])
         cam = R.orbit_camera(params.ext, azimuth=o["azimuth"], elevation=o["elevation"], distance=o["distance"],
                              zoom=o["zoom"], width=o["width"], height=o["height"], up=o["up"])
         pixels = np.asarray(o["pixels"]) if "pixels" in o else choose_pixels(params, cam)
@@ -269,6 +273,7 @@ class VolumeSystem(System):
         tf = self.transfer_function(x)
         if fmt == "json":
             rec = {"system": self.name, "data": self._options["data"],
+                   "opacity_unit_distance": self._prepare()["params"].unit,
                    "input": self.space.to_dicts(x[None])[0], "transfer_function": tf}
             return ".json", json.dumps(rec, indent=2).encode()
         if fmt == "paraview":
@@ -296,6 +301,10 @@ class ProteinSystem(VolumeSystem):
     thumb_size, step, n_bins, background, shading
         Thumbnail width; ray step (default half the smallest voxel); table bins; background
         RGB; ``(k_a, k_d, k_s, shininess)``.
+    opacity_unit : float or None
+        The length (in the data's length unit) over which an opacity ``y`` applies
+        (ParaView's "scalar opacity unit distance"); default the smallest voxel size.
+        Larger values make thick homogeneous regions (air, solvent) less often opaque.
     """
 
     name = "protein"
