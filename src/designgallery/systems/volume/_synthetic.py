@@ -1,9 +1,10 @@
 """Generated volumes, so the demos and tests run without ``../shared/data``.
 
 ``synthetic:molecule``
-    A made-up molecule: a helical backbone of carbon/nitrogen/oxygen "atoms", side-chain
-    stubs and four iron-like heavy atoms, each a Gaussian of electrons (roughly ``Z`` electrons
-    spread with σ ≈ 0.6 Å), on a 0.6 Å grid, like the simulated densities of §3. Units e/Å³.
+    A made-up globular molecule: a folded backbone of carbon/nitrogen/oxygen "atoms" with
+    side chains, and four iron-like heavy atoms in rings of light atoms (haem-like), each atom
+    a Gaussian of ``Z`` electrons (σ = 0.9 Å, about a 2.5 Å resolution density) on a 0.6 Å
+    grid, like the simulated densities of §3. Units e/Å³.
 ``synthetic:ct-phantom``
     An abdomen-like phantom in Hounsfield units: air outside, an elliptic body with a
     subcutaneous fat layer over muscle, a liver-like soft-tissue organ, two lung-like air
@@ -23,31 +24,45 @@ def _molecule(size: int = 56, seed: int = 7) -> Volume:
     rng = np.random.default_rng(seed)
     h = 0.6  # Å per voxel
     box = size * h
+    c = np.full(3, box / 2)
+    R = 0.36 * box  # the globule's radius
     atoms = []  # (x, y, z, electrons)
-    # Two antiparallel helices of 36 residues each, 3 backbone atoms per residue.
-    for helix, (cx, cy, sign) in enumerate([(0.35, 0.4, 1), (0.65, 0.6, -1)]):
-        for i in range(36 * 3):
-            t = i / 3.0
-            ang = sign * t * 2 * np.pi / 3.6
-            z = box * 0.15 + t * box * 0.7 / 36
-            x, y = box * cx + 2.3 * np.cos(ang), box * cy + 2.3 * np.sin(ang)
-            atoms.append((x, y, z if sign > 0 else box - z, (6, 7, 8)[i % 3]))
-            if i % 3 == 1:  # a side-chain stub pointing outwards
-                r = 2.3 + 1.5 + rng.uniform(0, 1.5)
-                atoms.append((box * cx + r * np.cos(ang), box * cy + r * np.sin(ang),
-                              (z if sign > 0 else box - z) + rng.normal(0, 0.4), 6))
-    for k in range(4):  # heavy atoms between the helices
-        atoms.append((box * (0.45 + 0.1 * (k % 2)), box * (0.45 + 0.1 * (k // 2)), box * (0.3 + 0.13 * k), 26))
+    # a backbone: a persistent random walk of 1.5 Å steps folded inside a sphere
+    p, d = c.copy(), np.array([1.0, 0.0, 0.0])
+    for i in range(420):
+        d = d + rng.normal(0, 0.45, 3)
+        if np.linalg.norm(p + 1.5 * d - c) > R:  # turn back towards the centre at the surface
+            d = d + 1.2 * (c - p) / np.linalg.norm(c - p)
+        d /= np.linalg.norm(d)
+        p = p + 1.5 * d
+        atoms.append((*p, (6, 7, 6, 8)[i % 4]))
+        if i % 4 == 1:  # a side chain
+            q = p + rng.normal(0, 1.0, 3)
+            atoms.append((*q, 6))
+    # four heavy atoms, each in a ring of 16 light atoms (a haem-like cofactor)
+    for k in range(4):
+        fe = c + 0.55 * R * np.array([np.cos(k * np.pi / 2), np.sin(k * np.pi / 2), 0.5 * (-1) ** k])
+        atoms.append((*fe, 26))
+        n = rng.normal(size=3)
+        n /= np.linalg.norm(n)
+        u = np.cross(n, [0.0, 0.0, 1.0])
+        u /= np.linalg.norm(u)
+        v = np.cross(n, u)
+        for t in np.linspace(0, 2 * np.pi, 16, endpoint=False):
+            atoms.append((*(fe + 3.4 * (np.cos(t) * u + np.sin(t) * v)), 6))
     atoms = np.array(atoms)
     g = (np.arange(size) + 0.5) * h
     rho = np.zeros((size, size, size), np.float64)
-    sigma = 0.65
+    sigma = 0.9  # Å: blurred as a density at about 2.5 Å resolution
     norm = 1.0 / ((2 * np.pi) ** 1.5 * sigma ** 3)
-    for x, y, z, e in atoms:  # separable Gaussians, a few hundred atoms
-        gx = np.exp(-0.5 * ((g - x) / sigma) ** 2)
-        gy = np.exp(-0.5 * ((g - y) / sigma) ** 2)
-        gz = np.exp(-0.5 * ((g - z) / sigma) ** 2)
-        rho += e * norm * gz[:, None, None] * gy[None, :, None] * gx[None, None, :]
+    r = int(np.ceil(4.5 * sigma / h))  # each Gaussian is added within ±4.5 σ (it is < 4e-5 beyond)
+    for x, y, z, e in atoms:  # separable Gaussians on a local window
+        i, j, k = (int(np.clip(round(q / h - 0.5), 0, size - 1)) for q in (x, y, z))
+        sx, sy, sz = (slice(max(t - r, 0), min(t + r + 1, size)) for t in (i, j, k))
+        gx = np.exp(-0.5 * ((g[sx] - x) / sigma) ** 2)
+        gy = np.exp(-0.5 * ((g[sy] - y) / sigma) ** 2)
+        gz = np.exp(-0.5 * ((g[sz] - z) / sigma) ** 2)
+        rho[sz, sy, sx] += e * norm * gz[:, None, None] * gy[None, :, None] * gx[None, None, :]
     return Volume(rho.astype(np.float32), spacing=(h, h, h), source="synthetic:molecule", units="e/A^3",
                   meta={"format": "synthetic", "atoms": int(len(atoms))})
 
