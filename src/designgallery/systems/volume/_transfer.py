@@ -53,10 +53,9 @@ def bin_values(lo: float, hi: float, n_bins: int) -> np.ndarray:
 # -- protein ----------------------------------------------------------------------------
 
 @njit(cache=True)
-def _moving_average(a, w):
+def _moving_average_into(a, w, out):
     """Centred moving average of width ``2w+1`` with edges replicated, O(n) by running sum."""
     n = a.shape[0]
-    out = np.empty(n)
     s = 0.0
     for k in range(-w, w + 1):
         s += a[min(max(k, 0), n - 1)]
@@ -64,6 +63,12 @@ def _moving_average(a, w):
     for i in range(n):
         out[i] = s * inv
         s += a[min(i + w + 1, n - 1)] - a[max(i - w, 0)]
+
+
+@njit(cache=True)
+def _moving_average(a, w):
+    out = np.empty(a.shape[0])
+    _moving_average_into(a, w, out)
     return out
 
 
@@ -89,27 +94,40 @@ def _sorted_copy(v):
 
 
 @njit(cache=True)
-def _protein_curve(row, w):
-    """Filtered opacity at the 256 integer data values for one 23-vector ``row``."""
-    order = np.argsort(row[0:16:2], kind="mergesort")
-    xs = np.empty(10)
-    ys = np.empty(10)
+def _protein_curve_into(row, w, xs, ys, curve, tmp):
+    """Filtered opacity at the 256 integer data values of one 23-vector ``row``, into ``curve``.
+
+    ``xs``, ``ys`` (10,) and ``tmp`` (256,) are scratch. The polyline's heights are in
+    [0, 1] and the filter is a convex combination, so the result stays in [0, 1].
+    """
     xs[0], ys[0] = 0.0, row[16]
+    for i in range(8):  # stable insertion sort of the 8 control points by x into xs[1..8]
+        x, y = row[2 * i], row[2 * i + 1]
+        j = i
+        while j > 0 and xs[j] > x:
+            xs[j + 1], ys[j + 1] = xs[j], ys[j]
+            j -= 1
+        xs[j + 1], ys[j + 1] = x, y
     xs[9], ys[9] = 255.0, row[17]
-    for i in range(8):
-        xs[i + 1] = row[2 * order[i]]
-        ys[i + 1] = row[2 * order[i] + 1]
-    raw = np.empty(256)
     j = 0
     for v in range(256):  # walk the segments as v increases
         while j < 8 and v > xs[j + 1]:
             j += 1
         dx = xs[j + 1] - xs[j]
-        raw[v] = ys[j + 1] if dx <= 0.0 else ys[j] + (v - xs[j]) / dx * (ys[j + 1] - ys[j])
-    out = lowpass(raw, w)
+        curve[v] = ys[j + 1] if dx <= 0.0 else ys[j] + (v - xs[j]) / dx * (ys[j + 1] - ys[j])
+    if w > 0:
+        _moving_average_into(curve, w, tmp)
+        _moving_average_into(tmp, w, curve)
+
+
+@njit(cache=True)
+def _protein_curve(row, w):
+    """Filtered opacity at the 256 integer data values for one 23-vector ``row``."""
+    curve = np.empty(256)
+    _protein_curve_into(row, w, np.empty(10), np.empty(10), curve, np.empty(256))
     for v in range(256):
-        out[v] = min(max(out[v], 0.0), 1.0)
-    return out
+        curve[v] = min(max(curve[v], 0.0), 1.0)
+    return curve
 
 
 @njit(cache=True)
@@ -135,7 +153,11 @@ def _band(bps, v):
 def protein_table_into(row, idx, n_bins, w, step_ratio, colours, out):
     """Fill ``out`` ``(len(idx), 4)`` with the table rows ``idx`` (sorted bin numbers; all of
     them for a full table) of one protein input vector ``row`` (23,)."""
-    curve = _protein_curve(row, w)
+    xs = np.empty(10)
+    ys = np.empty(10)
+    curve = np.empty(256)
+    tmp = np.empty(256)
+    _protein_curve_into(row, w, xs, ys, curve, tmp)
     bps = _sorted_copy(row[18:23])
     scale = 255.0 / (n_bins - 1)
     k = 0
@@ -143,7 +165,7 @@ def protein_table_into(row, idx, n_bins, w, step_ratio, colours, out):
         v = idx[q] * scale
         j = min(int(v), 254)
         f = v - j
-        y = curve[j] + f * (curve[j + 1] - curve[j])
+        y = min(max(curve[j] + f * (curve[j + 1] - curve[j]), 0.0), 1.0)
         a = _alpha(y, step_ratio)
         while k < 5 and v >= bps[k]:
             k += 1
