@@ -68,33 +68,36 @@ def main(argv=None):
     s.map_plain(s.space.sample(2, rng=0))
 
     # -- 1. evolution ------------------------------------------------------------------
-    spent = [0.0, 0]
+    spent = [0.0, 0, 0.0]
 
     def timed_map(X):
-        t0 = time.perf_counter()
+        t0, c0 = time.perf_counter(), time.process_time()
         Y = s.map(X)
         spent[0] += time.perf_counter() - t0
         spent[1] += len(X)
+        spent[2] += time.process_time() - c0
         return Y
 
-    t = time.perf_counter()
+    t, c0 = time.perf_counter(), time.process_time()
     res = dg.disperse(s.space, timed_map, n=256, method="evolution", trials=a.trials, batch=a.batch, seed=a.seed)
-    t_evo = time.perf_counter() - t
+    t_evo, c_evo = time.perf_counter() - t, time.process_time() - c0
     fast_per_eval = spent[0] / spent[1]
+    fast_cpu = spent[2] / spent[1]
     bookkeeping = t_evo - spent[0]
     X = s.space.sample(a.baseline_evals, rng=a.seed + 1)
-    t = time.perf_counter()
+    t, c0 = time.perf_counter(), time.process_time()
     for i in range(0, len(X), a.batch):
         s.map_plain(X[i:i + a.batch])
     plain_per_eval = (time.perf_counter() - t) / len(X)
+    plain_cpu = (time.process_time() - c0) / len(X)
     t_evo_plain = bookkeeping + plain_per_eval * spent[1]
     # where the fast evaluation's time goes: the same kernel with no rays builds the tables only
     no_rays = (np.zeros(9, np.int64),) + tuple(c["samples"][1:])
     p = c["params"]
-    t = time.perf_counter()
+    c0 = time.process_time()
     for i in range(0, len(X), a.batch):
         s._fast(X[i:i + a.batch], c["used_bins"], *s._tf_args(), *no_rays, p.t_min, p.background)
-    tf_per_eval = (time.perf_counter() - t) / len(X)
+    tf_cpu = (time.process_time() - c0) / len(X)
     print(f"\n1. evolution, n = 256, t = {a.trials:,} trials, batch {a.batch} "
           f"(min NN {res.trace['min_nn'][0]:.4f} -> {res.trace['min_nn'][-1]:.4f})")
     print(f"   fast path:  {t_evo:8.2f} s  (mapping {spent[0]:.2f} s = {fast_per_eval * 1e6:.1f} us/eval, "
@@ -103,24 +106,28 @@ def main(argv=None):
           f"{a.baseline_evals:,} evals, same bookkeeping)")
     print(f"   ratio: {t_evo_plain / t_evo:.1f}x for the whole evolution, "
           f"{plain_per_eval / fast_per_eval:.1f}x for the mapping alone   (goal: <= 30 s, >= 20x)")
-    print(f"   of a fast evaluation, {tf_per_eval * 1e6:.1f} us build the transfer-function table rows the rays use "
-          f"and {max(fast_per_eval - tf_per_eval, 1e-9) * 1e6:.1f} us composite;\n   the ray work alone: "
-          f"{(plain_per_eval - tf_per_eval) / max(fast_per_eval - tf_per_eval, 1e-9):.0f}x "
-          "(plain minus the table build, over the compositing)")
+    print(f"   CPU time (this process only, less sensitive to the load): evolution {c_evo:.2f} s; mapping "
+          f"{fast_cpu * 1e6:.2f} us/eval fast vs {plain_cpu * 1e6:.2f} us/eval plain = {plain_cpu / fast_cpu:.1f}x")
+    print(f"   of a fast evaluation's CPU time, {tf_cpu * 1e6:.2f} us build the transfer-function table rows the "
+          f"rays use and {max(fast_cpu - tf_cpu, 1e-9) * 1e6:.2f} us composite;\n   the ray work alone "
+          f"(plain minus the same table build, over the compositing, approximate): "
+          f"{(plain_cpu - tf_cpu) / max(fast_cpu - tf_cpu, 1e-9):.0f}x")
 
     # -- 2. full-size images -----------------------------------------------------------
     Xi = res.inputs[: a.images] if len(res.inputs) >= a.images else s.space.sample(a.images, rng=a.seed + 2)
-    t = time.perf_counter()
+    t, c0 = time.perf_counter(), time.process_time()
     s._image_samples()
-    t_pre = time.perf_counter() - t
+    t_pre, c_pre = time.perf_counter() - t, time.process_time() - c0
     s.images(Xi[:2])  # warm
-    t = time.perf_counter()
+    s.images(Xi[:1], plain=True)
+    t, c0 = time.perf_counter(), time.process_time()
     for i in range(0, len(Xi), 32):
         s.images(Xi[i:i + 32])
-    t_img = time.perf_counter() - t
-    t = time.perf_counter()
+    t_img, c_img = time.perf_counter() - t, time.process_time() - c0
+    t, c0 = time.perf_counter(), time.process_time()
     s.images(Xi[: a.baseline_images], plain=True)
     t_plain1 = (time.perf_counter() - t) / a.baseline_images
+    c_plain1 = (time.process_time() - c0) / a.baseline_images
     t_img_plain = t_plain1 * len(Xi)
     n_samp = int(s._image_samples()[0][-1])
     print(f"\n2. {len(Xi)} full-size {a.size}x{a.size} images")
@@ -130,6 +137,9 @@ def main(argv=None):
           f"{a.baseline_images} images)")
     print(f"   ratio: {t_img_plain / (t_pre + t_img):.1f}x including the precomputation, "
           f"{t_img_plain / t_img:.1f}x per image after it   (goal: <= 10 s, >= 5x)")
+    print(f"   CPU time (both threads): fast {c_pre + c_img:.2f} s (precompute {c_pre:.2f} s), plain "
+          f"{c_plain1 * len(Xi):.2f} s extrapolated ({c_plain1 * 1e3:.0f} ms/image) = "
+          f"{c_plain1 * len(Xi) / (c_pre + c_img):.1f}x")
     print(f"\nload average {os.getloadavg()[0]:.1f} at the end (the machine is shared: absolute times vary; "
           "the ratios are measured side by side)")
 
