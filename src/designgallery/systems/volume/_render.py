@@ -172,6 +172,21 @@ def _span(o, d, ext, step):
 
 
 @njit(cache=True)
+def _pow(c, p):
+    """``c ** p``, by repeated squaring when ``p`` is a whole number (the usual shininess)."""
+    n = int(p)
+    if n != p or n < 0 or n > 1024:
+        return c ** p
+    r = 1.0
+    while n:
+        if n & 1:
+            r *= c
+        c *= c
+        n >>= 1
+    return r
+
+
+@njit(cache=True)
 def _sample(vol, sp, o, d, t, lo, inv_w, bmax, shade):
     """Bin, diffuse and specular factor of the sample at ``o + t d``."""
     px = (o[0] + t * d[0]) / sp[0]
@@ -185,7 +200,7 @@ def _sample(vol, sp, o, d, t, lo, inv_w, bmax, shade):
     if g > shade[4]:
         c = abs(gx * d[0] + gy * d[1] + gz * d[2]) / g
         dif = shade[0] + shade[1] * c
-        spec = shade[2] * c ** shade[3]
+        spec = shade[2] * _pow(c, shade[3])
     else:
         dif = shade[0] + shade[1]
         spec = 0.0
