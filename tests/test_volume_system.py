@@ -74,6 +74,10 @@ def test_render_writes_media_and_pickles(system, tmp_path):
     np.testing.assert_array_equal(copy.map(X), system.map(X))
     f = system.arrangement_features(media, X)
     assert f.shape == (3, 10 * 12 * 3) and np.isfinite(f).all()
+    np.testing.assert_allclose(copy.arrangement_features(media, X[::-1]), f[::-1], atol=1e-12)  # re-rendered
+    from designgallery.systems.volume import yuv
+    img = yuv(system.images(X[1:2]))[0]
+    np.testing.assert_allclose(f[1].reshape(10, 12, 3)[2, 3], img[8:12, 12:16].mean(axis=(0, 1)), atol=1e-12)
 
 
 def test_ct_colours_are_tissue_colours():

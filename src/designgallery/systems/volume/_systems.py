@@ -225,8 +225,11 @@ class VolumeSystem(System):
         folder.mkdir(parents=True, exist_ok=True)
         ts = self._options["thumb_size"]
         records = []
+        feats = self._prepare().setdefault("features", {})
         for s in range(0, len(X), 32):
             imgs = self.images(X[s:s + 32])
+            for row, f in zip(X[s:s + 32], self._features(imgs)):  # kept for arrangement_features
+                feats[row.tobytes()] = f
             for j, img in enumerate(imgs):
                 i = s + j
                 eid = ids[i]
@@ -245,17 +248,26 @@ class VolumeSystem(System):
     def arrangement_features(self, media_folder, X) -> np.ndarray:
         """YUV of the full-size images, box-filtered 4×4 (§3.3: arrange on full images).
 
-        Re-rendered from ``X`` with the fast path (exact floats, no PNG rounding).
+        Taken from the float images ``render`` made in this process (no PNG rounding), or
+        re-rendered from ``X`` with the fast path where it ran elsewhere (worker processes).
         """
         X = self._check(X)
-        feats = []
-        for s in range(0, len(X), 32):
-            img = yuv(self.images(X[s:s + 32]))
-            b, h, w, _ = img.shape
-            h4, w4 = h // 4, w // 4
-            img = img[:, :h4 * 4, :w4 * 4].reshape(b, h4, 4, w4, 4, 3).mean(axis=(2, 4))
-            feats.append(img.reshape(b, -1))
-        return np.concatenate(feats)
+        known = self._prepare().get("features", {})
+        out = [known.get(row.tobytes()) for row in X]
+        todo = [i for i, f in enumerate(out) if f is None]
+        for s in range(0, len(todo), 32):
+            idx = todo[s:s + 32]
+            for i, f in zip(idx, self._features(self.images(X[idx]))):
+                out[i] = f
+        return np.stack(out)
+
+    @staticmethod
+    def _features(imgs) -> np.ndarray:
+        img = yuv(imgs)
+        b, h, w, _ = img.shape
+        h4, w4 = h // 4, w // 4
+        img = img[:, :h4 * 4, :w4 * 4].reshape(b, h4, 4, w4, 4, 3).mean(axis=(2, 4))
+        return img.reshape(b, -1)
 
     # -- export ------------------------------------------------------------------------
     def to_file_units(self, v) -> np.ndarray:
