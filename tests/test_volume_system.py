@@ -92,3 +92,23 @@ def test_ct_colours_are_tissue_colours():
     from designgallery.systems.volume._transfer import CT_COLOURS
     ivory = CT_COLOURS[3] / CT_COLOURS[3].max()
     assert np.median(np.abs(rgb - ivory).max(axis=1)) < 0.1
+
+
+def test_protein_window(tmp_path):
+    import json
+    rng = np.random.default_rng(9)
+    u8 = rng.integers(0, 200, (8, 9, 10)).astype(np.uint8)
+    u8.tofile(tmp_path / "u.raw")
+    (tmp_path / "u.json").write_text(json.dumps({"data_file": "u.raw", "sizes": [10, 9, 8], "type": "uint8"}))
+    s = dg.system("protein", data=str(tmp_path / "u.json"), width=16, height=16)
+    np.testing.assert_array_equal(s._prepare()["params"].vol, u8)  # 8-bit data are used as they are
+    f = rng.gamma(2.0, 0.5, (20, 20, 20)).astype(np.float32)
+    f[3, 4, 5] = 1000.0  # one sharp peak
+    f.tofile(tmp_path / "f.raw")
+    (tmp_path / "f.json").write_text(json.dumps({"data_file": "f.raw", "sizes": [20, 20, 20], "type": "float32"}))
+    s = dg.system("protein", data=str(tmp_path / "f.json"), width=16, height=16)
+    lo, hi = float(f.min()), float(np.quantile(f, 0.9999))
+    np.testing.assert_allclose(s._prepare()["params"].vol, np.clip((f - lo) * 255 / (hi - lo), 0, 255), rtol=1e-5)
+    assert s.to_file_units([0, 255]) == pytest.approx([lo, hi])
+    s = dg.system("protein", data=str(tmp_path / "f.json"), window=[0, 2], width=16, height=16)
+    assert s.to_file_units([255]) == pytest.approx([2.0])

@@ -302,8 +302,10 @@ class ProteinSystem(VolumeSystem):
         Any supported volume file (``.vtk``, ``.nhdr``, ``.mrc``, a ``.pdb``/``.cif``
         model → simulated density, …) or ``synthetic:molecule``.
     window : (lo, hi) or None
-        Data values mapped linearly to [0, 255] (clipped outside). Default: the data's
-        minimum and maximum (a uint8 volume such as ironProt is left as it is).
+        Data values mapped linearly to [0, 255] (clipped outside). Default: integer data
+        within [0, 255] (such as ironProt) are left as they are; other data go from their
+        minimum to their 99.99th percentile (the few voxels above saturate), so that a few
+        sharp heavy-atom peaks do not squeeze the rest of a density into a few levels.
     lowpass : int
         Half-width, in data units of [0, 255], of the triangle filter on the opacity polyline.
     azimuth, elevation, distance, zoom, width, height, up
@@ -335,7 +337,17 @@ class ProteinSystem(VolumeSystem):
 
     def _window(self, vol):
         w = self._options["window"]
-        lo, hi = (w if w is not None else vol.value_range)
+        if w is not None:
+            lo, hi = w
+        else:
+            lo, hi = vol.value_range
+            d = vol.data
+            if not (lo >= 0 and hi <= 255 and np.all(d == np.round(d))):
+                # not 8-bit data: a few sharp peaks (heavy atoms, low B factors) would squeeze
+                # the bulk into a few levels, so the top 0.01 % saturate at 255
+                hi = float(np.quantile(d, 0.9999))
+                if not hi > lo:
+                    hi = vol.value_range[1]
         if not hi > lo:
             raise ValueError(f"{vol.source}: the data are constant ({lo}); nothing to render")
         return float(lo), float(hi)
