@@ -63,6 +63,7 @@ def choose_pixels(params: R.RenderParams, cam: dict, k: int = 8, stride: int = 5
     different parts of the image, as the paper's hand-chosen eight did.
     """
     w, h = cam["width"], cam["height"]
+    stride = max(1, min(stride, min(w, h) // 16))  # at least a 16 × 16 grid of candidates
     r, c = np.mgrid[stride // 2:h:stride, stride // 2:w:stride]
     cand = np.stack([c.ravel(), r.ravel()], axis=1).astype(float)
     O, D = R.pixel_rays(cam, cand)
