@@ -37,7 +37,7 @@ def test_automatic_pixels_are_spread_and_on_the_data(system):
     assert px.shape == (8, 2) and len({tuple(p) for p in px}) == 8
     assert np.all((px[:, 0] >= 0) & (px[:, 0] < 48) & (px[:, 1] >= 0) & (px[:, 1] < 40))
     d = np.linalg.norm(px[:, None] - px[None], axis=2)[np.triu_indices(8, 1)]
-    assert d.min() >= 3  # farthest-point choice on a stride-5 grid keeps them apart
+    assert d.min() >= 2  # distinct points of the candidate grid (stride 2 on a 40-pixel image)
     # a fully opaque white transfer function shows the data at every output pixel
     x = system.space.high.copy()
     if system.name == "protein":

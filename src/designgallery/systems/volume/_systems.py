@@ -343,7 +343,9 @@ class ProteinSystem(VolumeSystem):
         else:
             lo, hi = vol.value_range
             d = vol.data
-            if not (lo >= 0 and hi <= 255 and np.all(d == np.round(d))):
+            if lo >= 0 and hi <= 255 and np.all(d == np.round(d)):
+                lo, hi = 0.0, 255.0
+            else:
                 # not 8-bit data: a few sharp peaks (heavy atoms, low B factors) would squeeze
                 # the bulk into a few levels, so the top 0.01 % saturate at 255
                 hi = float(np.quantile(d, 0.9999))
