@@ -55,7 +55,10 @@ def test_pixels_by_hand_and_bad_options():
     with pytest.raises(ValueError, match="thresholds"):
         dg.system("ct", thresholds=(10, 0, 100))
     with pytest.raises(ValueError, match="up"):
-        dg.system("protein", up="w", width=16, height=16).map(np.zeros((1, 23)))
+        dg.system("protein", up="w", width=16, height=16)
+    from designgallery.systems.volume import VolumeError
+    with pytest.raises(VolumeError, match="nothing.nrrd: no such file"):
+        dg.system("ct", data="nothing.nrrd")
 
 
 def test_render_writes_media_and_pickles(system, tmp_path):

@@ -111,6 +111,9 @@ class VolumeSystem(System):
                          "shading": [float(s) for s in shading],
                          "opacity_unit": None if opacity_unit is None else float(opacity_unit),
                          "loader_options": dict(loader_options or {})}
+        if not (int(width) >= 8 and int(height) >= 8 and int(thumb_size) >= 1 and float(zoom) > 0):
+            raise ValueError(f"{self.name}: need width, height >= 8, thumb_size >= 1 and zoom > 0, got "
+                             f"{width}, {height}, {thumb_size}, {zoom}")
         if pixels is not None:
             px = np.asarray(pixels, float)
             if px.shape != (8, 2) or np.any(px < 0) or np.any(px[:, 0] >= width) or np.any(px[:, 1] >= height):
@@ -335,6 +338,7 @@ class ProteinSystem(VolumeSystem):
         dims += [Real("opacity_at_0", 0.0, 1.0), Real("opacity_at_255", 0.0, 1.0)]
         dims += [Real(f"colour_b{i}", 0.0, 255.0) for i in range(5)]
         self.space = Space(dims)
+        self._prepare()  # a bad file or option fails here, with its own message, not in the first map
 
     def _window(self, vol):
         w = self._options["window"]
@@ -415,6 +419,7 @@ class CTSystem(VolumeSystem):
         self._options["hu_offset"] = None if hu_offset is None else float(hu_offset)
         self.control_x = TF.ct_control_x(th)
         self.space = Space([Real(f"opacity_y{i}_{TF.CT_CLASSES[i // 3]}", 0.0, 1.0) for i in range(12)])
+        self._prepare()  # a bad file or option fails here, with its own message, not in the first map
 
     def _offset(self, vol):
         off = self._options["hu_offset"]
