@@ -239,10 +239,10 @@ class VolumeSystem(System):
                 eid = ids[i]
                 im8 = (np.clip(img, 0, 1) * 255 + 0.5).astype(np.uint8)
                 full = Image.fromarray(im8)
-                full.save(folder / f"{eid}.full.png")
+                full.save(folder / f"{eid}.full.png", compress_level=1)
                 full.resize((ts, max(1, round(ts * im8.shape[0] / im8.shape[1]))), Image.BOX).save(
-                    folder / f"{eid}.thumb.png")
-                detail_image(self, X[i]).save(folder / f"{eid}.detail.png")
+                    folder / f"{eid}.thumb.png", compress_level=1)
+                detail_image(self, X[i]).save(folder / f"{eid}.detail.png", compress_level=1)
                 records.append({"thumb": f"media/{eid}.thumb.png", "full": f"media/{eid}.full.png",
                                 "detail": f"media/{eid}.detail.png"})
                 if progress:
@@ -267,11 +267,12 @@ class VolumeSystem(System):
 
     @staticmethod
     def _features(imgs) -> np.ndarray:
-        img = yuv(imgs)
-        b, h, w, _ = img.shape
+        # YUV is linear after the clip, so average the clipped RGB first (16× less work)
+        c = np.clip(imgs, 0.0, 1.0)
+        b, h, w, _ = c.shape
         h4, w4 = h // 4, w // 4
-        img = img[:, :h4 * 4, :w4 * 4].reshape(b, h4, 4, w4, 4, 3).mean(axis=(2, 4))
-        return img.reshape(b, -1)
+        c = c[:, :h4 * 4, :w4 * 4].reshape(b, h4, 4, w4, 4, 3).mean(axis=(2, 4), dtype=np.float64)
+        return yuv(c).reshape(b, -1)
 
     # -- export ------------------------------------------------------------------------
     def to_file_units(self, v) -> np.ndarray:
