@@ -38,6 +38,8 @@ def test_head_ct_nhdr(shared_data, manifest):
     assert v.value_range == tuple(m["value_range"])
     raw = np.fromfile(shared_data / "ct_head_vtk_headsq" / "headsq_64x64x93_i16le.raw", "<i2").reshape(93, 64, 64)
     np.testing.assert_array_equal(v.data, raw)
+    r = load_volume(shared_data / "ct_head_vtk_headsq" / "headsq_64x64x93_i16le.raw")  # finds headsq.nhdr
+    assert r.spacing == v.spacing and r.source.endswith("headsq.nhdr")
     ct = dg.system("ct", data=str(shared_data / "ct_head_vtk_headsq" / "headsq.nhdr"))
     assert ct._offset(v) == -1024.0  # stored as CT number + 1024 (README §2c)
 

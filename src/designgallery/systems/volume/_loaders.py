@@ -5,8 +5,9 @@ extension                     reader
 ============================  =====================================================
 ``.nrrd``, ``.nhdr``          NRRD via ``pynrrd`` (a ``.nhdr`` header may point at a raw file)
 ``.json``                     a JSON header describing a raw file (keys below)
-``.raw``                      raw with a same-stem ``.json``/``.nhdr`` header, or a name
-                              such as ``head_64x64x93_i16le.raw`` (sizes x, y, z; type)
+``.raw``                      raw with a ``.json``/``.nhdr`` header next to it (same stem, or
+                              one whose data file is this file), or a name such as
+                              ``head_64x64x93_i16le.raw`` (sizes x, y, z; type)
 ``.nii``, ``.nii.gz``         NIfTI-1/2 via ``nibabel``
 ``.dcm`` or a folder          a DICOM series via ``pydicom`` (sorted along the slice normal)
 ``.mrc``, ``.map``, ``.ccp4`` MRC/CCP4 via ``mrcfile`` (axis order from mapc/mapr/maps)
@@ -103,12 +104,36 @@ _RAW_TYPES = {"u8": "u1", "i8": "i1", "u16": "u2", "i16": "i2", "u32": "u4", "i3
               "f32": "f4", "f64": "f8"}
 
 
-def _load_raw(path: Path, **_) -> Volume:
+def _header_for(path: Path):
+    """A ``.json`` or ``.nhdr`` next to ``path`` whose data file is ``path``, or None."""
     base = path.name[:-4]
     for ext in (".json", ".nhdr"):
         side = path.with_name(base + ext)
         if side.is_file():
-            return (_load_json if ext == ".json" else _load_nrrd)(side)
+            return side
+    for side in sorted(path.parent.glob("*.nhdr")) + sorted(path.parent.glob("*.json")):
+        try:
+            if side.stat().st_size > 65536:
+                continue
+            text = side.read_text(errors="replace")
+            if side.suffix == ".json":
+                h = json.loads(text)
+                target = h.get("data_file", h.get("data file")) if isinstance(h, dict) else None
+            else:
+                m = re.search(r"^data ?file:\s*(.+?)\s*$", text, re.M)
+                target = m.group(1) if m else None
+        except (OSError, ValueError):
+            continue
+        if target and (side.parent / target).resolve() == path.resolve():
+            return side
+    return None
+
+
+def _load_raw(path: Path, **_) -> Volume:
+    side = _header_for(path)
+    if side is not None:
+        return (_load_json if side.suffix == ".json" else _load_nrrd)(side)
+    base = path.name[:-4]
     m = _RAW_NAME.search(path.name)
     if not m:
         raise VolumeError(f"{path}: a raw file needs a header: {base}.json or {base}.nhdr next to it, "
