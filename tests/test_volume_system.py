@@ -115,3 +115,12 @@ def test_protein_window(tmp_path):
     assert s.to_file_units([0, 255]) == pytest.approx([lo, hi])
     s = dg.system("protein", data=str(tmp_path / "f.json"), window=[0, 2], width=16, height=16)
     assert s.to_file_units([255]) == pytest.approx([2.0])
+
+
+def test_options_rebuild_the_same_system(system):
+    import json
+    opts = json.loads(json.dumps(system.options()))  # as stored in gallery.json provenance
+    again = dg.system(system.name, **opts)
+    X = system.space.sample(5, rng=4)
+    np.testing.assert_array_equal(again.map(X), system.map(X))
+    np.testing.assert_array_equal(again.pixels, system.pixels)
