@@ -83,6 +83,18 @@ def test_structures_become_densities(shared_data):
     assert lyz.value_range[0] >= 0 and lyz.value_range[1] > 1 and lyz.units == "e/A^3"
 
 
+@pytest.mark.data
+def test_mmcif_gives_the_same_density_as_pdb(shared_data, tmp_path):
+    import gemmi
+    st = gemmi.read_structure(str(shared_data / "protein_density" / "2LYZ.pdb"))
+    st.setup_entities()
+    st.make_mmcif_document().write_file(str(tmp_path / "2lyz.cif"))
+    a = load_volume(shared_data / "protein_density" / "2LYZ.pdb")
+    b = load_volume(tmp_path / "2lyz.cif")
+    assert a.shape == b.shape and a.spacing == pytest.approx(b.spacing)
+    np.testing.assert_allclose(a.data, b.data, atol=1e-3 * a.value_range[1])
+
+
 # -- files written here -----------------------------------------------------------------
 
 def _vol(shape=(5, 6, 7), seed=0, lo=-1000, hi=2000):
