@@ -35,7 +35,7 @@ import math
 import numpy as np
 from numba import njit, prange
 
-__all__ = ["RenderParams", "orbit_camera", "pixel_rays", "cast_samples", "composite", "composite_images",
+__all__ = ["RenderParams", "orbit_camera", "pixel_rays", "image_pixels", "cast_samples", "composite", "composite_images",
            "cast_composite", "cast_composite_images"]
 
 
