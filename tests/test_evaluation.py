@@ -240,3 +240,32 @@ def test_workers_stop_when_the_parent_is_killed(script, method, tmp_path):
         alive = [pid for pid in pids if Path(f"/proc/{pid}").exists()
                  and "Z" not in Path(f"/proc/{pid}/stat").read_text().split()[2]]
     assert not alive, f"worker processes {alive} outlived their parent"
+
+
+@pytest.mark.slow
+def test_dask_scheduler_address_equals_serial():
+    distributed = pytest.importorskip("distributed")
+    import logging
+    X = _batch(30, 4)
+    want = Evaluator(raise_when_big)(X)
+    with distributed.LocalCluster(n_workers=1, threads_per_worker=2, processes=False, protocol="tcp://",
+                                  dashboard_address=None, silence_logs=logging.ERROR) as cluster:
+        assert cluster.scheduler_address.startswith("tcp://")
+        with Evaluator(raise_when_big, executor="dask", cluster=cluster.scheduler_address) as ev:
+            got = ev(X)
+            assert ev.n_workers == 2
+    assert want.tobytes() == got.tobytes()
+
+
+@pytest.mark.slow
+def test_dask_timeout_makes_the_slow_chunk_invalid():
+    pytest.importorskip("distributed")
+    X = np.array([[0.1, 0.1], [0.9, 0.1], [0.2, 0.3], [0.3, 0.2]])   # row 1 sleeps 30 s
+    with Evaluator(slow_when_big, executor="local:2", timeout=5.0, d_out=3) as ev:
+        t0 = time.perf_counter()
+        Y = ev(X)
+        assert time.perf_counter() - t0 < 25
+    # two chunks (one per worker): the first holds the slow row and is lost whole
+    bad = np.array([True, True, False, False])
+    np.testing.assert_array_equal(Y, _truth(X, bad))
+    assert ev.n_invalid == 2 and "timed out after 5.0 s" in ev.first_error
