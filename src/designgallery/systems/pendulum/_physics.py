@@ -51,7 +51,7 @@ Classical RK4 with *velocity-adaptive sub-steps*: each output step ``dt`` (0.01 
 statistics are sampled there) is split into ``m = 1 + floor(max(|w1|, |w2|) dt / dθ)``
 equal RK4 sub-steps (dθ = 0.1 rad, m ≤ 64), so no rod turns more than about dθ in one
 sub-step. Slow pendulums take one 0.01 s step; the rare fast whips of a light lower bob
-(|w| up to a few hundred rad/s), which dominate the error of any fixed step, get finer
+(|w| up to ~100 rad/s), which dominate the error of any fixed step, get finer
 ones. One candidate per thread (``prange`` over the batch) and no fast-math: every
 candidate is integrated by the same scalar arithmetic whatever batch it arrives in, so
 results are bit-identical across batch sizes and thread counts. The motor sinusoids are
