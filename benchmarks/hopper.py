@@ -28,7 +28,7 @@ def per_core(X, duration=30.0):
     t0 = time.perf_counter()
     runs = [_simulate.simulate(x, duration=duration) for x in X]
     wall = time.perf_counter() - t0
-    simulated = sum(r.times[-1] + _simulate.SAMPLE_EVERY * 0.002 for r in runs)
+    simulated = sum(r.times[-1] + _simulate.SAMPLE_EVERY * _simulate.model().opt.timestep for r in runs)
     return wall, simulated, np.array([_simulate.statistics(r) for r in runs])
 
 
@@ -62,7 +62,7 @@ def main():
 
     # 10,000 trials through the evaluation layer on all cores
     from designgallery.evaluation import Evaluator
-    n_par = max(args.workers * 6, 12)
+    n_par = max(args.workers * 16, 32)
     ev = Evaluator(system.map, executor="processes", workers=args.workers)
     try:
         ev(X[:args.workers])  # start the workers

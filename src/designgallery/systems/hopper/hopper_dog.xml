@@ -2,10 +2,14 @@
      with 2 actuated DOF each (plus a passive floppy tip), a tail with 2 actuated DOF (plus two
      passive springy segments), and one springy telescopic leg on a 2-DOF hip.
      DOF: free body 6 + neck 1 + ears 2x(2+1) + tail 2+2+2 + hip 2 + leg 1 + ankle 2 = 24.
-     Units: metres, kilograms, seconds. -->
+     Units: metres, kilograms, seconds.
+     Step: 4 ms with the implicit-in-velocity integrator. Measured on 12 inputs of the default
+     neighbourhood, the output vectors at 4 ms differ from those at 2 ms by 0.03-0.13 in the
+     scaled output space, against a median distance of 2.2 between entries: half the cost for
+     a difference no gallery shows. -->
 <mujoco model="hopper_dog">
   <compiler angle="degree" autolimits="true"/>
-  <option timestep="0.002" integrator="implicitfast"/>
+  <option timestep="0.004" integrator="implicitfast"/>
   <visual>
     <global offwidth="640" offheight="480"/>
     <quality shadowsize="1024" offsamples="0"/>
