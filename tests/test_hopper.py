@@ -123,4 +123,4 @@ def test_default_space_is_a_neighbourhood_of_the_basic_motion():
 @pytest.mark.slow
 def test_hopper_passes_the_system_contract():
     from designgallery.testing import check_system
-    check_system(dg.system("hopper", duration=4.0, fps=4), n=3)
+    check_system(dg.system("hopper", duration=8.0, fps=2), n=3)

@@ -22,7 +22,7 @@ QUICK = {
     "lighting": {},
     "photo": {},
     "particles": {},
-    "hopper": {"duration": 4.0, "fps": 4},
+    "hopper": {"duration": 8.0, "fps": 2},
 }
 
 

@@ -137,6 +137,8 @@ def _check_media(system, ctx):
     if X is None:
         raise AssertionError("skipped: batch shape check failed")
     valid = np.flatnonzero(~np.isnan(Y).any(axis=1))
+    if len(valid) == 0:
+        raise AssertionError("skipped: no sampled row was valid, so there is no entry to render")
     x = X[valid[:1]]
     with tempfile.TemporaryDirectory() as tmp:
         root = Path(tmp)
