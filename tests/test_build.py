@@ -1,0 +1,116 @@
+"""dg.build: defaults, arrangement on media features, and argument checks."""
+from __future__ import annotations
+
+import json
+
+import numpy as np
+import pytest
+from PIL import Image
+
+pytest.importorskip("designgallery.dispersion")
+pytest.importorskip("designgallery.arrangement")
+pytest.importorskip("designgallery.gallery")
+
+import designgallery as dg  # noqa: E402
+from toy_systems import Toy  # noqa: E402
+
+
+class ToyWithMedia(Toy):
+    """Arranges on features of its rendered thumbnails (the paper's §3.3 recommendation)."""
+
+    def __init__(self, **kw):
+        super().__init__(**kw)
+        self.defaults = {**self.defaults, "arrange_on": "media"}
+
+    def arrangement_features(self, media_folder, X):
+        files = sorted(media_folder.glob("*.thumb.png"))
+        return np.stack([np.asarray(Image.open(f), float).ravel() for f in files])
+
+
+def test_build_uses_the_system_defaults_and_records_provenance(tmp_path):
+    out = dg.build(Toy(invalid_below=0.1), out=tmp_path / "g", executor="serial", progress=False)
+    g = json.loads((out / "gallery.json").read_text())
+    d = Toy().defaults
+    assert len(g["entries"]) == d["n"]
+    prov = g["provenance"]
+    assert prov["config"]["dispersion"] == {"method": d["method"], "n": d["n"], "trials": d["trials"],
+                                            "batch": d["batch"], "seed": 0}
+    assert prov["evaluation"]["n_evaluations"] >= d["n"] + d["trials"]
+    assert prov["evaluation"]["n_invalid"] > 0 and "non-finite" in prov["evaluation"]["first_error"]
+    assert set(prov["timings"]) >= {"dispersion_s", "render_s", "arrangement_s", "total_s"}
+    assert {"designgallery", "numpy", "python"} <= set(prov["versions"])
+    # every chosen input is valid and its recorded output is the mapping's output
+    X = dg.Space.from_dict_list(g["system"]["space"]).from_dicts([e["input"] for e in g["entries"]])
+    assert np.all(X[:, 0] >= 0.1)
+    np.testing.assert_allclose([e["output"] for e in g["entries"]], Toy().map(X), rtol=1e-7, atol=1e-12)
+    assert g["entries"][0]["detail"]["sum"] == pytest.approx(X[0].sum())
+
+
+def test_build_arranges_on_media_features(tmp_path):
+    system = ToyWithMedia()
+    out = dg.build(system, out=tmp_path / "g", executor="serial", progress=False, n=9, trials=20)
+    g = json.loads((out / "gallery.json").read_text())
+    assert g["arrangement"]["kind"] == "map" and g["arrangement"]["on"] == "media"
+    ids = [e["id"] for e in g["entries"]]
+    want = dg.arrange(system.arrangement_features(out / "media", None), kind="map", metric="euclidean").to_json(ids)
+    for i in ids:
+        np.testing.assert_allclose(g["arrangement"]["coords"][i], want["coords"][i], atol=1e-6)
+
+
+def test_build_refuses_mismatched_budget_arguments(tmp_path):
+    with pytest.raises(ValueError, match="trials belong to evolution"):
+        dg.build(Toy(), out=tmp_path / "a", method="selection", trials=10, executor="serial")
+    with pytest.raises(ValueError, match="samples belong to selection"):
+        dg.build(Toy(), out=tmp_path / "b", method="evolution", samples=10, executor="serial")
+    with pytest.raises(ValueError, match="arrangement kind"):
+        dg.build(Toy(), out=tmp_path / "c", arrangement="tree", executor="serial")
+    assert not any((tmp_path / x).exists() for x in "abc")
+
+
+class FlakyRender(Toy):
+    """Its render fails once at entry e0005 (while ``fail_once`` exists) and logs what it draws."""
+
+    def __init__(self, *, log: str, fail_once: str):
+        super().__init__()
+        self.log, self.fail_once = log, fail_once
+        self._options = {**self._options, "log": log, "fail_once": fail_once}
+
+    def render(self, X, folder, ids, progress=None):
+        from pathlib import Path
+        if "e0005" in ids and Path(self.fail_once).exists():
+            Path(self.fail_once).unlink()
+            raise RuntimeError("render crashed")
+        with open(self.log, "a") as f:
+            f.write("".join(f"{i}\n" for i in ids))
+        return super().render(X, folder, ids, progress)
+
+
+def test_an_interrupted_render_resumes_with_the_missing_entries_only(tmp_path):
+    log, flag = tmp_path / "log", tmp_path / "flag"
+    flag.touch()
+    system = FlakyRender(log=str(log), fail_once=str(flag))
+    out = tmp_path / "g"
+    with pytest.raises(RuntimeError, match="render crashed"):
+        dg.build(system, out=out, executor="serial", progress=False)
+    first = log.read_text().split()
+    assert first == [f"e{i:04d}" for i in range(5)]
+    log.write_text("")
+    dg.build(system, out=out, executor="serial", progress=False)
+    assert log.read_text().split() == [f"e{i:04d}" for i in range(5, system.defaults["n"])]
+    ref = dg.build(Toy(), out=tmp_path / "ref", executor="serial", progress=False)
+    a, b = (json.loads((p / "gallery.json").read_text()) for p in (out, ref))
+    assert a["entries"] == b["entries"] and a["trace"] == b["trace"] and a["arrangement"] == b["arrangement"]
+
+
+PARENT = {"gallery": "../g0", "entry": "e0001", "radius": 0.2}
+
+
+def test_deleted_media_are_rendered_again_and_extra_provenance_is_kept(tmp_path):
+    out = dg.build(Toy(), out=tmp_path / "g", executor="serial", progress=False)
+    (out / "media" / "e0003.thumb.png").unlink()
+    (out / "gallery.json").unlink()        # the gallery must be written again
+    dg.build(Toy(), out=out, executor="serial", progress=False, provenance={"parent": PARENT})
+    assert (out / "media" / "e0003.thumb.png").is_file()
+    g = dg.read_gallery(out)
+    assert g.provenance["parent"] == PARENT
+    assert g.provenance["system_class"] == "toy_systems:Toy"
