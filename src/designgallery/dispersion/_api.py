@@ -5,7 +5,7 @@ import numpy as np
 
 from ..metrics import OutputScaling, as_metric
 from ..space import Space
-from ._run import DispersionResult, RowIsolating, Run
+from ._run import DispersionResult, Run
 
 __all__ = ["disperse", "METHODS"]
 
@@ -28,7 +28,7 @@ def _evaluator(mapping):
         mapping = mapping.map  # a System
     if not callable(mapping):
         raise TypeError(f"mapping must be a callable on a (batch, d_in) array or an Evaluator, got {mapping!r}")
-    return Evaluator(RowIsolating(mapping))
+    return Evaluator(mapping)
 
 
 def _positive_int(name, v, minimum=1):
