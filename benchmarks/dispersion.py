@@ -14,11 +14,14 @@ Part 2 — final minimum and mean nearest-neighbour distance of n chosen outputs
 number of mapping evaluations, for: ``random`` (n random inputs, the baseline; it uses only n
 evaluations), ``selection`` (fig. 1 over all the budget), ``evolution`` (fig. 4, b = 1: the
 paper exactly; and b = 8), ``hybrid`` (ours, b = 8 and b = 1), and pyribs novelty search
-(``ProximityArchive`` + ``GaussianEmitter``, its archive reduced to n by farthest-point
-selection) when ``ribs`` is importable. Two cases: the double pendulum
-(``dg.system("pendulum")`` when available, else a stand-in with the paper's 14 inputs and
-12 outputs) and blobs images under the paper's eq. 1 metric. Each figure is the mean over
-``--seeds`` seeds; ratios are against paper evolution (b = 1) in the same run.
+(``ProximityArchive`` with k = 10 + ``GaussianEmitter`` σ = 0.1 in unit coordinates, batch 8,
+its archive reduced to n by farthest-point selection) when ``ribs`` is importable, at each
+novelty threshold of ``--ribs-thresholds`` (fractions of the initial random set's mean NN
+distance: the peer is tuned, not a straw man; 1.5–2.0 was best of 0.25–3). Two cases: the
+double pendulum (``dg.system("pendulum")`` when available, else a stand-in with the paper's
+14 inputs and 12 outputs) and blobs images (``dg.system("blobs")``, 860-value eq. 1 vectors,
+Manhattan). Each figure is the mean over ``--seeds`` seeds; ratios are against paper
+evolution (b = 1) in the same run.
 """
 from __future__ import annotations
 
@@ -144,12 +147,13 @@ def bench_bookkeeping(n=256, d=24, trials=20000, brute_trials=300, seed=0):
         a, _ = S.trial(V[t], int(J[t]))
         accepted += a > 0
     inc = (time.perf_counter() - t0) / trials
-    # brute force: a trial that recomputes every nearest neighbour of the candidate set
+    # brute force: one O(n²·d) recomputation of every nearest neighbour (and distance sum) per
+    # trial, with the candidate in the worst member's place (the least a naive trial needs)
     Z = S.Z.copy()
-    brute_force(Z, 0)
+    nn0 = brute_force(Z, 0)[0]
+    k = int(np.argmin(nn0))
     t0 = time.perf_counter()
     for t in range(brute_trials):
-        k = int(np.argmin(brute_force(Z, 0)[0]))
         Zc = Z.copy()
         Zc[k] = V[t]
         brute_force(Zc, 0)
@@ -262,9 +266,9 @@ def main(argv=None):
     ap.add_argument("--seeds", type=int, default=2, help="seeds per method (default 2)")
     ap.add_argument("--case", choices=["both", "pendulum", "blobs"], default="both")
     ap.add_argument("--no-ribs", action="store_true", help="skip pyribs even if installed")
-    ap.add_argument("--ribs-thresholds", type=float, nargs="+", default=[0.5],
+    ap.add_argument("--ribs-thresholds", type=float, nargs="+", default=[1.5, 2.0],
                     help="pyribs novelty thresholds, as fractions of the initial random set's mean NN "
-                         "distance, each reported (default 0.5)")
+                         "distance, each reported (default 1.5 2.0, the best of 0.25-3 measured)")
     args = ap.parse_args(argv)
 
     inc, brute, acc = bench_bookkeeping()

@@ -276,3 +276,27 @@ def test_progress_bar_goes_to_stderr(capsys):
     dg.disperse(SPACE, curve, n=8, method="hybrid", trials=40, batch=4, progress=True)
     cap = capsys.readouterr()
     assert cap.out == "" and "48/48" in cap.err
+
+
+def test_novelty_archive_insertion_matches_a_direct_rule():
+    from designgallery.dispersion.neighbors import novelty_add
+    rng = np.random.default_rng(9)
+    Z = rng.random((200, 3))
+    A = np.empty((50, 3))
+    acc = np.zeros(200, np.bool_)
+    m = novelty_add(A, 0, Z, 4, 0.35, 1, acc)
+    ref = []
+    for z in Z:  # the rule written out: mean Manhattan distance to the 4 nearest archive rows
+        if len(ref) >= 50:
+            continue
+        d = np.sort(np.abs(np.array(ref) - z).sum(1))[:4] if ref else np.array([np.inf])
+        if d.mean() > 0.35:
+            ref.append(z)
+    assert m == len(ref) and np.allclose(A[:m], ref) and acc.sum() == m
+
+
+def test_hybrid_options_are_checked():
+    with pytest.raises(ValueError, match="sources must map"):
+        dg.disperse(SPACE, curve, n=8, method="hybrid", trials=40, sources={"novelty": 1.0})
+    res = dg.disperse(SPACE, curve, n=8, method="hybrid", trials=80, sources=None, sampler="sobol")
+    assert res.n_evaluations == 88 and set(res.info["source_tries"]) == {"crowded", "uniform", "random", "novel"}

@@ -14,7 +14,7 @@ METHODS = ("evolution", "selection", "hybrid", "random")
 _OPTIONS = {
     "evolution": {"sigma0", "schedule"},
     "hybrid": {"explore", "sigma0", "max_swaps", "crowd", "polish", "sampler", "novel_sigma",
-               "novelty", "novelty_k", "sources", "pool_bytes"},
+               "novelty", "novelty_k", "archive", "sources", "restarts", "pool_bytes"},
     "selection": set(),
     "random": set(),
 }
@@ -81,10 +81,11 @@ def disperse(space: Space, mapping, *, n: int, method: str = "evolution", trials
         ``True``: a tqdm bar with ETA on stderr; a callable gets ``(done, total)`` evaluations.
     **options
         Method options: evolution ``sigma0`` (0.25), ``schedule`` ("hyperbolic" | "paper" |
-        "constant"); hybrid ``explore`` (0.1), ``sources`` ({"novel": 0.7, "crowded": 0.3}; None
-        adapts them), ``novelty`` (2.0), ``novelty_k`` (10), ``novel_sigma`` (0.1), ``sigma0``
-        (0.1), ``crowd`` (1/16), ``max_swaps`` (8), ``polish`` (True), ``sampler`` ("random" |
-        "sobol"), ``pool_bytes`` (2.5e8: the pool's memory cap). See :mod:`.hybrid`.
+        "constant"); hybrid ``explore`` (0.03), ``sources`` ({"novel": 1.0}; None adapts
+        them), ``novelty`` (1.5), ``archive`` (8.0; None: fixed threshold), ``novelty_k`` (10),
+        ``novel_sigma`` (0.1), ``sigma0`` (0.1), ``crowd`` (1/16), ``max_swaps`` (8),
+        ``restarts`` ((0.5,)), ``polish`` (True), ``sampler`` ("random" | "sobol"),
+        ``pool_bytes`` (2.5e8: the pool's memory cap). See :mod:`.hybrid`.
 
     Returns
     -------

@@ -1,42 +1,46 @@
-"""``hybrid``: novelty-driven sampling, fig. 4's rules on the crowded members, and a pool of
-every evaluated point from which members are swapped in. Not in the paper: it combines both
-of its heuristics (fig. 1's farthest-point selection, fig. 4's accept rules) with novelty
-search (Lehman & Stanley 2011) and the pool swaps of FIELD-NOTES' "ideas that measured better".
+"""``hybrid``: novelty-driven sampling with a self-tuning threshold, and a pool of every
+evaluated point from which the n members are kept well spread by swaps and fig. 4's rules.
+Not in the paper: it combines its heuristics (fig. 1's farthest-point selection, fig. 4's
+accept rules) with novelty search (Lehman & Stanley 2011) and the pool swaps of FIELD-NOTES'
+"ideas that measured better".
 
-1. **Explore.** Spend a fraction ``explore`` (default 10 %, at least n) of the evaluation
-   budget on uniform random inputs; fit the output scaling on them; pick the initial n by
-   fig. 1's greedy farthest-point selection.
-2. **Pool.** Keep every valid evaluated point with its distance to the nearest current member.
-   After each batch, while it raises the minimum NN distance, swap a member of the closest pair
-   for the pool point farthest from the other members (accepted only if that distance exceeds
-   the pair's, so the minimum never decreases).
-3. **Novelty archive.** Every valid output whose mean distance to its ``novelty_k`` (10)
-   nearest archive outputs exceeds ``novelty`` (2.0) × the mean NN distance of the first n
-   random outputs joins an archive (at most 16 n). The archive spreads to the edges of what
-   the mapping can produce; the members can't (they stay n).
-4. **Proposals.** Each proposal is drawn from a source with fixed probabilities ``sources``
-   (default ``{"novel": 0.7, "crowded": 0.3}``; ``None`` adapts them to each source's success
-   rate, floor 5 %): *novel* perturbs a uniformly chosen archive member by ``novel_sigma``
-   (0.1 of each range); *crowded* perturbs one of the ``max(2, crowd·n)`` members with the
-   smallest NN distance (``crowd`` = 1/16) by an adaptive step; *uniform* perturbs any member;
-   *random* is a fresh uniform sample. Every valid output goes through fig. 4's rules (replace
-   the worst member if ``is_better``, else the parent member), then into the pool and archive.
-5. **Adaptive step** (members' perturbations): the 1/5 success rule (×e^{1/3} on an accepted
-   perturbation, ×e^{-1/12} on a refused one, clamped to [1e-4, 0.5]), starting at ``sigma0``
-   (0.1), with a log-normal spread (×e^{0.5 N(0,1)}) per proposal.
+1. **Explore.** Map ``explore`` (default 3 %, at least n) of the budget at uniform random
+   inputs; fit the output scaling on them; pick the initial n members by fig. 1's greedy
+   farthest-point selection.
+2. **Novelty archive.** A valid output joins the archive when its mean distance to its
+   ``novelty_k`` (10) nearest archive outputs exceeds a threshold, which starts at ``novelty``
+   (1.5) × the mean NN distance of the first n random outputs and is then steered (×/÷ 1.05
+   per batch) so the archive grows linearly to ``archive`` · n (8 n) by the end of the budget
+   (``archive=None``: a fixed threshold, as in pyribs). The archive spreads to the edges of
+   what the mapping can produce.
+3. **Proposals.** Each proposal is drawn from a source with probabilities ``sources``
+   (default ``{"novel": 1.0}``; ``None`` adapts them to each source's success rate, floor
+   5 %): *novel* perturbs a uniformly chosen archive member by ``novel_sigma`` (0.1 of each
+   range, log-normal spread ×e^{0.5 N(0,1)}); *crowded* perturbs one of the ``max(2, crowd·n)``
+   members with the smallest NN distance (``crowd`` = 1/16) by an adaptive step (1/5 success
+   rule from ``sigma0`` = 0.1: ×e^{1/3} on acceptance, ×e^{-1/12} on refusal, clamped to
+   [1e-4, 0.5]); *uniform* perturbs any member likewise; *random* is a fresh uniform sample.
+4. **Members.** Every valid output goes through fig. 4's rules (replace the worst member if
+   ``is_better``, else the parent member), then into the pool (every valid evaluated point,
+   with its distance to the nearest member) and the archive. After each batch, while it raises
+   the minimum NN distance, a member of the closest pair is swapped for the pool point
+   farthest from the other members (only when that distance exceeds the pair's). At the
+   fractions ``restarts`` of the budget (0.5) and at the end (``polish``), a fresh
+   farthest-point selection from the whole pool, polished by swaps, replaces the set if it
+   is better.
 
-With ``polish=True`` the swaps are run to a local optimum once more at the end (no evaluations).
+Every rule only admits a point whose NN distance beats the member it evicts, and a restart
+is adopted only when better, so the minimum NN distance never decreases after step 1.
 
-Defaults were measured on the benchmark's two cases (``benchmarks/dispersion.py``, n = 64,
-3,000 evaluations, 3 seeds). Without the novelty source (random exploration 25–65 % of the
-budget, then adaptive perturbation of members) the method beat fig. 4 by 11 % (pendulum) and
-28 % (blobs) but lost to a tuned pyribs novelty search; sampling mostly around a novelty
-archive, with a 10 % random start and 30 % crowded-member refinement, beat both. The novelty
-threshold 2.0 was best of {1.5, 2.0}; 70/30 was best of {70/30, 80/20, 90/10, 100/0} on the
-pendulum (80/20 and 90/10 did better on blobs).
-
-Every rule only admits a point whose NN distance beats the member it evicts, so, as in fig. 4,
-the minimum NN distance never decreases after step 1.
+How the defaults were chosen (``benchmarks/dispersion.py`` cases, n = 64, 3,000 evaluations,
+3 seeds; figures vary ±3 % between seed sets): random exploration of 25–65 % of the budget
+followed by adaptive perturbation of the crowded members (FIELD-NOTES' recipe) beat fig. 4
+by 9–28 % but lost to pyribs novelty search at its best threshold; sampling around a
+novelty archive instead beat both, and the self-tuning threshold removed pyribs' need to
+tune it per mapping (its best fixed threshold was 1.5 on the pendulum and 2.0 on blobs;
+a fixed 1.5 here matched pyribs, the steered one beat it). Mixing in 10–30 % crowded-member
+proposals, exploring 10 % rather than 3 %, archives of 4 n or 16 n rather than 8 n, and the
+restarts changed results within noise or for the worse.
 """
 from __future__ import annotations
 
@@ -71,13 +75,28 @@ def _swaps(S: NeighborSet, pool: Pool, X, Y, max_swaps: int, wins=None) -> int:
     return done
 
 
-_DEFAULT_SOURCES = {"novel": 0.7, "crowded": 0.3}
+_DEFAULT_SOURCES = {"novel": 1.0}
 
 
-def hybrid(space, run, *, n: int, budget: int, batch: int, rng, explore: float = 0.1,
+def _restart(S: NeighborSet, pool: Pool, X, Y, n: int):
+    """Greedy farthest-point selection afresh from the whole pool, polished by swaps; returns
+    the better (by min, then mean NN distance) of it and the current set, pool kept consistent."""
+    chosen, _ = farthest_point(pool.P[:pool.m], n, pool.kind, first=0)
+    S2 = NeighborSet(pool.P[chosen], pool.kind)
+    X2, Y2 = pool.X[chosen].copy(), pool.Y[chosen].copy()
+    pool.recompute(S2)
+    _swaps(S2, pool, X2, Y2, max_swaps=4 * n)
+    if (S2.min_nn(), S2.mean_nn()) > (S.min_nn(), S.mean_nn()):
+        return S2, X2, Y2, True
+    pool.recompute(S)
+    return S, X, Y, False
+
+
+def hybrid(space, run, *, n: int, budget: int, batch: int, rng, explore: float = 0.03,
            sigma0: float = 0.1, max_swaps: int = 8, crowd: float = 1 / 16, polish: bool = True,
-           sampler: str = "random", novel_sigma: float = 0.1, novelty: float = 2.0, novelty_k: int = 10,
-           sources="default", pool_bytes: float = 2.5e8):
+           sampler: str = "random", novel_sigma: float = 0.1, novelty: float = 1.5, novelty_k: int = 10,
+           archive: float | None = 8.0,
+           sources="default", restarts=(0.5,), pool_bytes: float = 2.5e8):
     """Run the hybrid method with ``budget`` evaluations in all; returns ``(inputs, outputs, info)``."""
     if not 0 < explore <= 1:
         raise ValueError(f"explore must be in (0, 1], got {explore}")
@@ -122,13 +141,14 @@ def hybrid(space, run, *, n: int, budget: int, batch: int, rng, explore: float =
     pool.add(Z1, X1, Y1, S, tag=RANDOM)
     # a novelty archive over everything evaluated: its members are the parents of the "novel"
     # source (threshold: `novelty` x the mean NN distance of the first n random outputs)
-    cap_a = int(max(4 * n, min(capacity, 16 * n)))
+    cap_a = int(max(4 * n, min(capacity, 2 * (archive or 8) * n)))
     A = np.empty((cap_a, d_out))
     AX = np.empty((cap_a, space.d))
     thr = float(novelty) * float(NeighborSet(Z1[:n], run.metric.code).mean_nn())
     acc = np.zeros(len(Z1), np.bool_)
     m_a = novelty_add(A, 0, Z1, int(novelty_k), thr, run.metric.code, acc)
     AX[:m_a] = X1[acc]
+    m_a0 = m_a
     run.record(S, force=True)
     swaps = _swaps(S, pool, X, Y, max_swaps=4 * n)
     run.record(S, force=True)
@@ -138,7 +158,13 @@ def hybrid(space, run, *, n: int, budget: int, batch: int, rng, explore: float =
     wins = np.zeros(len(_SOURCES))
     counts = {"replaced_worst": 0, "replaced_parent": 0, "swaps_initial": swaps, "swaps": 0}
     n_crowd = int(min(n, max(2, round(crowd * n))))
+    restart_at = sorted(float(f) for f in (restarts or ()))
+    counts["restarts_adopted"] = 0
     while run.n_evaluations < budget:
+        if restart_at and run.n_evaluations >= restart_at[0] * budget:
+            restart_at.pop(0)
+            S, X, Y, adopted = _restart(S, pool, X, Y, n)
+            counts["restarts_adopted"] += int(adopted)
         b = int(min(batch, budget - run.n_evaluations))
         if sources is None:
             rate = (wins + 1) / (tries + 2)
@@ -180,10 +206,19 @@ def hybrid(space, run, *, n: int, budget: int, batch: int, rng, explore: float =
             m_new = novelty_add(A, m_a, np.ascontiguousarray(Z[ok]), int(novelty_k), thr, run.metric.code, acc)
             AX[m_a:m_new] = U[ok][acc]
             m_a = m_new
+        if archive is not None:  # steer the threshold so the archive reaches `archive`·n at the end
+            frac = (run.n_evaluations - n_explore) / max(budget - n_explore, 1)
+            target = m_a0 + (archive * n - m_a0) * frac
+            if m_a > 1.1 * target + 1:
+                thr *= 1.05
+            elif m_a < 0.9 * target:
+                thr /= 1.05
         counts["swaps"] += _swaps(S, pool, X, Y, max_swaps, wins)
         run.record(S)
-    if polish:  # swaps cost no evaluations: run them to a local optimum at the end
+    if polish:  # costs no evaluations: restart from the whole pool, keep the better set
         counts["swaps_final"] = _swaps(S, pool, X, Y, max_swaps=4 * n)
+        S, X, Y, adopted = _restart(S, pool, X, Y, n)
+        counts["restarts_adopted"] += int(adopted)
     run.record(S, force=True)
     info = dict(counts, explore=explore, explore_evaluations=n_explore, final_sigma=sigma,
                 source_tries=dict(zip(_SOURCES, tries.astype(int).tolist())),

@@ -362,6 +362,17 @@ def novelty_add(A, m, Znew, k, thr, kind, accepted):
     return m
 
 
+@njit(cache=True)
+def _pool_recompute(P, pnn, pidx, m, Zs, kind):
+    for p in range(m):
+        best, bj = np.inf, -1
+        for i in range(Zs.shape[0]):
+            x = _dist(P[p], Zs[i], kind)
+            if x < best:
+                best, bj = x, i
+        pnn[p], pidx[p] = best, bj
+
+
 class Pool:
     """Every valid evaluated point (scaled output and input), with its nearest member.
 
@@ -407,6 +418,10 @@ class Pool:
         for arr in (self.P, self.X, self.Y, self.pnn, self.pidx, self.tag):
             arr[:k] = arr[keep]
         self.m = k
+
+    def recompute(self, members: NeighborSet) -> None:
+        """Recompute every pool point's nearest member (after the member set was rebuilt)."""
+        _pool_recompute(self.P, self.pnn, self.pidx, self.m, members.Z, self.kind)
 
     def member_replaced(self, members: NeighborSet, k: int) -> None:
         _pool_member_replaced(self.P, self.pnn, self.pidx, self.m, members.Z, int(k), self.kind)
