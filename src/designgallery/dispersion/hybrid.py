@@ -178,14 +178,14 @@ def hybrid(space, run, *, n: int, budget: int, batch: int, rng, explore: float =
         spread = np.exp(0.5 * rng.standard_normal(b))
         sig = np.where(src == NOVEL, novel_sigma, sigma) * spread
         parents = X[J]
-        gap = src == NOVEL
-        if gap.any():  # parents: members of the novelty archive
-            parents[gap] = AX[rng.integers(0, m_a, size=int(gap.sum()))]
+        novel = src == NOVEL
+        if novel.any():  # parents: members of the novelty archive
+            parents[novel] = AX[rng.integers(0, m_a, size=int(novel.sum()))]
         U = space.perturb(parents, sig, rng)
         fresh = src == RANDOM
         if fresh.any():
             U[fresh] = space.sample(int(fresh.sum()), rng)
-        J[fresh | gap] = -1
+        J[fresh | novel] = -1  # no parent member: only the worst-member rule applies
         V, ok = run.evaluate(U)
         Z = run.transform(V)
         for t in range(b):
