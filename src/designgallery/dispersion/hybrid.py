@@ -10,9 +10,10 @@ accept rules) with novelty search (Lehman & Stanley 2011) and the pool swaps of 
 2. **Novelty archive.** A valid output joins the archive when its mean distance to its
    ``novelty_k`` (10) nearest archive outputs exceeds a threshold, which starts at ``novelty``
    (1.5) × the mean NN distance of the first n random outputs and is then steered (×/÷ 1.05
-   per batch) so the archive grows linearly to ``archive`` · n (8 n) by the end of the budget
-   (``archive=None``: a fixed threshold, as in pyribs). The archive spreads to the edges of
-   what the mapping can produce.
+   per batch) so the archive grows linearly to ``archive`` (1/6) of the evaluations after
+   exploration, at least 2 n and at most ``archive_max`` (4096, which bounds the ``O(m·d)``
+   novelty test); ``archive=None`` keeps the threshold fixed, as in pyribs. The archive
+   spreads to the edges of what the mapping can produce.
 3. **Proposals.** Each proposal is drawn from a source with probabilities ``sources``
    (default ``{"novel": 1.0}``; ``None`` adapts them to each source's success rate, floor
    5 %): *novel* perturbs a uniformly chosen archive member by ``novel_sigma`` (0.1 of each
@@ -39,8 +40,10 @@ by 9–28 % but lost to pyribs novelty search at its best threshold; sampling ar
 novelty archive instead beat both, and the self-tuning threshold removed pyribs' need to
 tune it per mapping (its best fixed threshold was 1.5 on the pendulum and 2.0 on blobs;
 a fixed 1.5 here matched pyribs, the steered one beat it). Mixing in 10–30 % crowded-member
-proposals, exploring 10 % rather than 3 %, archives of 4 n or 16 n rather than 8 n, and the
-restarts changed results within noise or for the worse.
+proposals, exploring 10 % rather than 3 %, archive goals of 4 n or 16 n rather than 8 n (at 3,000 evaluations), and the
+restarts changed results within noise or for the worse. An archive goal of 8 n instead of
+1/6 of the budget fell behind pyribs at 10,000 evaluations on the pendulum (its fixed
+threshold lets the archive grow with the budget); 1/6 is what pyribs' best thresholds reached.
 """
 from __future__ import annotations
 
@@ -95,7 +98,7 @@ def _restart(S: NeighborSet, pool: Pool, X, Y, n: int):
 def hybrid(space, run, *, n: int, budget: int, batch: int, rng, explore: float = 0.03,
            sigma0: float = 0.1, max_swaps: int = 8, crowd: float = 1 / 16, polish: bool = True,
            sampler: str = "random", novel_sigma: float = 0.1, novelty: float = 1.5, novelty_k: int = 10,
-           archive: float | None = 8.0,
+           archive: float | None = 1 / 6, archive_max: int = 4096,
            sources="default", restarts=(0.5,), pool_bytes: float = 2.5e8):
     """Run the hybrid method with ``budget`` evaluations in all; returns ``(inputs, outputs, info)``."""
     if not 0 < explore <= 1:
@@ -141,7 +144,8 @@ def hybrid(space, run, *, n: int, budget: int, batch: int, rng, explore: float =
     pool.add(Z1, X1, Y1, S, tag=RANDOM)
     # a novelty archive over everything evaluated: its members are the parents of the "novel"
     # source (threshold: `novelty` x the mean NN distance of the first n random outputs)
-    cap_a = int(max(4 * n, min(capacity, 2 * (archive or 8) * n)))
+    goal = int(min(archive_max, max(2 * n, (archive or 1 / 6) * (budget - n_explore))))
+    cap_a = int(min(capacity, max(4 * n, 2 * goal)))
     A = np.empty((cap_a, d_out))
     AX = np.empty((cap_a, space.d))
     thr = float(novelty) * float(NeighborSet(Z1[:n], run.metric.code).mean_nn())
@@ -206,9 +210,9 @@ def hybrid(space, run, *, n: int, budget: int, batch: int, rng, explore: float =
             m_new = novelty_add(A, m_a, np.ascontiguousarray(Z[ok]), int(novelty_k), thr, run.metric.code, acc)
             AX[m_a:m_new] = U[ok][acc]
             m_a = m_new
-        if archive is not None:  # steer the threshold so the archive reaches `archive`·n at the end
+        if archive is not None:  # steer the threshold so the archive reaches `goal` at the end
             frac = (run.n_evaluations - n_explore) / max(budget - n_explore, 1)
-            target = m_a0 + (archive * n - m_a0) * frac
+            target = m_a0 + (goal - m_a0) * frac
             if m_a > 1.1 * target + 1:
                 thr *= 1.05
             elif m_a < 0.9 * target:

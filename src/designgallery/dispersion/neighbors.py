@@ -343,7 +343,9 @@ def _pool_best_without(P, pnn, pidx, m, Zs, k, kind):
 def novelty_add(A, m, Znew, k, thr, kind, accepted):
     """Sequential novelty-archive insertion (novelty search, Lehman & Stanley 2011): each row
     of ``Znew`` whose mean distance to its ``k`` nearest archive rows ``A[:m]`` exceeds ``thr``
-    is appended to ``A`` while there is room; marks ``accepted`` and returns the new count."""
+    is appended to ``A`` while there is room; marks ``accepted`` and returns the new count.
+    ``O(m·d)`` per row (the k smallest distances are kept in a k-slot buffer)."""
+    buf = np.empty(max(k, 1))
     for t in range(Znew.shape[0]):
         accepted[t] = False
         if m >= A.shape[0]:
@@ -351,10 +353,22 @@ def novelty_add(A, m, Znew, k, thr, kind, accepted):
         if m == 0:
             nov = np.inf
         else:
-            r = distance_row(A[:m], Znew[t], kind)
             kk = min(k, m)
-            r = np.sort(r)
-            nov = r[:kk].mean()
+            filled = 0
+            for i in range(m):
+                x = _dist(A[i], Znew[t], kind)
+                if filled < kk:  # insertion into the sorted buffer
+                    j = filled
+                    filled += 1
+                elif x < buf[kk - 1]:
+                    j = kk - 1
+                else:
+                    continue
+                while j > 0 and buf[j - 1] > x:
+                    buf[j] = buf[j - 1]
+                    j -= 1
+                buf[j] = x
+            nov = buf[:kk].mean()
         if nov > thr:
             A[m, :] = Znew[t]
             accepted[t] = True
