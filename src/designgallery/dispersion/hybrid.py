@@ -40,10 +40,11 @@ by 9–28 % but lost to pyribs novelty search at its best threshold; sampling ar
 novelty archive instead beat both, and the self-tuning threshold removed pyribs' need to
 tune it per mapping (its best fixed threshold was 1.5 on the pendulum and 2.0 on blobs;
 a fixed 1.5 here matched pyribs, the steered one beat it). Mixing in 10–30 % crowded-member
-proposals, exploring 10 % rather than 3 %, archive goals of 4 n or 16 n rather than 8 n (at 3,000 evaluations), and the
-restarts changed results within noise or for the worse. An archive goal of 8 n instead of
-1/6 of the budget fell behind pyribs at 10,000 evaluations on the pendulum (its fixed
-threshold lets the archive grow with the budget); 1/6 is what pyribs' best thresholds reached.
+proposals, exploring 10 % rather than 3 %, archive goals of 4 n or 16 n rather than 8 n (at
+3,000 evaluations), and the restarts changed results within noise or for the worse. A goal
+of 8 n fell behind pyribs at 10,000 evaluations on the pendulum (its fixed threshold lets the
+archive grow with the budget), hence a goal of 1/6 of the evaluations, which is about the
+size pyribs' best thresholds reached.
 """
 from __future__ import annotations
 
