@@ -84,7 +84,7 @@ def disperse(space: Space, mapping, *, n: int, method: str = "evolution", trials
         Method options: evolution ``sigma0`` (0.25), ``schedule`` ("hyperbolic" | "paper" |
         "constant"); hybrid ``explore`` (0.03), ``sources`` ({"novel": 1.0}; None adapts
         them), ``novelty`` (1.5), ``archive`` (1/6 of the evaluations; None: fixed threshold),
-        ``archive_max`` (4096), ``novelty_k`` (10),
+        ``archive_max`` (4096), ``novelty_k`` (5),
         ``novel_sigma`` (0.1), ``sigma0`` (0.1), ``crowd`` (1/16), ``max_swaps`` (8),
         ``restarts`` ((0.5,)), ``polish`` (True), ``sampler`` ("random" | "sobol"),
         ``pool_bytes`` (2.5e8: the pool's memory cap). See :mod:`.hybrid`.

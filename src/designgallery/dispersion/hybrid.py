@@ -8,7 +8,7 @@ accept rules) with novelty search (Lehman & Stanley 2011) and the pool swaps of 
    inputs; fit the output scaling on them; pick the initial n members by fig. 1's greedy
    farthest-point selection.
 2. **Novelty archive.** A valid output joins the archive when its mean distance to its
-   ``novelty_k`` (10) nearest archive outputs exceeds a threshold, which starts at ``novelty``
+   ``novelty_k`` (5) nearest archive outputs exceeds a threshold, which starts at ``novelty``
    (1.5) × the mean NN distance of the first n random outputs and is then steered (×/÷ 1.05
    per batch) so the archive grows linearly to ``archive`` (1/6) of the evaluations after
    exploration, at least 2 n and at most ``archive_max`` (4096, which bounds the ``O(m·d)``
@@ -44,7 +44,8 @@ proposals, exploring 10 % rather than 3 %, archive goals of 4 n or 16 n rather t
 3,000 evaluations), and the restarts changed results within noise or for the worse. A goal
 of 8 n fell behind pyribs at 10,000 evaluations on the pendulum (its fixed threshold lets the
 archive grow with the budget), hence a goal of 1/6 of the evaluations, which is about the
-size pyribs' best thresholds reached.
+size pyribs' best thresholds reached. Novelty over the 5 nearest archive outputs did a little
+better than over 3 or 10 on both cases; novel_sigma 0.1 better than 0.05, 0.15 or 0.2.
 """
 from __future__ import annotations
 
@@ -98,7 +99,7 @@ def _restart(S: NeighborSet, pool: Pool, X, Y, n: int):
 
 def hybrid(space, run, *, n: int, budget: int, batch: int, rng, explore: float = 0.03,
            sigma0: float = 0.1, max_swaps: int = 8, crowd: float = 1 / 16, polish: bool = True,
-           sampler: str = "random", novel_sigma: float = 0.1, novelty: float = 1.5, novelty_k: int = 10,
+           sampler: str = "random", novel_sigma: float = 0.1, novelty: float = 1.5, novelty_k: int = 5,
            archive: float | None = 1 / 6, archive_max: int = 4096,
            sources="default", restarts=(0.5,), pool_bytes: float = 2.5e8):
     """Run the hybrid method with ``budget`` evaluations in all; returns ``(inputs, outputs, info)``."""
