@@ -156,6 +156,13 @@ def _advance(x0, x1, x2, v0, v1, v2, h0, n, p, dt, tab, near):
             best = tau
             hit = -1
             for s in range(S):
+                if tab[s, 0] == 1:     # a triangle: skip its whole group when it is far
+                    g = int(tab[s, 17])
+                    if near[g] == 0:
+                        dx, dy, dz = x0 - tab[s, 18], x1 - tab[s, 19], x2 - tab[s, 20]
+                        near[g] = 1 if dx * dx + dy * dy + dz * dz <= (tab[s, 21] + reach) ** 2 else 2
+                    if near[g] == 2:
+                        continue
                 n0, n1, n2 = tab[s, 1], tab[s, 2], tab[s, 3]
                 d0 = n0 * x0 + n1 * x1 + n2 * x2 - tab[s, 4]
                 if tab[s, 0] == 0 and d0 < 0.0:
@@ -167,13 +174,6 @@ def _advance(x0, x1, x2, v0, v1, v2, h0, n, p, dt, tab, near):
                     d0 = LIFT
                 if abs(d0) > reach:
                     continue
-                if tab[s, 0] == 1:
-                    g = int(tab[s, 17])
-                    if near[g] == 0:
-                        dx, dy, dz = x0 - tab[s, 18], x1 - tab[s, 19], x2 - tab[s, 20]
-                        near[g] = 1 if dx * dx + dy * dy + dz * dz <= (tab[s, 21] + reach) ** 2 else 2
-                    if near[g] == 2:
-                        continue
                 vn = n0 * v0 + n1 * v1 + n2 * v2
                 an = n0 * ax + n1 * ay + n2 * az
                 r1, r2 = _roots(d0, vn, an, best)

@@ -13,6 +13,7 @@ the Euclidean metric. Media are rendered with every particle.
 """
 from __future__ import annotations
 
+from concurrent.futures import ThreadPoolExecutor
 from pathlib import Path
 from typing import Sequence
 
@@ -103,7 +104,7 @@ class ParticleSystem(System):
                  seed: int = 0, origin=(0.0, 0.0, 1.2), direction=(1.0, 0.0, -0.15),
                  colour=(0.35, 0.65, 1.0), surfaces: list | None = None, camera: dict | None = None,
                  size=(160, 120), fps: float = 12.0, still_time: float | None = None,
-                 still_size=(320, 240), exposure: float = 0.08):
+                 still_size=(320, 240), exposure: float = 0.03):
         self._options = {k: v for k, v in dict(
             controls=controls, draft=draft, neighbourhood=neighbourhood, duration=duration, steps=steps,
             stride=stride, seed=seed, origin=list(origin), direction=list(direction), colour=list(colour),
@@ -249,27 +250,38 @@ class ParticleSystem(System):
         mid = self.steps // 2
         mid_in = int(np.flatnonzero(js == mid)[0]) if mid in js else None
         out = []
+        pool = ThreadPoolExecutor(max_workers=2)   # PNG encoding releases the GIL
+        pending = []
         for a in range(0, len(X), chunk):
             Xc = X[a:a + chunk]
             anim = self.frames(Xc, js)
             thumbs = anim[:, mid_in] if mid_in is not None else self.frames(Xc, [mid])[:, 0]
             stills = (self.frames(Xc, [int(round(self.still_time / self.dt))], size=self.still_size)[:, 0]
                       if self.still_time is not None else None)
-            M = self.measures(Xc, stride=1) if len(Xc) else None
+            M = self.measures(Xc)   # what the (subsampled) mapping saw
             for i in range(len(Xc)):
                 eid = ids[a + i]
-                write_png(folder / f"{eid}.thumb.png", thumbs[i])
-                rec = write_animation(folder / f"{eid}.anim.png", anim[i], fps=self.fps)
-                media = {"thumb": f"media/{eid}.thumb.png",
-                         "animation": {"path": f"media/{eid}.anim.png", **rec}}
+                pending.append(pool.submit(write_png, folder / f"{eid}.thumb.png", thumbs[i]))
+                pending.append(pool.submit(write_animation, folder / f"{eid}.anim.png", anim[i], self.fps))
+                media = {"thumb": f"media/{eid}.thumb.png", "animation": pending[-1]}
                 if stills is not None:
-                    write_png(folder / f"{eid}.full.png", stills[i])
+                    pending.append(pool.submit(write_png, folder / f"{eid}.full.png", stills[i]))
                     media["full"] = f"media/{eid}.full.png"
                 m = M[i]
                 media["detail"] = {"particles_mid": int(m[0, 0]), "particles_end": int(m[1, 0]),
                                    "spread_mid_m": round(float(m[0, 3]), 3),
                                    "spread_end_m": round(float(m[1, 3]), 3)}
                 out.append(media)
+            # keep at most two chunks of frames in memory: finish the previous chunk's writes
+            n_now = 2 * len(Xc) + (len(Xc) if stills is not None else 0)
+            for f in pending[:-n_now]:
+                f.result()
+            pending = pending[-n_now:]
             if callable(progress):
                 progress(min(a + chunk, len(X)), len(X))
+        for f in pending:
+            f.result()
+        for eid, media in zip(ids, out):
+            media["animation"] = {"path": f"media/{eid}.anim.png", **media["animation"].result()}
+        pool.shutdown()
         return out
