@@ -2,7 +2,8 @@
 
 Every particle adds a bilinear point splat to an intensity image ``I`` (its weight fading
 linearly with age, see ``_engine.render_frames``). The glow is the splat image plus two
-Gaussian halos, ``I + 0.6·G(1.2 px) ∗ I + 0.35·G(3.5 px) ∗ I``, and the colour is the
+Gaussian halos, ``I + 0.6·G(1.2 px) ∗ I + 0.35·G(3.5 px) ∗ I`` (widths for 120-pixel-high
+frames, scaled with the size), and the colour is the
 saturating exposure ``rgb = 1 − exp(−exposure · glow · c)`` per channel (c the beam colour
 scaled so its largest channel is 1): sparse particles show the beam's colour and dense cores
 burn to white, as additive sprites do. The scene's surfaces are drawn faintly behind. A fixed
@@ -92,12 +93,22 @@ def background(surf, cam, height, width, samples_per_m=40.0) -> np.ndarray:
     return np.minimum(img, 1.0)
 
 
+#: the frame height at which the halo widths and the exposure are stated
+REFERENCE_HEIGHT = 120
+
+
 def glow(frames: np.ndarray, colour, exposure: float, bg: np.ndarray | None = None) -> np.ndarray:
-    """Intensity frames ``(..., H, W)`` → 8-bit sRGB ``(..., H, W, 3)``."""
+    """Intensity frames ``(..., H, W)`` → 8-bit sRGB ``(..., H, W, 3)``.
+
+    Halo widths scale with ``H / 120`` and the intensity with ``(H / 120)²`` so that a
+    picture looks the same at any size.
+    """
     f = np.ascontiguousarray(frames, np.float32)
     lead, (H, W) = f.shape[:-2], f.shape[-2:]
+    z = H / REFERENCE_HEIGHT
+    k1, k2 = (_K1, _K2) if H == REFERENCE_HEIGHT else (_taps(1.2 * z, 3.0), _taps(3.5 * z, 2.5))
     c = np.asarray(colour, np.float32)
     c = c / max(float(c.max()), 1e-9)
     bg = np.zeros((H, W), np.float32) if bg is None else np.asarray(bg, np.float32)
-    out = _glow_kernel(f.reshape(-1, H, W), _K1, _K2, c, np.float32(exposure), bg, _BG_RGB, _SRGB)
+    out = _glow_kernel(f.reshape(-1, H, W), k1, k2, c, np.float32(exposure * z * z), bg, _BG_RGB, _SRGB)
     return out.reshape(*lead, H, W, 3)

@@ -94,6 +94,9 @@ class ParticleSystem(System):
         Size of that still (default 320×240).
     exposure : float
         Fixed exposure of the glow (see :mod:`._render`).
+    equalize : bool
+        Ask the dispersion to scale the 12 outputs to equal dynamic ranges
+        (``scale = {"equalize": True}``); ``False`` is the paper's plain Euclidean metric.
     """
 
     name = "particles"
@@ -104,12 +107,12 @@ class ParticleSystem(System):
                  seed: int = 0, origin=(0.0, 0.0, 1.2), direction=(1.0, 0.0, -0.15),
                  colour=(0.35, 0.65, 1.0), surfaces: list | None = None, camera: dict | None = None,
                  size=(160, 120), fps: float = 12.0, still_time: float | None = None,
-                 still_size=(320, 240), exposure: float = 0.03):
+                 still_size=(320, 240), exposure: float = 0.03, equalize: bool = True):
         self._options = {k: v for k, v in dict(
             controls=controls, draft=draft, neighbourhood=neighbourhood, duration=duration, steps=steps,
             stride=stride, seed=seed, origin=list(origin), direction=list(direction), colour=list(colour),
             surfaces=surfaces, camera=camera, size=list(size), fps=fps, still_time=still_time,
-            still_size=list(still_size), exposure=exposure).items() if v is not None}
+            still_size=list(still_size), exposure=exposure, equalize=equalize).items() if v is not None}
         if not (duration > 0 and np.isfinite(duration)):
             raise ValueError(f"particles: duration must be a positive number of seconds, got {duration!r}")
         if int(steps) != steps or steps < 2 or steps % 2:
@@ -171,7 +174,10 @@ class ParticleSystem(System):
         self.space = Space(dims)
         self._cols = [self._param_index(n) for n in self.space.names]
         self.output_names = _stats.output_names()
-        self.scale = None
+        # Equal dynamic ranges (OutputScaling, median / 10–90 % range): with raw values the
+        # beam spread in metres (10–90 % range ≈ 4.7 at the end) outweighs the log count (≈ 2.2)
+        # and the log distances (≈ 0.7); see docs/systems/particles.md for the measurement.
+        self.scale = {"equalize": True} if equalize else None
         self.media_kinds = ("thumb", "animation") + (("full",) if self.still_time is not None else ())
         self.defaults = {"method": "evolution", "n": 256, "trials": 100_000, "batch": 16,
                          "arrangement": "map", "arrange_on": "outputs"}
