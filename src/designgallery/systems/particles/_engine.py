@@ -55,6 +55,9 @@ PARAM_NAMES = ("speed", "speed_sd", "lateral_sd", "accel_x", "accel_y", "accel_z
 NP_BASE = len(PARAM_NAMES)
 I_SPEED, I_SPEED_SD, I_LAT, I_AX, I_AY, I_AZ, I_RATE, I_LIFE, I_RES, I_FRIC, I_SEED = range(NP_BASE)
 MAX_HITS = 6
+#: batches smaller than this are mapped on one thread: waking the thread pool for a few
+#: candidates costs more than it saves (measured: 4× the CPU time for batches of 16)
+PARALLEL_MIN = 64
 LIFT = 1e-7
 _M64 = np.uint64(0xFFFFFFFFFFFFFFFF)
 
@@ -335,47 +338,60 @@ def _trace_kernel(p, origin, d, bb1, bb2, dt, ks, js, tab, ng):
     return pos, vel, alive
 
 
-@njit(parallel=True, cache=True)
-def _stats_kernel(P, origin, d, bb1, bb2, dt, js, stride, tab, ng):
-    """Per candidate and ascending instant: count, Σr, Σr², Σρ, Σv (3), Σ|v|² over every
-    ``stride``-th particle (r: distance from the origin, ρ: distance from the beam axis)."""
-    B, NI = P.shape[0], js.shape[0]
-    sums = np.zeros((B, NI, 8))
+@njit(cache=True)
+def _stats_one(p, origin, d, bb1, bb2, dt, js, stride, tab, ng, sums):
+    """Add one candidate's sums ``(len(js), 8)``: count, Σr, Σr², Σρ, Σv (3), Σ|v|² over every
+    ``stride``-th particle at the ascending grid instants ``js`` (r: distance from the origin,
+    ρ: distance from the beam axis)."""
+    NI = js.shape[0]
     jmax = js[NI - 1]
-    for b in prange(B):
-        p = P[b]
-        near = np.empty(ng, np.int8)
-        rate, life = p[I_RATE], p[I_LIFE]
-        n = _n_emitted(rate, jmax * dt)
-        for k in range(0, n, stride):
-            tb = k / rate
-            j0 = _birth_index(tb, dt)
-            started = False
-            h0 = j0 * dt - tb
-            j = j0
-            x0 = x1 = x2 = v0 = v1 = v2 = 0.0
-            for i in range(NI):
-                if js[i] < j0:
-                    continue
-                if js[i] * dt - tb >= life:
-                    break
-                if not started:
-                    x0, x1, x2, v0, v1, v2 = _emit(p, k, origin, d, bb1, bb2)
-                    started = True
-                x0, x1, x2, v0, v1, v2 = _advance(x0, x1, x2, v0, v1, v2, h0, js[i] - j, p, dt, tab, near)
-                h0 = 0.0
-                j = js[i]
-                rx, ry, rz = x0 - origin[0], x1 - origin[1], x2 - origin[2]
-                r2 = rx * rx + ry * ry + rz * rz
-                al = rx * d[0] + ry * d[1] + rz * d[2]
-                sums[b, i, 0] += 1.0
-                sums[b, i, 1] += math.sqrt(r2)
-                sums[b, i, 2] += r2
-                sums[b, i, 3] += math.sqrt(max(r2 - al * al, 0.0))
-                sums[b, i, 4] += v0
-                sums[b, i, 5] += v1
-                sums[b, i, 6] += v2
-                sums[b, i, 7] += v0 * v0 + v1 * v1 + v2 * v2
+    near = np.empty(ng, np.int8)
+    rate, life = p[I_RATE], p[I_LIFE]
+    n = _n_emitted(rate, jmax * dt)
+    for k in range(0, n, stride):
+        tb = k / rate
+        j0 = _birth_index(tb, dt)
+        started = False
+        h0 = j0 * dt - tb
+        j = j0
+        x0 = x1 = x2 = v0 = v1 = v2 = 0.0
+        for i in range(NI):
+            if js[i] < j0:
+                continue
+            if js[i] * dt - tb >= life:
+                break
+            if not started:
+                x0, x1, x2, v0, v1, v2 = _emit(p, k, origin, d, bb1, bb2)
+                started = True
+            x0, x1, x2, v0, v1, v2 = _advance(x0, x1, x2, v0, v1, v2, h0, js[i] - j, p, dt, tab, near)
+            h0 = 0.0
+            j = js[i]
+            rx, ry, rz = x0 - origin[0], x1 - origin[1], x2 - origin[2]
+            r2 = rx * rx + ry * ry + rz * rz
+            al = rx * d[0] + ry * d[1] + rz * d[2]
+            sums[i, 0] += 1.0
+            sums[i, 1] += math.sqrt(r2)
+            sums[i, 2] += r2
+            sums[i, 3] += math.sqrt(max(r2 - al * al, 0.0))
+            sums[i, 4] += v0
+            sums[i, 5] += v1
+            sums[i, 6] += v2
+            sums[i, 7] += v0 * v0 + v1 * v1 + v2 * v2
+
+
+@njit(parallel=True, cache=True)
+def _stats_parallel(P, origin, d, bb1, bb2, dt, js, stride, tab, ng):
+    sums = np.zeros((P.shape[0], js.shape[0], 8))
+    for b in prange(P.shape[0]):
+        _stats_one(P[b], origin, d, bb1, bb2, dt, js, stride, tab, ng, sums[b])
+    return sums
+
+
+@njit(cache=True)
+def _stats_serial(P, origin, d, bb1, bb2, dt, js, stride, tab, ng):
+    sums = np.zeros((P.shape[0], js.shape[0], 8))
+    for b in range(P.shape[0]):
+        _stats_one(P[b], origin, d, bb1, bb2, dt, js, stride, tab, ng, sums[b])
     return sums
 
 
@@ -505,7 +521,8 @@ def stats_sums(P, beam, surf, dt, js, stride):
     """Raw sums ``(B, len(js), 8)`` of every ``stride``-th particle's state at grid instants ``js``."""
     P = _check_params(P, surf)
     u, inv = _sorted_steps(js)
-    return _stats_kernel(P, *beam, float(dt), u, int(stride), *_surf_args(surf))[:, inv]
+    kernel = _stats_parallel if len(P) >= PARALLEL_MIN else _stats_serial
+    return kernel(P, *beam, float(dt), u, int(stride), *_surf_args(surf))[:, inv]
 
 
 def render_frames(P, beam, surf, dt, frame_js, cam, height, width, stride=1, fade=0.7):
