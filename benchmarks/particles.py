@@ -84,6 +84,7 @@ def numpy_steps(system, p, ks, n_steps):
             hit = np.full(len(xs), -1)
             for r in (r1, r2):
                 ok = (disc >= 0) & (r > 0) & (r <= tau[:, None])
+                r = np.where(ok, r, 0.0)
                 P = xs[:, None] + vs[:, None] * r[..., None] + 0.5 * a * r[..., None] ** 2 - s.a0
                 q1, q2 = (P * s.e1).sum(-1), (P * s.e2).sum(-1)
                 be = s.ginv[:, 0] * q1 + s.ginv[:, 1] * q2
@@ -198,8 +199,8 @@ def main(argv=None):
                         camera_basis(system.camera, 1, 1), 1, 1, stride=25)
         t_nb += time.perf_counter() - t0
         ks_alive = ks / p[E.I_RATE]
-        ps += float(np.minimum(np.ceil((ks_alive + p[E.I_LIFE]) / system.dt), system.steps)
-                    - np.ceil(ks_alive / system.dt) + 1).sum()
+        ps += float((np.minimum(np.ceil((ks_alive + p[E.I_LIFE]) / system.dt), system.steps)
+                     - np.ceil(ks_alive / system.dt) + 1).sum())
     print(f"\n3. the same job in plain numpy (vectorised over particles): {t_np:.2f} s, "
           f"{ps / t_np / 1e6:.2f} M particle·steps/s; numba engine {t_nb:.3f} s, "
           f"{ps / t_nb / 1e6:.1f} M/s → ratio {t_np / t_nb:.0f}×")
