@@ -158,13 +158,16 @@ def _advance(x0, x1, x2, v0, v1, v2, h0, n, p, dt, tab, near):
                 near[g] = 0   # 0: not yet tested, 1: near, 2: far
             best = tau
             hit = -1
-            for s in range(S):
+            s = -1
+            while s + 1 < S:
+                s += 1
                 if tab[s, 0] == 1:     # a triangle: skip its whole group when it is far
                     g = int(tab[s, 17])
                     if near[g] == 0:
                         dx, dy, dz = x0 - tab[s, 18], x1 - tab[s, 19], x2 - tab[s, 20]
                         near[g] = 1 if dx * dx + dy * dy + dz * dz <= (tab[s, 21] + reach) ** 2 else 2
                     if near[g] == 2:
+                        s = int(tab[s, 22]) - 1   # the group's last row
                         continue
                 n0, n1, n2 = tab[s, 1], tab[s, 2], tab[s, 3]
                 d0 = n0 * x0 + n1 * x1 + n2 * x2 - tab[s, 4]
@@ -474,10 +477,12 @@ def beam_basis(direction) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
 
 
 def _surf_args(surf):
-    """The surfaces as one table ``(S, 22)``: kind, n (3), offset, a0 (3), e1 (3), e2 (3),
-    ginv (3), group, group centre (3), group radius; and the number of groups."""
+    """The surfaces as one table ``(S, 23)``: kind, n (3), offset, a0 (3), e1 (3), e2 (3),
+    ginv (3), group, group centre (3), group radius, first row after the group; and the
+    number of groups."""
+    end = np.searchsorted(surf.group, surf.group, side="right")   # rows of a group are contiguous
     tab = np.column_stack([surf.kind, surf.normal, surf.offset, surf.a0, surf.e1, surf.e2, surf.ginv,
-                           surf.group, surf.gcenter[surf.group], surf.gradius[surf.group]])
+                           surf.group, surf.gcenter[surf.group], surf.gradius[surf.group], end])
     return np.ascontiguousarray(tab, dtype=float), np.int64(surf.n_groups)
 
 
