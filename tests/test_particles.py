@@ -224,6 +224,12 @@ def test_bad_options_get_one_clear_error():
         ParticleSystem(surfaces=[{"name": "x", "kind": "sphere"}])
     with pytest.raises(ValueError, match="draft has unknown control"):
         ParticleSystem(draft={"colour": 1})
+    with pytest.raises(ValueError, match=r"controls\[0\] \(rate\) needs 500 <= low"):
+        ParticleSystem(controls=[{"name": "rate", "low": 0, "high": 1000}])
+    with pytest.raises(ValueError, match="draft lifetime must be a finite positive"):
+        ParticleSystem(draft={"lifetime": 0})
+    with pytest.raises(ValueError, match="fps must be a positive"):
+        ParticleSystem(fps=0)
 
 
 def test_same_seed_same_animation_and_media(tmp_path):

@@ -137,6 +137,11 @@ class ParticleSystem(System):
         if self.still_time is not None and not 0 <= self.still_time <= self.duration:
             raise ValueError(f"particles: still_time must lie in [0, {self.duration}], got {still_time}")
         self.still_size = (int(still_size[0]), int(still_size[1]))
+        if min(self.size + self.still_size) < 1:
+            raise ValueError(f"particles: size and still_size must be positive pixel counts, got "
+                             f"{size!r}, {still_size!r}")
+        if not (fps > 0 and np.isfinite(fps)):
+            raise ValueError(f"particles: fps must be a positive number, got {fps!r}")
         self.exposure = float(exposure)
         self.frame_step = max(1, int(round(1.0 / (fps * self.dt))))
         self.fps = 1.0 / (self.frame_step * self.dt)
@@ -153,6 +158,9 @@ class ParticleSystem(System):
                 raise ValueError(f"particles: draft has unknown control {k!r}; controls are "
                                  f"{', '.join(self.draft)}")
             self.draft[k] = float(v)
+            if not np.isfinite(self.draft[k]) or (k in ("rate", "lifetime") and self.draft[k] <= 0):
+                raise ValueError(f"particles: draft {k} must be a finite{' positive' if k in ('rate', 'lifetime') else ''} "
+                                 f"number, got {v!r}")
         if controls is None:
             controls = list(CATALOGUE) + [f"{g}_n{c}" for g in self.surf.names for c in "xyz"]
         if not 0 < neighbourhood:
@@ -165,6 +173,11 @@ class ParticleSystem(System):
                 if "name" not in c or "low" not in c or "high" not in c:
                     raise ValueError(f"particles: controls[{i}] needs name, low and high, got {c!r}")
                 self._check_control(c["name"])
+                if c["name"] != "seed":
+                    lo, hi, _ = self.catalogue[c["name"]]
+                    if not lo <= float(c["low"]) < float(c["high"]) <= hi:
+                        raise ValueError(f"particles: controls[{i}] ({c['name']}) needs {lo:g} <= low < high "
+                                         f"<= {hi:g}, got {c['low']}, {c['high']}")
                 if c["name"] == "seed":
                     dims.append(Integer("seed", int(c["low"]), int(c["high"])))
                 else:
