@@ -193,6 +193,8 @@ def test_output_vector_shape_logs_and_batch_independence():
     Y = system.map(X)
     assert Y.shape == (5, 12) and np.all(np.isfinite(Y))
     np.testing.assert_array_equal(Y[3], system.map(X[3:4])[0])
+    big = np.concatenate([X, system.space.sample(E.PARALLEL_MIN, rng=2)])   # the threaded kernel
+    np.testing.assert_array_equal(system.map(big)[:5], Y)
     m = system.measures(X)
     np.testing.assert_allclose(Y[:, 0], np.log1p(m[:, 0, 0]))
     np.testing.assert_allclose(Y[:, 3], m[:, 0, 3])          # the spread is not logged

@@ -3,13 +3,15 @@
 Collision surfaces are given as a list of dicts (a config's ``[[system.surfaces]]``
 tables), each with a ``name`` and a ``kind``:
 
-- ``plane``: ``point`` (3,) and ``normal`` (3,); infinite.
+- ``plane``: ``point`` (3,) and ``normal`` (3,); infinite, and the boundary of a solid
+  half-space: the normal points to the free side, and a particle found behind the plane is
+  put back on it.
 - ``quad``: ``corners`` (4, 3), counter-clockwise; two triangles.
 - ``box``: ``center`` (3,) and ``size`` (3,); an axis-aligned box of twelve triangles.
 - ``mesh``: ``vertices`` (v, 3) and ``faces`` (f, 3) integer indices, or ``path`` to a mesh
   file read with ``trimesh`` (an optional dependency).
 
-Every surface is **two-sided**: a particle bounces off whichever side it arrives from. A
+Every triangle is **two-sided**: a particle bounces off whichever side it arrives from. A
 surface's *name* is the group its triangles belong to; each group has its own
 perturbation vector for the bounce normals (the paper's "perturbation vectors for
 surface normals", §4.3), which the input vector may tweak.
