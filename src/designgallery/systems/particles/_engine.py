@@ -34,7 +34,9 @@ Model (Reeves 1983, as used by Marks et al. 1997, §4.3)
   ``a_in·dt`` (``a_in`` the acceleration towards the surface) it would land again within
   two steps: it then rests on the surface for the rest of the step, sliding under the
   tangential part of ``a`` and decelerated by kinetic friction ``μ·a_in`` (applied to the
-  tangential velocity at the end of the step). At most ``MAX_HITS`` collisions are handled per
+  tangential velocity at the end of the step). A particle that starts a step resting on a
+  plane (within ``2·LIFT``, no normal speed, pressed onto it) slides for the whole step
+  straight away. At most ``MAX_HITS`` collisions are handled per
   step; time left after that is dropped (the particle waits in place).
 
 Parameters of one candidate are a row of ``NP_BASE + 3·G`` numbers in the order of
@@ -148,6 +150,23 @@ def _advance(x0, x1, x2, v0, v1, v2, h0, n, p, dt, tab, near):
         sn0 = sn1 = sn2 = 0.0
         slide_a = 0.0
         slide_t = 0.0
+        for s in range(S):
+            # still resting on a plane from the step before (on it, no normal speed, pressed
+            # onto it): slide at once, without the tiny bounce that would find it again
+            if tab[s, 0] != 0:
+                continue
+            n0, n1, n2 = tab[s, 1], tab[s, 2], tab[s, 3]
+            an = n0 * ax + n1 * ay + n2 * az
+            if an < 0.0 and n0 * x0 + n1 * x1 + n2 * x2 - tab[s, 4] <= 2 * LIFT and \
+                    abs(n0 * v0 + n1 * v1 + n2 * v2) <= 1e-9:
+                ax -= an * n0
+                ay -= an * n1
+                az -= an * n2
+                slide = True
+                sn0, sn1, sn2 = n0, n1, n2
+                slide_a = -an
+                slide_t = tau
+                break
         for _ in range(MAX_HITS):
             if tau <= 0.0:
                 break
