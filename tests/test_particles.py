@@ -322,3 +322,15 @@ def test_viewer_plays_a_particle_animation_in_a_slot(tmp_path, page, serve_galle
     i = int(page.get_attribute(sel, "data-frame"))
     assert i >= 3 and i in shown()                             # a later frame of the particles' sheet
     assert not page.js_errors
+
+
+def test_toml_export_is_a_draft_that_reproduces_the_entry():
+    import tomllib
+    system = ParticleSystem(controls=["speed", "rate", "shield_nx"], seed=4)
+    x = system.space.sample(1, rng=3)[0]
+    suffix, data = system.export(x, "toml")
+    conf = tomllib.loads(data.decode())["system"]
+    again = ParticleSystem(draft=conf["draft"], seed=conf["seed"], controls=["lifetime"])
+    lifetime = again.draft["lifetime"]
+    np.testing.assert_array_equal(again.params([[lifetime]]), system.params(x))
+    assert json.loads(system.export(x, "json")[1])["input"]["speed"] == x[0]

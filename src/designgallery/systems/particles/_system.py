@@ -230,6 +230,22 @@ class ParticleSystem(System):
         P[:, self._cols] = X
         return P
 
+    # -- export -----------------------------------------------------------------------------
+    export_formats = ("json", "toml")
+
+    def export(self, x, fmt: str = "json") -> tuple[str, bytes]:
+        """``json``: the input vector; ``toml``: a ``[system]`` table whose ``draft`` is this
+        entry (every control, tweaked or fixed), to start the next round of refinement from."""
+        if fmt != "toml":
+            return super().export(x, fmt)
+        p = self.params(np.asarray(x, float))[0]
+        vals = {n: float(p[self._param_index(n)]) for n in self.draft}
+        seed = int(p[_engine.I_SEED])
+        lines = ["# a particle-system draft exported from a Design Gallery entry",
+                 "[system]", 'name = "particles"', f"seed = {seed}",
+                 "draft = {" + ", ".join(f"{k} = {v!r}" for k, v in vals.items()) + "}", ""]
+        return ".toml", "\n".join(lines).encode()
+
     # -- mapping ----------------------------------------------------------------------------
     def map(self, X) -> np.ndarray:
         """Subsampled simulation → ``(b, 12)`` output vectors (see :mod:`._stats`)."""
