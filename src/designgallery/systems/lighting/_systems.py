@@ -1,0 +1,238 @@
+"""The light-selection-and-placement system (Marks et al. 1997, §2).
+
+Input vector ``[px, py, pz, ax, ay, az, type]``: a light position (on a hook surface), an
+aim point (on a target surface; ignored by point lights) and the index of a light type.
+The dispersion is *selection* (fig. 1) over the candidate set L = H positions × T types
+(:meth:`LightingSystem.candidates`), after the dim-light cutoff (:meth:`LightingSystem.reject`).
+The mapping renders each light's thumbnail from the shared G-buffer and returns the eq. 1
+output vector (Manhattan metric). Media: 32×25 thumb, 128×100 medium, 512×400 full-size
+PNGs, and the 512×400 linear image the viewer's palette adds up.
+"""
+from __future__ import annotations
+
+import json
+from pathlib import Path
+from typing import Sequence
+
+import numpy as np
+
+from ...media import tonemap, write_linear, write_png
+from .._base import System
+from ...space import Choice, Real, Space
+from ._camera import Camera
+from ._lights import make_candidates, parse_types
+from ._output import mean_luminance_functional, output_vectors
+from ._render import Tracer, downsample, gbuffer, light_arrays, render_chunked
+from ._scene import load_scene, select_faces
+
+__all__ = ["LightingSystem"]
+
+DIMS = ("px", "py", "pz", "ax", "ay", "az")
+
+
+class LightingSystem(System):
+    """Light selection and placement in a 3-D scene.
+
+    Parameters
+    ----------
+    scene : str, path or trimesh object
+        ``"room"`` (the built-in demo room), or a ``.obj``/``.gltf``/``.glb``/``.ply`` file.
+    hooks, targets : list of str
+        Glob patterns over the scene's group/object/material/node names: the light-hook
+        and light-target surfaces. Default for the room: floor, ceiling, walls / figures
+        and back wall.
+    camera : dict, optional
+        ``{"position", "target", "up", "fov"}``; default the file's camera, else one that
+        frames the bounding box.
+    types : list of dict, optional
+        The light-type group (see :class:`LightType`); default the 8 types of
+        :func:`default_types`.
+    positions : int
+        H, the number of hook positions (|L| = H × T).
+    reference_distance : float, optional
+        r0 of the falloff laws; default a quarter of the scene's diagonal.
+    exposure : float
+        Display exposure of the PNGs (linear images are stored unscaled).
+    cutoff : float
+        Dim-light cutoff c, as a fraction of the largest mean thumbnail luminance.
+    supersample : int
+        Thumbnail G-buffer supersampling (2 → 64×50 rays box-filtered to 32×25).
+    seed : int
+        Seed of the candidate set.
+    """
+
+    name = "lighting"
+    media_kinds = ("thumb", "medium", "full", "linear")
+    export_formats = ("json", "gltf")
+    #: the gallery's ``system.palette`` flag: media are additive lights
+    palette = True
+    metric = "manhattan"
+    scale = None
+    THUMB = (32, 25)
+    MEDIUM = (128, 100)
+    FULL = (512, 400)
+
+    def __init__(self, *, scene="room", hooks: Sequence[str] | None = None, targets: Sequence[str] | None = None,
+                 camera: dict | None = None, types=None, positions: int = 500, reference_distance: float | None = None,
+                 exposure: float = 2.5, cutoff: float = 0.02, supersample: int = 2, hook_offset: float = 0.01,
+                 seed: int = 0):
+        self._options = {"scene": scene if isinstance(scene, (str, Path)) else f"<{type(scene).__name__}>",
+                         "hooks": hooks, "targets": targets, "camera": camera, "types": types,
+                         "positions": positions, "reference_distance": reference_distance, "exposure": exposure,
+                         "cutoff": cutoff, "supersample": supersample, "hook_offset": hook_offset, "seed": seed}
+        self._options["scene"] = str(self._options["scene"])
+        self.scene = load_scene(str(scene) if isinstance(scene, Path) else scene)
+        if scene == "room":
+            from ._room import ROOM_HOOKS, ROOM_TARGETS
+            hooks = ROOM_HOOKS if hooks is None else hooks
+            targets = ROOM_TARGETS if targets is None else targets
+        for what, val in (("hooks", hooks), ("targets", targets)):
+            if val is None:
+                raise ValueError(f"the lighting system needs {what}= (glob patterns); the scene's names are: "
+                                 f"{', '.join(self.scene.names)}")
+        self.hook_mask = select_faces(self.scene, hooks, "hooks")
+        self.target_mask = select_faces(self.scene, targets, "targets")
+        aspect = self.FULL[0] / self.FULL[1]
+        if camera is not None:
+            self.camera = Camera.from_config(camera, self.scene.bounds, aspect)
+        elif self.scene.camera is not None:
+            self.camera = self.scene.camera
+        else:
+            self.camera = Camera.frame(self.scene.bounds, aspect)
+        self._setup(types, positions, reference_distance, exposure, cutoff, supersample, hook_offset, seed)
+
+    def _setup(self, types, positions, reference_distance, exposure, cutoff, supersample, hook_offset, seed):
+        diag = self.scene.diagonal
+        self.types = parse_types(types, diag)
+        self.positions = int(positions)
+        if self.positions < 1:
+            raise ValueError(f"positions must be >= 1, got {positions}")
+        self.r0 = float(reference_distance) if reference_distance else diag / 4
+        self.exposure = float(exposure)
+        self.cutoff = float(cutoff)
+        self.supersample = int(supersample)
+        self.hook_offset = float(hook_offset) * diag
+        self.seed = int(seed)
+        b = self.scene.bounds
+        lo, hi = b[0] - 0.05 * diag, b[1] + 0.05 * diag
+        self.space = Space([Real(n, lo[i % 3], hi[i % 3]) for i, n in enumerate(DIMS)]
+                           + [Choice("type", [t.name for t in self.types])])
+        tw, th = self.THUMB
+        self._levels = 3
+        self.output_names = [f"y{i}" for i in range(len(output_vectors(np.zeros((1, th, tw, 3)))[0]))]
+        self._lum_sum = mean_luminance_functional((th, tw), self._levels)
+        n_cand = self.positions * len(self.types)
+        self.defaults = {"method": "selection", "n": min(584, n_cand), "samples": n_cand, "candidates": True,
+                         "batch": 8 * len(self.types), "arrangement": "hierarchy", "branching": 8, "height": 3,
+                         "arrange_on": "outputs"}
+        self.tracer = Tracer(self.scene.vertices, self.scene.faces)
+        self._gb = {}
+
+    def __getstate__(self):
+        d = dict(self.__dict__)
+        d["_gb"] = {}
+        return d
+
+    # -- shared G-buffers -----------------------------------------------------------------------
+    def _albedo_image(self, width, height):
+        return None
+
+    def gbuffer(self, width: int, height: int):
+        """The primary hits at ``width × height`` (traced once, then cached)."""
+        key = (width, height)
+        if key not in self._gb:
+            self._gb[key] = gbuffer(self.tracer, self.scene, self.camera, width, height,
+                                    self._albedo_image(width, height))
+        return self._gb[key]
+
+    # -- candidates and the cutoff --------------------------------------------------------------
+    def candidates(self, seed: int | None = None) -> np.ndarray:
+        """The candidate set L, ``(H·T, 7)`` input vectors, position-major (see
+        :func:`make_candidates`). Same seed, same set."""
+        return make_candidates(self.scene, self.hook_mask, self.target_mask, self.positions, self.types,
+                               self.hook_offset, self.seed if seed is None else seed)
+
+    def mean_luminance(self, Y: np.ndarray) -> np.ndarray:
+        """Mean thumbnail luminance ``(b,)`` recovered from eq. 1 output vectors ``(b, k)``."""
+        return np.asarray(Y, float).sum(axis=1) / self._lum_sum
+
+    def reject(self, Y: np.ndarray) -> np.ndarray:
+        """The dim-light cutoff (fig. 1's ``find_dims``): True for rows whose mean thumbnail
+        luminance is under ``cutoff`` × the largest one among the valid rows of ``Y``."""
+        m = self.mean_luminance(Y)
+        ok = np.isfinite(m)
+        if not ok.any():
+            return ~ok
+        return ~ok | (m < self.cutoff * m[ok].max())
+
+    # -- mapping ----------------------------------------------------------------------------------
+    def _check(self, X):
+        X = np.asarray(X, float)
+        if X.ndim == 1:
+            X = X[None]
+        if X.ndim != 2 or X.shape[1] != self.space.d:
+            raise ValueError(f"lighting input vectors must be (b, {self.space.d}) "
+                             f"[{', '.join(self.space.names)}], got shape {X.shape}")
+        return X
+
+    def images(self, X, width: int, height: int, supersample: int = 1, full_samples: bool = False) -> np.ndarray:
+        """Linear radiance images ``(b, height, width, 3)`` of the lights ``X``."""
+        X = self._check(X)
+        G = self.gbuffer(width * supersample, height * supersample)
+        out = np.zeros((len(X), height, width, 3), np.float32)
+        ok = self.space.contains(X)
+        if ok.any():
+            L = light_arrays(X[ok], self.types, full=full_samples)
+            out[ok] = downsample(render_chunked(self.tracer, G, L, self.r0), supersample)
+        return out
+
+    def map(self, X):
+        """Eq. 1 output vectors ``(b, k)`` of the lights' thumbnails; NaN rows for input
+        vectors outside the space."""
+        X = self._check(X)
+        tw, th = self.THUMB
+        Y = output_vectors(self.images(X, tw, th, self.supersample), self._levels)
+        Y[~self.space.contains(X)] = np.nan
+        return Y
+
+    # -- media ------------------------------------------------------------------------------------
+    def render(self, X, folder, ids, progress=None):
+        X = self._check(X)
+        folder = Path(folder)
+        folder.mkdir(parents=True, exist_ok=True)
+        fw, fh = self.FULL
+        chunk = 8
+        records = []
+        for a in range(0, len(X), chunk):
+            imgs = self.images(X[a:a + chunk], fw, fh, 1, full_samples=True)
+            for img, x, eid in zip(imgs, X[a:a + chunk], ids[a:a + chunk]):
+                records.append(self._write_media(folder, eid, img, x))
+            if progress:
+                progress(min(a + chunk, len(X)), len(X))
+        return records
+
+    def _write_media(self, folder, eid, img, x):
+        lin = write_linear(folder / f"{eid}.full.f16.gz", img)
+        write_png(folder / f"{eid}.full.png", tonemap(img, self.exposure))
+        write_png(folder / f"{eid}.medium.png", tonemap(downsample(img, self.FULL[0] // self.MEDIUM[0]), self.exposure))
+        write_png(folder / f"{eid}.thumb.png", tonemap(downsample(img, self.FULL[0] // self.THUMB[0]), self.exposure))
+        t = self.types[int(x[6])]
+        return {"thumb": f"media/{eid}.thumb.png", "medium": f"media/{eid}.medium.png",
+                "full": f"media/{eid}.full.png", "linear": {"path": f"media/{eid}.full.f16.gz", **lin},
+                "detail": {"type": t.name, "class": t.kind, "shadows": t.shadows, "falloff": t.falloff,
+                           "position": [round(float(v), 4) for v in x[:3]],
+                           "aim": [round(float(v), 4) for v in x[3:6]]}}
+
+    # -- export -----------------------------------------------------------------------------------
+    def export(self, x, fmt="json"):
+        """One light (or a ``(k, 7)`` set) as ``.json`` or ``.gltf`` (KHR_lights_punctual)."""
+        from ._export import export_lights
+        return export_lights(self, np.atleast_2d(np.asarray(x, float)), fmt)
+
+    def describe(self) -> dict:
+        return {"scene": self.scene.source, "names": self.scene.names, "camera": self.camera.to_dict(),
+                "types": [t.to_dict() for t in self.types], "reference_distance": self.r0}
+
+    def __repr__(self):
+        return (f"<LightingSystem {self.scene.source!r}: {len(self.scene.faces)} triangles, "
+                f"{self.positions}×{len(self.types)} candidate lights → {self.d_out} outputs>")
