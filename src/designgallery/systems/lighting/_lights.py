@@ -147,7 +147,8 @@ def parse_types(spec, diagonal: float) -> list[LightType]:
     return out
 
 
-def make_candidates(scene, hook_mask, target_mask, n_positions: int, types, offset: float, seed):
+def make_candidates(scene, hook_mask, target_mask, n_positions: int, types, offset: float, seed,
+                    target_scene=None):
     """The candidate set L: ``(H·T, 7)`` rows ``[px, py, pz, ax, ay, az, type]``.
 
     Rows are position-major (row = h·T + t), so the T types of one position are
@@ -165,7 +166,7 @@ def make_candidates(scene, hook_mask, target_mask, n_positions: int, types, offs
     n = scene.face_normals[f]
     centre = scene.bounds.mean(0)
     n = np.where((np.einsum("ij,ij->i", n, centre - p) < 0)[:, None], -n, n)
-    a, _ = scene.sample_surface(target_mask, n_positions * n_types, rng)
+    a, _ = (target_scene or scene).sample_surface(target_mask, n_positions * n_types, rng)
     rows = np.empty((n_positions * n_types, 7))
     rows[:, 0:3] = (p[:, None, :] + (offset + extra)[None, :, None] * n[:, None, :]).reshape(-1, 3)
     rows[:, 3:6] = a

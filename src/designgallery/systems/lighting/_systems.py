@@ -51,8 +51,10 @@ class LightingSystem(System):
         H, the number of hook positions (|L| = H × T).
     reference_distance : float, optional
         r0 of the falloff laws; default a quarter of the scene's diagonal.
-    exposure : float
-        Display exposure of the PNGs (linear images are stored unscaled).
+    exposure : float or "auto"
+        Display exposure of the PNGs (linear images are stored unscaled). ``"auto"``: the
+        exposure that maps the 99th percentile of thumbnail luminance over the first 64
+        candidates to 0.9 (fixed per system, so all entries share it).
     cutoff : float
         Dim-light cutoff c, as a fraction of the largest mean thumbnail luminance.
     supersample : int
@@ -74,7 +76,7 @@ class LightingSystem(System):
 
     def __init__(self, *, scene="room", hooks: Sequence[str] | None = None, targets: Sequence[str] | None = None,
                  camera: dict | None = None, types=None, positions: int = 500, reference_distance: float | None = None,
-                 exposure: float = 2.5, cutoff: float = 0.02, supersample: int = 2, hook_offset: float = 0.01,
+                 exposure="auto", cutoff: float = 0.02, supersample: int = 2, hook_offset: float = 0.01,
                  seed: int = 0):
         self._options = {"scene": scene if isinstance(scene, (str, Path)) else f"<{type(scene).__name__}>",
                          "hooks": hooks, "targets": targets, "camera": camera, "types": types,
@@ -90,6 +92,7 @@ class LightingSystem(System):
             if val is None:
                 raise ValueError(f"the lighting system needs {what}= (glob patterns); the scene's names are: "
                                  f"{', '.join(self.scene.names)}")
+        self.hook_scene = self.scene
         self.hook_mask = select_faces(self.scene, hooks, "hooks")
         self.target_mask = select_faces(self.scene, targets, "targets")
         aspect = self.FULL[0] / self.FULL[1]
@@ -108,12 +111,13 @@ class LightingSystem(System):
         if self.positions < 1:
             raise ValueError(f"positions must be >= 1, got {positions}")
         self.r0 = float(reference_distance) if reference_distance else diag / 4
-        self.exposure = float(exposure)
+        self._exposure = exposure if exposure == "auto" else float(exposure)
         self.cutoff = float(cutoff)
         self.supersample = int(supersample)
         self.hook_offset = float(hook_offset) * diag
         self.seed = int(seed)
-        b = self.scene.bounds
+        b = np.array([np.minimum(self.scene.bounds[0], self.hook_scene.bounds[0]),
+                      np.maximum(self.scene.bounds[1], self.hook_scene.bounds[1])])
         lo, hi = b[0] - 0.05 * diag, b[1] + 0.05 * diag
         self.space = Space([Real(n, lo[i % 3], hi[i % 3]) for i, n in enumerate(DIMS)]
                            + [Choice("type", [t.name for t in self.types])])
@@ -145,12 +149,22 @@ class LightingSystem(System):
                                     self._albedo_image(width, height))
         return self._gb[key]
 
+    @property
+    def exposure(self) -> float:
+        if self._exposure == "auto":
+            X = self.candidates()[:64]
+            from ._output import luminance
+            Y = luminance(self.images(X, *self.THUMB, self.supersample))
+            p = float(np.percentile(Y, 99))
+            self._exposure = 0.9 / p if p > 0 else 1.0
+        return self._exposure
+
     # -- candidates and the cutoff --------------------------------------------------------------
     def candidates(self, seed: int | None = None) -> np.ndarray:
         """The candidate set L, ``(H·T, 7)`` input vectors, position-major (see
         :func:`make_candidates`). Same seed, same set."""
-        return make_candidates(self.scene, self.hook_mask, self.target_mask, self.positions, self.types,
-                               self.hook_offset, self.seed if seed is None else seed)
+        return make_candidates(self.hook_scene, self.hook_mask, self.target_mask, self.positions, self.types,
+                               self.hook_offset, self.seed if seed is None else seed, target_scene=self.scene)
 
     def mean_luminance(self, Y: np.ndarray) -> np.ndarray:
         """Mean thumbnail luminance ``(b,)`` recovered from eq. 1 output vectors ``(b, k)``."""
@@ -234,5 +248,5 @@ class LightingSystem(System):
                 "types": [t.to_dict() for t in self.types], "reference_distance": self.r0}
 
     def __repr__(self):
-        return (f"<LightingSystem {self.scene.source!r}: {len(self.scene.faces)} triangles, "
+        return (f"<{type(self).__name__} {self.scene.source!r}: {len(self.scene.faces)} triangles, "
                 f"{self.positions}×{len(self.types)} candidate lights → {self.d_out} outputs>")

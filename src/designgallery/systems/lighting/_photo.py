@@ -1,0 +1,213 @@
+"""Synthetic lighting of a photograph (Marks et al. 1997, §2.4, fig. 11).
+
+A photograph plus proxy geometry registered to its camera is lit by the same light
+machinery as a 3-D scene; the proxy's illumination *modulates the photograph's
+intensity*: each pixel's radiance is (photo pixel, linear) × E / π, i.e. the photograph is
+the proxy's albedo texture, seen through the photo's own camera. The paper recovered planes
+from three views; here the proxy comes from a depth or disparity map (a grid mesh, one
+vertex every ``step`` pixels, depth smoothed, holes filled from the nearest valid pixel),
+or from a mesh file given in the photo's camera coordinates.
+
+Light hooks are the proxy's surfaces (``proxy``; lights sit ``hook_offset`` in front of
+them, as the paper's lights sat on its recovered planes) and a virtual plane between the
+proxy and the camera (``front``), which holds lights but casts no shadow and is not seen.
+Faces of the depth mesh seen edge-on (across depth discontinuities) are ``proxy_edges``:
+they cast shadows but hold no lights. The target is ``proxy``.
+
+World coordinates are the photo camera's: x right, y down, z forward, metres.
+The demo photograph is the Middlebury 2014 "motorcycle" pair (Scharstein et al., GCPR 2014)
+that scikit-image ships (read from the installed package's files, never fetched).
+"""
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+
+from ._camera import Camera
+from ._scene import Part, Scene, load_scene, select_faces
+from ._systems import LightingSystem
+
+__all__ = ["PhotoLightingSystem", "motorcycle", "depth_mesh"]
+
+#: Calibration of scikit-image's downsampled motorcycle pair (its docstring).
+MOTORCYCLE = {"f": 994.978, "cx": 311.193, "cy": 254.877, "doffs": 31.086, "baseline": 0.193001}
+
+
+def motorcycle():
+    """(left image uint8 (500, 741, 3), disparity float (500, 741), calibration) from the
+    installed scikit-image package, without any network access."""
+    import skimage
+    from PIL import Image
+    root = Path(skimage.__file__).parent / "data"
+    left, disp = root / "motorcycle_left.png", root / "motorcycle_disp.npz"
+    if not (left.exists() and disp.exists()):
+        raise FileNotFoundError(f"scikit-image's bundled motorcycle files are missing from {root}")
+    with np.load(disp) as d:
+        disparity = d["arr_0"].astype(float)
+    return np.asarray(Image.open(left).convert("RGB")), disparity, dict(MOTORCYCLE)
+
+
+def _srgb_to_linear(u8):
+    c = np.asarray(u8, float) / 255.0
+    return np.where(c <= 0.04045, c / 12.92, ((c + 0.055) / 1.055) ** 2.4)
+
+
+def _fill_and_smooth(depth, sigma):
+    from scipy import ndimage
+    bad = ~np.isfinite(depth) | (depth <= 0)
+    if bad.all():
+        raise ValueError("the depth map has no valid pixel")
+    if bad.any():
+        idx = ndimage.distance_transform_edt(bad, return_distances=False, return_indices=True)
+        depth = depth[tuple(idx)]
+    return ndimage.gaussian_filter(depth, sigma) if sigma > 0 else depth
+
+
+def depth_mesh(depth, f, cx, cy, step=4):
+    """Grid mesh of a depth map ``(h, w)`` (metres along the optical axis) in camera
+    coordinates; one vertex every ``step`` pixels (and at the last row/column)."""
+    h, w = depth.shape
+    ys = np.unique(np.r_[np.arange(0, h, step), h - 1])
+    xs = np.unique(np.r_[np.arange(0, w, step), w - 1])
+    X, Y = np.meshgrid(xs, ys)
+    Z = depth[Y, X]
+    V = np.stack([(X - cx) / f * Z, (Y - cy) / f * Z, Z], -1).reshape(-1, 3)
+    nx = len(xs)
+    i = np.arange(len(ys) - 1)[:, None] * nx + np.arange(nx - 1)[None, :]
+    i = i.ravel()
+    F = np.concatenate([np.stack([i, i + 1, i + nx + 1], 1), np.stack([i, i + nx + 1, i + nx], 1)])
+    return V, F
+
+
+def _front_plane(bounds) -> tuple[np.ndarray, np.ndarray]:
+    """A virtual plane between the camera and the proxy's nearest point (y is down)."""
+    (x0, y0, z0), (x1, y1, z1) = bounds
+    zf, k = 0.5 * z0, 0.5 * 0.5
+    q = [(x0 * k, y0 * k, zf), (x0 * k, y1 * k, zf), (x1 * k, y1 * k, zf), (x1 * k, y0 * k, zf)]
+    return np.array(q, float), np.array([[0, 1, 2], [0, 2, 3]])
+
+
+def proxy_scene(V, F, source) -> Scene:
+    """The proxy as a scene: faces seen nearly edge-on from the camera (the "curtains" a depth
+    map makes across depth discontinuities) form part ``proxy_edges``, the rest ``proxy``."""
+    t = V[F]
+    n = np.cross(t[:, 1] - t[:, 0], t[:, 2] - t[:, 0])
+    c = t.mean(1)
+    cos = np.abs(np.einsum("ij,ij->i", n, c)) / np.maximum(np.linalg.norm(n, axis=1) * np.linalg.norm(c, axis=1),
+                                                            1e-300)
+    edge = cos < 0.25
+    parts = [Part(("proxy",), albedo=(1.0, 1.0, 1.0)), Part(("proxy_edges",), albedo=(1.0, 1.0, 1.0))]
+    return Scene(V, F, edge.astype(int), parts, source=source)
+
+
+class PhotoLightingSystem(LightingSystem):
+    """Lights for a photograph with proxy geometry (fig. 11).
+
+    Parameters
+    ----------
+    photo : "motorcycle" or path
+        The photograph (any image Pillow reads).
+    depth : path, optional
+        A depth map (``.npy``/``.npz``, metres, the photo's size); or give ``disparity``
+        (``.npy``/``.npz``, pixels) with ``calibration``.
+    calibration : dict
+        ``f``, ``cx``, ``cy`` in pixels (and ``baseline`` metres, ``doffs`` pixels for a
+        disparity map: Z = f · baseline / (d + doffs)).
+    proxy : path, optional
+        A mesh in the photo's camera coordinates (instead of a depth map).
+    step : int
+        Grid step of the depth-map mesh, pixels.
+    smooth : float
+        Gaussian σ (pixels) applied to the depth before meshing.
+    hooks, targets : list of str
+        Default ``["proxy", "front"]`` and ``["proxy"]``.
+
+    Other keywords as :class:`LightingSystem`.
+    """
+
+    name = "photo"
+
+    def __init__(self, *, photo="motorcycle", depth=None, disparity=None, calibration=None, proxy=None,
+                 step: int = 4, smooth: float = 2.0, hooks=None, targets=None, types=None, positions: int = 500,
+                 reference_distance=None, exposure="auto", cutoff: float = 0.02, supersample: int = 2,
+                 hook_offset: float = 0.02, seed: int = 0):
+        self._options = {"photo": str(photo), "depth": depth and str(depth), "disparity": disparity and str(disparity),
+                         "calibration": calibration, "proxy": proxy and str(proxy), "step": step, "smooth": smooth,
+                         "hooks": hooks, "targets": targets, "types": types, "positions": positions,
+                         "reference_distance": reference_distance, "exposure": exposure, "cutoff": cutoff,
+                         "supersample": supersample, "hook_offset": hook_offset, "seed": seed}
+        image, Z, cal = self._load(photo, depth, disparity, calibration, proxy, smooth)
+        # Crop to the gallery's 512 : 400 aspect, centred.
+        h, w = image.shape[:2]
+        fw, fh = self.FULL
+        cw, ch = (min(w, round(h * fw / fh)), min(h, round(w * fh / fw)))
+        x0, y0 = (w - cw) // 2, (h - ch) // 2
+        self.photo = _srgb_to_linear(image[y0:y0 + ch, x0:x0 + cw])
+        f, cx, cy = float(cal["f"]), float(cal["cx"]) - x0, float(cal["cy"]) - y0
+        self.camera = Camera(np.zeros(3), np.eye(3), fx=f / cw, fy=f / ch, cx=(cx + 0.5) / cw, cy=(cy + 0.5) / ch)
+        if proxy is not None:
+            self.scene = load_scene(str(proxy))
+        else:
+            V, F = depth_mesh(Z[y0:y0 + ch, x0:x0 + cw], f, cx, cy, int(step))
+            self.scene = proxy_scene(V, F, f"depth proxy of {photo}")
+        # Hooks: the proxy's own surfaces (lights sit just in front of them, like the paper's
+        # recovered planes) plus a virtual plane in front; the virtual plane casts no shadow.
+        fv, ff = _front_plane(self.scene.bounds)
+        self.hook_scene = Scene(np.vstack([self.scene.vertices, fv]),
+                                np.vstack([self.scene.faces, ff + len(self.scene.vertices)]),
+                                np.r_[self.scene.face_part, [len(self.scene.parts)] * 2],
+                                self.scene.parts + [Part(("front",))], source="photo hooks")
+        self.hook_mask = select_faces(self.hook_scene, hooks or ["proxy", "front"], "hooks")
+        self.target_mask = select_faces(self.scene, targets or ["proxy"], "targets")
+        self._setup(types, positions, reference_distance, exposure, cutoff, supersample, hook_offset, seed)
+
+    @staticmethod
+    def _load(photo, depth, disparity, calibration, proxy, smooth):
+        from PIL import Image
+        if photo == "motorcycle" and depth is None and disparity is None and proxy is None:
+            image, disp, cal = motorcycle()
+            if calibration:
+                cal.update(calibration)
+        else:
+            p = Path(photo)
+            if not p.exists():
+                raise FileNotFoundError(f"photo {p} does not exist")
+            image = np.asarray(Image.open(p).convert("RGB"))
+            cal = dict(calibration or {})
+            missing = [k for k in ("f", "cx", "cy") if k not in cal]
+            if missing:
+                raise ValueError(f"photo {p}: calibration needs {', '.join(missing)} (pixels)")
+            disp = None
+            if disparity is not None:
+                disp = _read_array(disparity)
+                for k in ("baseline", "doffs"):
+                    cal.setdefault(k, None)
+                if cal["baseline"] is None:
+                    raise ValueError("a disparity map needs calibration.baseline (metres)")
+                cal["doffs"] = cal["doffs"] or 0.0
+        if proxy is not None:
+            return image, None, cal
+        if disp is not None:
+            Z = cal["f"] * cal["baseline"] / (disp + cal["doffs"])
+        elif depth is not None:
+            Z = _read_array(depth)
+        else:
+            raise ValueError("the photo system needs depth=, disparity= or proxy=")
+        if Z.shape != image.shape[:2]:
+            raise ValueError(f"depth/disparity map is {Z.shape}, the photo is {image.shape[:2]}")
+        return image, _fill_and_smooth(np.asarray(Z, float), smooth), cal
+
+    def _albedo_image(self, width, height):
+        from PIL import Image
+        ph = self.photo.astype(np.float32)
+        chans = [np.asarray(Image.fromarray(ph[:, :, c]).resize((width, height), Image.BOX)) for c in range(3)]
+        return np.stack(chans, -1).astype(float)
+
+
+def _read_array(path):
+    path = Path(path)
+    if path.suffix == ".npz":
+        with np.load(path) as d:
+            return np.asarray(d[list(d.keys())[0]], float)
+    return np.asarray(np.load(path), float)

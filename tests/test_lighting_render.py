@@ -1,0 +1,160 @@
+"""The lighting renderer against analytic truth (point-light irradiance, spot cones,
+shadow geometry, area-light penumbrae) and the shared G-buffer against rendering from scratch."""
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+pytest.importorskip("embreex")
+pytest.importorskip("trimesh")
+
+from designgallery.systems.lighting._camera import Camera  # noqa: E402
+from designgallery.systems.lighting._lights import LightType  # noqa: E402
+from designgallery.systems.lighting._render import (Tracer, gbuffer, light_arrays, render_from_scratch,  # noqa: E402
+                                                    render_lights)
+from designgallery.systems.lighting._scene import Part, Scene  # noqa: E402
+
+W, H = 80, 64
+
+
+def plane_scene(extra=None):
+    """A white Lambertian plane y = 0, |x|, |z| <= 10, optionally plus a mesh."""
+    v = np.array([[-10, 0, -10], [10, 0, -10], [10, 0, 10], [-10, 0, 10]], float)
+    f = np.array([[0, 2, 1], [0, 3, 2]])
+    parts = [Part(("plane",), albedo=(1.0, 1.0, 1.0))]
+    fp = [0, 0]
+    if extra is not None:
+        f = np.vstack([f, np.asarray(extra.faces) + 4])
+        v = np.vstack([v, np.asarray(extra.vertices, float)])
+        parts.append(Part(("box",), albedo=(0.5, 0.5, 0.5)))
+        fp += [1] * len(extra.faces)
+    return Scene(v, f, np.array(fp), parts, source="test")
+
+
+def top_camera():
+    return Camera.look_at((0.3, 6.0, 0.2), (0.0, 0.0, 0.0), up=(0, 0, -1), fov=40.0, aspect=W / H)
+
+
+def plane_hits(cam):
+    """Analytic camera-ray ∩ plane y = 0 for every pixel: (n, 3) points."""
+    o, d = cam.rays(W, H)
+    t = -o[:, 1] / d[:, 1]
+    return o + t[:, None] * d
+
+
+def lights(types, rows):
+    return light_arrays(np.asarray(rows, float), types)
+
+
+def setup(extra=None):
+    scene = plane_scene(extra)
+    cam = top_camera()
+    tr = Tracer(scene.vertices, scene.faces)
+    return scene, cam, tr, gbuffer(tr, scene, cam, W, H)
+
+
+@pytest.mark.parametrize("falloff,power", [("none", 0), ("linear", 1), ("quadratic", 2)])
+def test_point_light_over_plane_gives_cos_over_r_power(falloff, power):
+    scene, cam, tr, G = setup()
+    t = [LightType("p", "point", True, falloff, intensity=1.7)]
+    pos = np.array([0.6, 1.5, -0.4])
+    img = render_lights(tr, G, lights(t, [[*pos, 0, 0, 0, 0]]), r0=1.0)[0].reshape(-1, 3)
+    P = plane_hits(cam)
+    w = pos - P
+    r = np.linalg.norm(w, axis=1)
+    cos = w[:, 1] / r
+    expected = 1.7 * cos / r ** power / np.pi        # albedo 1: radiance = E / π
+    assert np.allclose(img[:, 0], expected, rtol=2e-4, atol=1e-7)
+    assert np.allclose(img[:, 0], img[:, 2])
+
+
+def test_reference_distance_scales_falloff():
+    scene, cam, tr, G = setup()
+    t = [LightType("p", "point", False, "quadratic")]
+    L = lights(t, [[0, 2, 0, 0, 0, 0, 0]])
+    a = render_lights(tr, G, L, r0=1.0)
+    b = render_lights(tr, G, L, r0=2.0)
+    assert np.allclose(b, 4 * a, rtol=1e-5)
+
+
+@pytest.mark.parametrize("beam,penumbra", [(60.0, 0.0), (50.0, 10.0)])
+def test_spot_cone_edge_lands_where_geometry_says(beam, penumbra):
+    scene, cam, tr, G = setup()
+    h = 2.0
+    t = [LightType("s", "spot", False, "none", beam=beam, penumbra=penumbra)]
+    img = render_lights(tr, G, lights(t, [[0, h, 0, 0, 0, 0, 0]]), r0=1.0)[0, :, :, 0].ravel()
+    P = plane_hits(cam)
+    rho = np.hypot(P[:, 0], P[:, 2])
+    outer = h * np.tan(np.radians(beam / 2))
+    inner = h * np.tan(np.radians(beam / 2 - penumbra))
+    unshadowed = h / np.linalg.norm(P - [0, h, 0], axis=1) / np.pi   # E = cos θ, falloff none
+    assert np.all(img[rho > outer * 1.02] == 0)
+    full = rho < inner * 0.98
+    assert full.sum() > 50
+    assert np.allclose(img[full], unshadowed[full], rtol=2e-4)
+    if penumbra > 0:
+        edge = (rho > inner * 1.05) & (rho < outer * 0.95)
+        assert edge.sum() > 10
+        assert np.all((img[edge] > 0) & (img[edge] < unshadowed[edge]))
+
+
+def test_box_casts_the_shadow_geometry_predicts():
+    import trimesh
+    box = trimesh.creation.box(extents=(0.5, 0.2, 0.5))
+    box.apply_translation((0, 0.9, 0))               # top face at y = 1
+    scene, cam, tr, G = setup(box)
+    h = 2.0
+    t = [LightType("p", "point", True, "none")]
+    img = render_lights(tr, G, lights(t, [[0, h, 0, 0, 0, 0, 0]]), r0=1.0)[0, :, :, 0].ravel()
+    on_plane = G.hit & (np.abs(G.P[:, 1]) < 1e-4)
+    P = plane_hits(cam)
+    half = 0.25 * h / (h - 1.0)                      # similar triangles: the top face's silhouette
+    cheb = np.maximum(np.abs(P[:, 0]), np.abs(P[:, 2]))
+    inside = on_plane & (cheb < half * 0.97)
+    outside = on_plane & (cheb > half * 1.03)
+    assert inside.sum() > 30 and outside.sum() > 1000
+    assert np.all(img[inside] == 0)
+    assert np.all(img[outside] > 0)
+    # The same light with shadows off lights the shadowed region.
+    t2 = [LightType("p", "point", False, "none")]
+    img2 = render_lights(tr, G, lights(t2, [[0, h, 0, 0, 0, 0, 0]]), r0=1.0)[0, :, :, 0].ravel()
+    assert np.all(img2[inside] > 0)
+
+
+def _penumbra_fraction(size):
+    import trimesh
+    box = trimesh.creation.box(extents=(0.6, 0.1, 0.6))
+    box.apply_translation((0, 0.95, 0))
+    scene, cam, tr, G = setup(box)
+    shadowed = [LightType("a", "area", True, "none", size=size, samples=64)]
+    free = [LightType("a", "area", False, "none", size=size, samples=64)]
+    row = [[0, 2.0, 0, 0, 0, 0, 0]]
+    a = render_lights(tr, G, lights(shadowed, row), r0=1.0)[0, :, :, 0].ravel()
+    b = render_lights(tr, G, lights(free, row), r0=1.0)[0, :, :, 0].ravel()
+    on_plane = G.hit & (np.abs(G.P[:, 1]) < 1e-4) & (b > 0)
+    frac = a[on_plane] / b[on_plane]
+    return np.mean((frac > 0.05) & (frac < 0.95)), np.mean(frac < 0.05)
+
+
+def test_area_light_penumbra_widens_with_size():
+    p_small, umbra_small = _penumbra_fraction(0.1)
+    p_large, umbra_large = _penumbra_fraction(0.4)
+    assert p_small > 0
+    # Penumbra width ≈ size × (occluder-to-plane) / (light-to-occluder) = size here.
+    assert p_large > 2.5 * p_small
+    assert umbra_large < umbra_small
+
+
+def test_shared_shading_equals_rendering_each_light_from_scratch():
+    from designgallery.systems.lighting import LightingSystem
+    s = LightingSystem(positions=4)
+    X = s.candidates()                                # 4 positions × 8 types, all classes
+    w, h = 40, 30
+    G = s.gbuffer(w, h)
+    L = light_arrays(X, s.types)
+    shared = render_lights(s.tracer, G, L, s.r0)
+    rays_shared = s.tracer.rays
+    scratch = render_from_scratch(s.tracer, s.scene, s.camera, w, h, L, s.r0)
+    assert shared.shape == (len(X), h, w, 3) and shared.max() > 0
+    assert np.allclose(shared, scratch, rtol=1e-5, atol=1e-7)
+    assert s.tracer.rays - rays_shared > rays_shared  # from scratch really traced more
