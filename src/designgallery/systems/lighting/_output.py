@@ -52,11 +52,14 @@ def output_vectors(thumbs_rgb: np.ndarray, levels: int = 3, weights=None) -> np.
     return multiresolution(luminance(thumbs_rgb), levels=levels, weights=weights)
 
 
-def mean_luminance_functional(shape, levels: int = 3, weights=None) -> float:
-    """The constant c such that ``output.sum() / c`` is the thumbnail's mean luminance.
+def mean_luminance_functional(shape, levels: int = 3, weights=None) -> np.ndarray:
+    """The vector c ``(k,)`` with ``output · c`` = the thumbnail's mean luminance.
 
-    Eq. 1's levels are linear, mean-preserving filters of the thumbnail, so the sum of an
-    output vector is (Σ_ρ f(ρ) n_ρ) × mean luminance whatever the layout; c = the sum of the
-    output vector of an all-ones image.
+    Eq. 1's output is linear in the thumbnail, Y = M · vec(image); c solves Mᵀ c = 1/n in
+    the least-squares sense (exactly, since the full-resolution level is a scaled copy of
+    the image), so the dim-light cutoff needs no knowledge of the helper's layout.
     """
-    return float(multiresolution(np.ones((1, *shape)), levels=levels, weights=weights).sum())
+    n = int(np.prod(shape))
+    M = multiresolution(np.eye(n).reshape(n, *shape), levels=levels, weights=weights)   # (n, k) = Mᵀ
+    c, *_ = np.linalg.lstsq(M, np.full(n, 1.0 / n), rcond=None)
+    return c

@@ -124,7 +124,7 @@ class LightingSystem(System):
         tw, th = self.THUMB
         self._levels = 3
         self.output_names = [f"y{i}" for i in range(len(output_vectors(np.zeros((1, th, tw, 3)))[0]))]
-        self._lum_sum = mean_luminance_functional((th, tw), self._levels)
+        self._lum_c = mean_luminance_functional((th, tw), self._levels)
         n_cand = self.positions * len(self.types)
         self.defaults = {"method": "selection", "n": min(584, n_cand), "samples": n_cand, "candidates": True,
                          "batch": 8 * len(self.types), "arrangement": "hierarchy", "branching": 8, "height": 3,
@@ -168,7 +168,7 @@ class LightingSystem(System):
 
     def mean_luminance(self, Y: np.ndarray) -> np.ndarray:
         """Mean thumbnail luminance ``(b,)`` recovered from eq. 1 output vectors ``(b, k)``."""
-        return np.asarray(Y, float).sum(axis=1) / self._lum_sum
+        return np.asarray(Y, float) @ self._lum_c
 
     def reject(self, Y: np.ndarray) -> np.ndarray:
         """The dim-light cutoff (fig. 1's ``find_dims``): True for rows whose mean thumbnail

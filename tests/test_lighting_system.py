@@ -1,0 +1,209 @@
+"""The lighting system: scenes and names, the candidate set, eq. 1 outputs, the dim-light
+cutoff, media and export."""
+from __future__ import annotations
+
+import json
+
+import numpy as np
+import pytest
+
+pytest.importorskip("embreex")
+pytest.importorskip("trimesh")
+
+import designgallery as dg  # noqa: E402
+from designgallery.systems.lighting import LightingSystem  # noqa: E402
+from designgallery.systems.lighting._output import REC709  # noqa: E402
+from designgallery.systems.lighting._scene import load_obj, select_faces  # noqa: E402
+
+
+@pytest.fixture(scope="module")
+def room():
+    return LightingSystem(positions=6)
+
+
+def test_registered_and_palette_flag():
+    s = dg.system("lighting", positions=2)
+    assert isinstance(s, LightingSystem) and s.palette is True
+    assert s.metric == "manhattan" and s.scale is None
+    d = s.defaults
+    assert d["method"] == "selection" and d["candidates"] is True and d["arrangement"] == "hierarchy"
+    assert (d["branching"], d["height"]) == (8, 3)
+    assert LightingSystem(positions=500).defaults["n"] == 584
+    assert LightingSystem(positions=500).defaults["samples"] == 4000
+
+
+def test_candidates_lie_on_hooks_aim_at_targets(room):
+    X = room.candidates()
+    T = len(room.types)
+    assert X.shape == (6 * T, 7)
+    assert np.array_equal(X, room.candidates()) and not np.array_equal(X, room.candidates(seed=1))
+    assert np.all(room.space.contains(X))
+    assert np.array_equal(X[:, 6], np.tile(np.arange(T), 6))
+    # Each point/spot light is the hook offset away from one of the room's six hook planes.
+    from designgallery.systems.lighting._room import H, W, Z0, Z1
+    P = X[[t.kind != "area" for t in (room.types[int(i)] for i in X[:, 6])], :3]
+    d = np.stack([P[:, 1], H - P[:, 1], W - P[:, 0], W + P[:, 0], P[:, 2] - Z0, Z1 - P[:, 2]])
+    assert np.all(d > 0)
+    assert np.all(np.isclose(d, room.hook_offset, atol=1e-9).any(axis=0))
+    # Aim points lie on a target part (figures or the back wall): the closest face is one.
+    import trimesh
+    sc = room.scene
+    mesh = trimesh.Trimesh(sc.vertices, sc.faces, process=False)
+    _, dist, tri = trimesh.proximity.closest_point(mesh, X[:, 3:6])
+    assert np.all(dist < 1e-6) and np.all(room.target_mask[tri])
+
+
+def test_map_is_eq1_and_batch_independent(room):
+    X = room.candidates()[:16]
+    Y = room.map(X)
+    assert Y.shape == (16, room.d_out) and 800 < room.d_out < 900
+    assert np.allclose(room.map(X[5:9]), Y[5:9], rtol=1e-6, atol=1e-9)
+    # Direct eq. 1 on the thumbnails: Σ_ρ f(ρ) Σ_xy |Y_q − Y_r|.
+    thumbs = room.images(X, 32, 25, room.supersample) @ REC709
+    f = [1.0, 0.8, 0.64]
+
+    def levels(img):
+        out = [img]
+        for _ in range(2):
+            h, w = out[-1].shape
+            pad = np.full((-(-h // 4) * 4, -(-w // 4) * 4), np.nan)
+            pad[:h, :w] = out[-1]
+            out.append(np.nanmean(pad.reshape(pad.shape[0] // 4, 4, pad.shape[1] // 4, 4), axis=(1, 3)))
+        return out
+
+    for q, r in [(0, 1), (2, 9), (3, 15)]:
+        direct = sum(fw * np.abs(a - b).sum() for fw, a, b in zip(f, levels(thumbs[q]), levels(thumbs[r])))
+        assert np.isclose(np.abs(Y[q] - Y[r]).sum(), direct, rtol=1e-5)
+
+
+def test_mean_luminance_and_dim_light_cutoff(room):
+    X = room.candidates()[:16]
+    Y = room.map(X)
+    thumbs = room.images(X, 32, 25, room.supersample) @ REC709
+    assert np.allclose(room.mean_luminance(Y), thumbs.mean(axis=(1, 2)), rtol=1e-5)
+    m = thumbs.mean(axis=(1, 2))
+    drop = room.reject(Y)
+    assert np.array_equal(drop, m < 0.02 * m.max())
+    Yd = Y.copy()
+    Yd[3] *= 0.001
+    assert room.reject(Yd)[3]
+    Yd[4] = np.nan
+    assert room.reject(Yd)[4]
+
+
+def test_outside_space_gives_nan_row(room):
+    X = room.candidates()[:2].copy()
+    X[1, 0] = 1e6
+    Y = room.map(X)
+    assert np.all(np.isfinite(Y[0])) and np.all(np.isnan(Y[1]))
+    with pytest.raises(ValueError, match=r"\(b, 7\)"):
+        room.map(np.zeros((2, 3)))
+
+
+def test_unmatched_hook_name_lists_scene_names():
+    with pytest.raises(ValueError) as e:
+        LightingSystem(hooks=["floor", "chandelier*"], positions=2)
+    msg = str(e.value)
+    assert "chandelier*" in msg and "wall_back" in msg and "figure_ball" in msg
+    with pytest.raises(ValueError, match="targets"):
+        LightingSystem(targets=["nothing"], positions=2)
+
+
+def test_glob_patterns_select_parts(room):
+    sc = room.scene
+    m = select_faces(sc, ["wall_*"], "hooks")
+    names = {sc.parts[p].names[0] for p in np.unique(sc.face_part[m])}
+    assert names == {"wall_back", "wall_front", "wall_left", "wall_right"}
+
+
+def test_obj_groups_survive(tmp_path):
+    obj = tmp_path / "two.obj"
+    (tmp_path / "two.mtl").write_text("newmtl red # comment\nKd 0.8 0.1 0.1 # Red\nnewmtl blue\nKd 0.1 0.1 0.8\n")
+    obj.write_text("mtllib two.mtl\nv 0 0 0\nv 1 0 0\nv 1 1 0\nv 0 1 0\nv 0 0 1\n"
+                   "g left\nusemtl red\nf 1 2 3 4\ng right\nusemtl blue\nf -1 -4 -3\n")
+    sc = load_obj(obj)
+    assert sc.names == ["blue", "left", "red", "right"]
+    assert len(sc.faces) == 3
+    assert np.allclose(sc.face_albedo()[0], [0.8, 0.1, 0.1]) and np.allclose(sc.face_albedo()[2], [0.1, 0.1, 0.8])
+    assert select_faces(sc, ["right"], "hooks").sum() == 1
+    assert np.array_equal(sc.faces[2], [4, 1, 2])
+
+
+@pytest.mark.data
+def test_cornell_box_groups_survive(shared_data):
+    path = shared_data / "scene_cornell_box" / "mcguire" / "CornellBox-Original.obj"
+    sc = load_obj(path)
+    counts = {"floor": 1, "ceiling": 1, "backWall": 1, "leftWall": 1, "rightWall": 1, "shortBox": 6, "tallBox": 6,
+              "light": 1}
+    for name, polys in counts.items():
+        assert select_faces(sc, [name], "hooks").sum() == 2 * polys      # quads → 2 triangles
+    assert np.allclose(sc.face_albedo()[select_faces(sc, ["leftWall"], "x")][0], [0.63, 0.065, 0.05])
+    s = LightingSystem(scene=str(path), hooks=["floor", "ceiling", "*Wall"], targets=["*Box"], positions=2,
+                       camera={"position": [0, 1, 3.4], "target": [0, 1, 0], "fov": 39})
+    Y = s.map(s.candidates())
+    assert np.all(np.isfinite(Y)) and Y.sum() > 0
+
+
+def test_gltf_export_round_trips(room, tmp_path):
+    import pygltflib
+    X = room.candidates()[:8]
+    suffix, data = room.export(X, "gltf")
+    assert suffix == ".gltf"
+    (tmp_path / "l.gltf").write_bytes(data)
+    g = pygltflib.GLTF2().load(str(tmp_path / "l.gltf"))
+    assert "KHR_lights_punctual" in g.extensionsUsed
+    lights = g.extensions["KHR_lights_punctual"]["lights"]
+    nodes = [n for n in g.nodes if n.extensions and "KHR_lights_punctual" in n.extensions]
+    assert len(lights) == len(nodes) == 8
+    from scipy.spatial.transform import Rotation
+    for x, node in zip(X, nodes):
+        t = room.types[int(x[6])]
+        light = lights[node.extensions["KHR_lights_punctual"]["light"]]
+        assert np.allclose(node.translation, x[:3])
+        d = (x[3:6] - x[:3]) / np.linalg.norm(x[3:6] - x[:3])
+        assert np.allclose(Rotation.from_quat(node.rotation).apply([0, 0, -1]), d, atol=1e-9)
+        assert light["type"] == ("point" if t.kind == "point" else "spot")
+        assert light["extras"]["kind"] == t.kind
+        assert np.isclose(light["intensity"], t.intensity * room.r0 ** 2)
+        if t.kind == "spot":
+            assert np.isclose(light["spot"]["outerConeAngle"], np.radians(t.beam / 2))
+    cam = [n for n in g.nodes if n.camera is not None][0]
+    assert np.allclose(cam.translation, room.camera.position)
+    assert np.allclose(Rotation.from_quat(cam.rotation).apply([0, 0, -1]), room.camera.forward, atol=1e-9)
+
+
+def test_json_export(room):
+    X = room.candidates()[:3]
+    suffix, data = room.export(X, "json")
+    rec = json.loads(data)
+    assert suffix == ".json" and len(rec["lights"]) == 3
+    L = rec["lights"][1]
+    assert set(L) >= {"position", "direction", "type", "intensity", "colour"}
+    assert np.allclose(L["position"], X[1, :3]) and L["type"] == room.types[1].name
+    with pytest.raises(ValueError, match="gltf"):
+        room.export(X, "fbx")
+
+
+def test_render_writes_media(room, tmp_path):
+    from designgallery.media import read_linear
+    from PIL import Image
+    X = room.candidates()[:2]
+    media = tmp_path / "media"
+    recs = room.render(X, media, ["e0000", "e0001"])
+    r = recs[1]
+    assert r["linear"] == {"path": "media/e0001.full.f16.gz", "width": 512, "height": 400}
+    lin = read_linear(tmp_path / r["linear"]["path"], 512, 400)
+    assert lin.max() > 0
+    assert Image.open(tmp_path / r["medium"]).size == (128, 100)
+    assert Image.open(tmp_path / r["thumb"]).size == (32, 25)
+    assert Image.open(tmp_path / r["full"]).size == (512, 400)
+    # The full-size image is the same light as the thumbnail the output vector saw.
+    small = room.images(X[1:2], 32, 25, 16)[0]
+    assert np.allclose(lin.reshape(25, 16, 32, 16, 3).mean(axis=(1, 3)), small, rtol=0.02, atol=1e-3)
+
+
+def test_system_pickles(room):
+    import pickle
+    s = pickle.loads(pickle.dumps(room))
+    X = room.candidates()[:4]
+    assert np.allclose(s.map(X), room.map(X))
