@@ -207,3 +207,9 @@ def test_system_pickles(room):
     s = pickle.loads(pickle.dumps(room))
     X = room.candidates()[:4]
     assert np.allclose(s.map(X), room.map(X))
+
+
+def test_contract_kit(room):
+    from designgallery.testing import check_system
+    passed = check_system(room, n=4)
+    assert "determinism" in passed and "media" in passed

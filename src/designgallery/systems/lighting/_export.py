@@ -38,7 +38,7 @@ def light_records(system, X, intensities=None, colours=None) -> list[dict]:
         d = d / max(np.linalg.norm(d), 1e-300)
         gain = 1.0 if intensities is None else float(intensities[i])
         col = t.colour if colours is None else tuple(colours[i])
-        rec = {"position": x[:3].tolist(), "direction": d.tolist(), "aim": x[3:6].tolist(), "type": t.name,
+        rec = {"input": system.space.to_dicts(x[None])[0], "position": x[:3].tolist(), "direction": d.tolist(), "aim": x[3:6].tolist(), "type": t.name,
                "kind": t.kind, "shadows": t.shadows, "falloff": t.falloff, "intensity": t.intensity * gain,
                "colour": [float(c) for c in col], "reference_distance": system.r0}
         if t.kind == "spot":

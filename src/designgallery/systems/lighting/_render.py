@@ -9,8 +9,8 @@ is then only shadow rays and shading (:func:`render_lights`):
    shadow-casting point/spot lights of a batch at the same position share one unit: one
    shadow ray per pixel. (Candidates come position-major, H × T, so the T types of a
    position arrive together.) An area light of S samples has S units; its sample points
-   are a stratified √S × √S grid on the square emitter with a fixed per-pixel
-   Cranley–Patterson rotation, which turns banding into fine noise (soft shadows).
+   are a stratified √S × √S grid on the square emitter, jittered within the strata by a
+   fixed per-pixel offset, which turns banding into fine noise (soft shadows).
 2. Rays are made only where the unshadowed contribution is positive (the surface faces
    the emitter, inside a spot's cone), traced with Embree ``OCCLUDED`` queries in chunks
    over a thread pool (Embree releases the GIL).
@@ -220,21 +220,25 @@ def light_arrays(X, types, *, full: bool = False) -> LightArrays:
 
 # -- kernels -----------------------------------------------------------------------------------
 
-@nb.njit(cache=True)
+@nb.njit(cache=True, nogil=True, error_model="numpy", inline="always")
 def _emitter(j, k, px, pos, cls, size, samples, bu, bv, jitter):
-    """Position (x, y, z) of sample k of light j as seen from pixel px."""
+    """Position (x, y, z) of sample k of light j as seen from pixel px: the centre of a point
+    or spot light; for an area light, stratum (k mod q, k div q) of the q × q grid on the
+    square, shifted within its stratum by the pixel's fixed jitter."""
     if cls[j] != 2:
         return pos[j, 0], pos[j, 1], pos[j, 2]
-    q = int(np.sqrt(samples[j]) + 0.5)
-    a = ((k % q) + 0.5) / q + jitter[px, 0]
-    b = ((k // q) + 0.5) / q + jitter[px, 1]
-    a = (a - np.floor(a) - 0.5) * size[j]
-    b = (b - np.floor(b) - 0.5) * size[j]
+    q = samples[j]
+    if q > 1:
+        q = int(np.sqrt(q) + 0.5)
+    row = k // q
+    col = k - row * q
+    a = ((col + jitter[px, 0]) / q - 0.5) * size[j]
+    b = ((row + jitter[px, 1]) / q - 0.5) * size[j]
     return (pos[j, 0] + a * bu[j, 0] + b * bv[j, 0], pos[j, 1] + a * bu[j, 1] + b * bv[j, 1],
             pos[j, 2] + a * bu[j, 2] + b * bv[j, 2])
 
 
-@nb.njit(cache=True)
+@nb.njit(cache=True, nogil=True, error_model="numpy", inline="always")
 def _irradiance(j, px, P, N, ex, ey, ez, dirs, cls, falloff, cos_outer, cos_inner, intensity, samples, r0):
     """Unshadowed irradiance at pixel px from emitter point e of light j; also the unit
     vector (wx, wy, wz) towards the emitter."""
@@ -263,89 +267,210 @@ def _irradiance(j, px, P, N, ex, ey, ez, dirs, cls, falloff, cos_outer, cos_inne
     if falloff[j] == 1:
         f *= r0 / r
     elif falloff[j] == 2:
-        f *= (r0 / r) ** 2
+        q = r0 / r
+        f *= q * q
     return intensity[j] * f * cos_s, wx, wy, wz
 
 
-@nb.njit(cache=True, parallel=True)
-def _contrib(P, N, Ks, sh, V, hit, jitter, pos, dirs, cls, falloff, cos_outer, cos_inner, size, intensity, samples,
-             r0, bu, bv, ls0, ls_unit, n_units):
-    """Unshadowed diffuse irradiance E and specular term S per (pixel, light-sample), and
-    need[px, u]: does visibility unit u matter at pixel px?"""
-    n = P.shape[0]
+@nb.njit(cache=True, nogil=True, error_model="numpy", inline="always")
+def _spec(px, N, V, sh, wx, wy, wz, e):
+    hx, hy, hz = wx + V[px, 0], wy + V[px, 1], wz + V[px, 2]
+    hn = np.sqrt(hx * hx + hy * hy + hz * hz)
+    if hn <= 0:
+        return 0.0
+    nh = max((N[px, 0] * hx + N[px, 1] * hy + N[px, 2] * hz) / hn, 0.0)
+    return e * (sh[px] + 8.0) / (8.0 * np.pi) * nh ** sh[px]
+
+
+@nb.njit(cache=True, nogil=True, error_model="numpy", inline="always")
+def _emit(px, ex, ey, ez, P, N, eps, origin, O, D, T, nr):
+    ox, oy, oz = P[px, 0] + eps * N[px, 0], P[px, 1] + eps * N[px, 1], P[px, 2] + eps * N[px, 2]
+    wx, wy, wz = ex - ox, ey - oy, ez - oz
+    r = np.sqrt(wx * wx + wy * wy + wz * wz)
+    O[nr, 0], O[nr, 1], O[nr, 2] = ox - origin[0], oy - origin[1], oz - origin[2]
+    D[nr, 0], D[nr, 1], D[nr, 2] = wx / r, wy / r, wz / r
+    T[nr] = max(r - eps, 0.0)
+
+
+@nb.njit(cache=True, nogil=True, error_model="numpy")
+def _tile_pass1(a, b, P, N, Ks, sh, V, hit, jitter, pos, dirs, cls, falloff, cos_outer, cos_inner, size, intensity,
+                samples, r0, bu, bv, ls0, ls_unit, deferred, n_units, eps, origin):
+    """Pixels a..b: unshadowed E and S per (pixel, light-sample), and the shadow rays of
+    pass 1 (one per needed (pixel, unit); deferred area samples wait for pass 2).
+
+    ``ray_of[p, ls]``: ≥ 0 index of the ray deciding visibility, −1 visible (unshadowed or
+    no contribution), −3 deferred to pass 2.
+    """
+    nt = b - a
     m = pos.shape[0]
     n_ls = ls_unit.shape[0]
-    E = np.zeros((n, n_ls), np.float32)
-    S = np.zeros((n, n_ls), np.float32)
-    need = np.zeros((n, max(n_units, 1)), np.bool_)
-    for px in nb.prange(n):
+    E = np.zeros((nt, n_ls), np.float32)
+    S = np.zeros((nt, n_ls), np.float32)
+    ray_of = np.full((nt, n_ls), -1, np.int32)
+    cap = nt * max(n_units, 1)
+    O = np.empty((cap, 3), np.float32)
+    D = np.empty((cap, 3), np.float32)
+    T = np.empty(cap, np.float32)
+    unit_ray = np.full(max(n_units, 1), -1, np.int64)
+    nr = 0
+    inv_outer_range = np.zeros(m)
+    for j in range(m):
+        if cos_inner[j] - cos_outer[j] > 1e-12:
+            inv_outer_range[j] = 1.0 / (cos_inner[j] - cos_outer[j])
+    for p in range(nt):
+        px = a + p
         if not hit[px]:
             continue
         spec = sh[px] > 0 and (Ks[px, 0] > 0 or Ks[px, 1] > 0 or Ks[px, 2] > 0)
+        for u in range(n_units):
+            unit_ray[u] = -1
+        Px, Py, Pz = P[px, 0], P[px, 1], P[px, 2]
+        Nx, Ny, Nz = N[px, 0], N[px, 1], N[px, 2]
+        jx, jy = jitter[px, 0], jitter[px, 1]
         for j in range(m):
-            for k in range(samples[j]):
-                ex, ey, ez = _emitter(j, k, px, pos, cls, size, samples, bu, bv, jitter)
-                e, wx, wy, wz = _irradiance(j, px, P, N, ex, ey, ez, dirs, cls, falloff, cos_outer, cos_inner,
-                                            intensity, samples, r0)
-                if e <= 0:
+            # per-light constants, hoisted (the inner loop runs over area samples)
+            c = cls[j]
+            dx, dy, dz = dirs[j, 0], dirs[j, 1], dirs[j, 2]
+            cx, cy, cz = pos[j, 0], pos[j, 1], pos[j, 2]
+            ns = samples[j]
+            q = 1
+            if c == 2:
+                q = int(np.sqrt(ns) + 0.5)
+            hs = size[j] / q
+            ux, uy, uz = bu[j, 0] * hs, bu[j, 1] * hs, bu[j, 2] * hs
+            vx, vy, vz = bv[j, 0] * hs, bv[j, 1] * hs, bv[j, 2] * hs
+            half = 0.5 * q
+            fo = falloff[j]
+            gain = intensity[j] / ns if c == 2 else intensity[j]
+            for k in range(ns):
+                ex, ey, ez = cx, cy, cz
+                if c == 2:
+                    row = k // q
+                    col = k - row * q
+                    sa = col + jx - half
+                    sb = row + jy - half
+                    ex += sa * ux + sb * vx
+                    ey += sa * uy + sb * vy
+                    ez += sa * uz + sb * vz
+                wx, wy, wz = ex - Px, ey - Py, ez - Pz
+                r2 = wx * wx + wy * wy + wz * wz
+                if r2 <= 0:
                     continue
+                ir = 1.0 / np.sqrt(r2)
+                wx, wy, wz = wx * ir, wy * ir, wz * ir
+                cos_s = Nx * wx + Ny * wy + Nz * wz
+                if cos_s <= 0:
+                    continue
+                f = 1.0
+                if c != 0:
+                    cd = -(wx * dx + wy * dy + wz * dz)
+                    if c == 1:
+                        if inv_outer_range[j] > 0:
+                            t = (cd - cos_outer[j]) * inv_outer_range[j]
+                            t = min(max(t, 0.0), 1.0)
+                            f = t * t
+                        else:
+                            f = 1.0 if cd >= cos_outer[j] else 0.0
+                    else:
+                        f = cd
+                    if f <= 0:
+                        continue
+                if fo == 1:
+                    f *= r0 * ir
+                elif fo == 2:
+                    f *= r0 * r0 * ir * ir
+                e = gain * f * cos_s
                 ls = ls0[j] + k
-                E[px, ls] = e
-                if ls_unit[ls] >= 0:
-                    need[px, ls_unit[ls]] = True
+                E[p, ls] = e
                 if spec:
-                    hx, hy, hz = wx + V[px, 0], wy + V[px, 1], wz + V[px, 2]
-                    hn = np.sqrt(hx * hx + hy * hy + hz * hz)
-                    if hn > 0:
-                        nh = max((N[px, 0] * hx + N[px, 1] * hy + N[px, 2] * hz) / hn, 0.0)
-                        S[px, ls] = e * (sh[px] + 8.0) / (8.0 * np.pi) * nh ** sh[px]
-    return E, S, need
+                    S[p, ls] = _spec(px, N, V, sh, wx, wy, wz, e)
+                u = ls_unit[ls]
+                if u < 0:
+                    continue
+                if deferred[ls]:
+                    ray_of[p, ls] = -3
+                    continue
+                if unit_ray[u] < 0:
+                    _emit(px, ex, ey, ez, P, N, eps, origin, O, D, T, nr)
+                    unit_ray[u] = nr
+                    nr += 1
+                ray_of[p, ls] = unit_ray[u]
+    return E, S, ray_of, O[:nr], D[:nr], T[:nr]
 
 
-@nb.njit(cache=True, parallel=True)
-def _rays(pi, ui, unit_light, unit_sample, P, N, jitter, pos, cls, size, samples, bu, bv, eps):
-    """Shadow rays (origin, unit direction, length) for the (pixel, unit) pairs."""
-    k = ui.shape[0]
-    O = np.empty((k, 3))
-    D = np.empty((k, 3), np.float32)
-    T = np.empty(k, np.float32)
-    for i in nb.prange(k):
-        j = unit_light[ui[i]]
-        px = pi[i]
-        ex, ey, ez = _emitter(j, max(unit_sample[ui[i]], 0), px, pos, cls, size, samples, bu, bv, jitter)
-        ox, oy, oz = P[px, 0] + eps * N[px, 0], P[px, 1] + eps * N[px, 1], P[px, 2] + eps * N[px, 2]
-        wx, wy, wz = ex - ox, ey - oy, ez - oz
-        r = np.sqrt(wx * wx + wy * wy + wz * wz)
-        O[i, 0], O[i, 1], O[i, 2] = ox, oy, oz
-        D[i, 0], D[i, 1], D[i, 2] = wx / r, wy / r, wz / r
-        T[i] = max(r - eps, 0.0)
-    return O, D, T
+@nb.njit(cache=True, nogil=True, error_model="numpy")
+def _tile_pass2(a, b, P, N, jitter, pos, cls, size, samples, bu, bv, ls0, deferred, ray_of, occ, n0, eps, origin):
+    """Adaptive area shadows: where an area light's (≥ 2) probe samples agree at a pixel,
+    its deferred samples take their visibility (−1 visible, −2 occluded); elsewhere they
+    get rays (indices from n0 on)."""
+    nt = b - a
+    m = pos.shape[0]
+    cap = 0
+    for p in range(nt):
+        for ls in range(ray_of.shape[1]):
+            if ray_of[p, ls] == -3:
+                cap += 1
+    O = np.empty((cap, 3), np.float32)
+    D = np.empty((cap, 3), np.float32)
+    T = np.empty(cap, np.float32)
+    nr = 0
+    for p in range(nt):
+        px = a + p
+        for j in range(m):
+            if cls[j] != 2:
+                continue
+            pending = False
+            n_vis, n_occ = 0, 0
+            for k in range(samples[j]):
+                ls = ls0[j] + k
+                r = ray_of[p, ls]
+                if r == -3:
+                    pending = True
+                elif r >= 0 and not deferred[ls]:
+                    if occ[r] == 0:
+                        n_occ += 1
+                    else:
+                        n_vis += 1
+            if not pending:
+                continue
+            agree = (n_vis + n_occ >= 2) and (n_vis == 0 or n_occ == 0)
+            for k in range(samples[j]):
+                ls = ls0[j] + k
+                if ray_of[p, ls] != -3:
+                    continue
+                if agree:
+                    ray_of[p, ls] = -1 if n_vis > 0 else -2
+                else:
+                    ex, ey, ez = _emitter(j, k, px, pos, cls, size, samples, bu, bv, jitter)
+                    _emit(px, ex, ey, ez, P, N, eps, origin, O, D, T, nr)
+                    ray_of[p, ls] = n0 + nr
+                    nr += 1
+    return O[:nr], D[:nr], T[:nr]
 
 
-@nb.njit(cache=True, parallel=True)
-def _combine(E, S, A, Ks, colour, samples, ls0, ls_unit, vis):
-    """Radiance images (m, n, 3): colour · Σ_samples visible (E · A/π + S · Ks)."""
-    n = E.shape[0]
+@nb.njit(cache=True, nogil=True, error_model="numpy")
+def _tile_combine(a, E, S, A, Ks, colour, samples, ls0, ray_of, occ, img):
+    """img[j, px] = colour · Σ_visible samples (E · A/π + S · Ks)   (Embree: occ 0 = hit)."""
+    nt = E.shape[0]
     m = colour.shape[0]
-    img = np.zeros((m, n, 3), np.float32)
     inv_pi = 1.0 / np.pi
-    for px in nb.prange(n):
+    for p in range(nt):
+        px = a + p
         for j in range(m):
             acc = 0.0
             sacc = 0.0
             for k in range(samples[j]):
                 ls = ls0[j] + k
-                if E[px, ls] <= 0:
+                if E[p, ls] <= 0:
                     continue
-                u = ls_unit[ls]
-                if u >= 0 and vis[px, u] == 0:
+                r = ray_of[p, ls]
+                if r == -2 or (r >= 0 and occ[r] == 0):
                     continue
-                acc += E[px, ls]
-                sacc += S[px, ls]
+                acc += E[p, ls]
+                sacc += S[p, ls]
             if acc > 0:
                 for c in range(3):
                     img[j, px, c] = colour[j, c] * (acc * A[px, c] * inv_pi + sacc * Ks[px, c])
-    return img
 
 
 def _bases(dirs):
@@ -384,26 +509,61 @@ def _units(L: LightArrays, share: bool = True):
     return ls0, ls_unit, np.array(unit_light, np.int64), np.array(unit_sample, np.int64)
 
 
-def render_lights(tracer: Tracer, G: GBuffer, L: LightArrays, r0: float, share: bool = True) -> np.ndarray:
+def _deferred(L: LightArrays, ls0, adaptive: bool) -> np.ndarray:
+    """Light-samples left to pass 2: all but the four corner strata of area lights with
+    ≥ 9 samples (when ``adaptive``)."""
+    d = np.zeros(int(L.samples.sum()), bool)
+    if adaptive:
+        for j in np.flatnonzero((L.cls == 2) & (L.samples >= 9)):
+            q = int(round(np.sqrt(L.samples[j])))
+            d[ls0[j]:ls0[j] + L.samples[j]] = True
+            for k in (0, q - 1, q * (q - 1), q * q - 1):
+                d[ls0[j] + k] = False
+    return d
+
+
+TILE = 2048
+
+
+def render_lights(tracer: Tracer, G: GBuffer, L: LightArrays, r0: float, share: bool = True,
+                  adaptive: bool = True) -> np.ndarray:
     """Linear radiance images ``(m, height, width, 3)`` float32 of a batch of lights.
 
-    ``share=False`` gives every light its own shadow rays (no sharing between lights at
-    one position): the same images, more rays.
+    Pixels are processed in tiles over the thread pool (numba kernels and Embree both
+    release the GIL); per tile: pass 1 computes the unshadowed terms and traces one
+    shadow ray per needed (pixel, visibility unit); pass 2 (``adaptive``) traces an area
+    light's remaining samples only where its four corner samples disagree (the penumbra);
+    then the visible terms are summed. ``share=False`` gives every light its own shadow
+    rays: the same images, more rays.
     """
     ls0, ls_unit, unit_light, unit_sample = _units(L, share)
     bu, bv = _bases(L.dir)
-    E, S, need = _contrib(G.P, G.N, G.Ks, G.sh, G.V, G.hit, G.jitter, L.pos, L.dir, L.cls, L.falloff, L.cos_outer,
-                          L.cos_inner, L.size, L.intensity, L.samples, float(r0), bu, bv, ls0, ls_unit,
-                          len(unit_light))
-    vis = np.ones(need.shape, np.uint8)
-    if len(unit_light):
-        pi, ui = np.nonzero(need)
-        del need
-        O, D, T = _rays(pi, ui, unit_light, unit_sample, G.P, G.N, G.jitter, L.pos, L.cls, L.size, L.samples,
-                        bu, bv, G.eps)
-        occ = tracer.occluded(O, D, T)
-        vis[pi[occ], ui[occ]] = 0
-    img = _combine(E, S, G.A, G.Ks, L.colour, L.samples, ls0, ls_unit, vis)
+    deferred = _deferred(L, ls0, adaptive)
+    n_units = len(unit_light)
+    img = np.zeros((L.m, G.n, 3), np.float32)
+    scene = tracer.scene
+    origin = tracer.origin.astype(np.float64)
+    counts = []
+
+    def tile(ab):
+        a, b = ab
+        E, S, ray_of, O, D, T = _tile_pass1(a, b, G.P, G.N, G.Ks, G.sh, G.V, G.hit, G.jitter, L.pos, L.dir, L.cls,
+                                            L.falloff, L.cos_outer, L.cos_inner, L.size, L.intensity, L.samples,
+                                            float(r0), bu, bv, ls0, ls_unit, deferred, n_units, G.eps, origin)
+        occ = scene.run(O, D, dists=T, query="OCCLUDED") if len(O) else np.zeros(0, np.int32)
+        n = len(O)
+        if deferred.any():
+            O2, D2, T2 = _tile_pass2(a, b, G.P, G.N, G.jitter, L.pos, L.cls, L.size, L.samples, bu, bv, ls0,
+                                     deferred, ray_of, occ, len(occ), G.eps, origin)
+            if len(O2):
+                occ = np.concatenate([occ, scene.run(O2, D2, dists=T2, query="OCCLUDED")])
+                n += len(O2)
+        _tile_combine(a, E, S, G.A, G.Ks, L.colour, L.samples, ls0, ray_of, np.asarray(occ, np.int32), img)
+        counts.append(n)
+
+    bounds = list(range(0, G.n, TILE)) + [G.n]
+    list(_pool().map(tile, zip(bounds[:-1], bounds[1:])))
+    tracer.rays += int(sum(counts))
     return img.reshape(L.m, G.height, G.width, 3)
 
 
@@ -411,12 +571,13 @@ def _take(L: LightArrays, idx) -> LightArrays:
     return LightArrays(*(getattr(L, f)[idx] for f in L.__dataclass_fields__))
 
 
-def render_chunked(tracer, G, L: LightArrays, r0, max_rays: int = 6_000_000, share: bool = True):
-    """:func:`render_lights` in chunks of lights whose shadow rays fit ``max_rays``."""
-    cost = np.where(L.shadows, L.samples, 0) * G.n + G.n
+def render_chunked(tracer, G, L: LightArrays, r0, max_samples: int = 128, share: bool = True):
+    """:func:`render_lights` in chunks of lights of at most ``max_samples`` light-samples
+    (bounds the per-tile buffers)."""
+    cost = L.samples
     out, start, acc = [], 0, 0
     for j in range(L.m):
-        if acc + cost[j] > max_rays and j > start:
+        if acc + cost[j] > max_samples and j > start:
             out.append(render_lights(tracer, G, _take(L, np.arange(start, j)), r0, share))
             start, acc = j, 0
         acc += cost[j]
