@@ -163,11 +163,14 @@ def select_faces(scene: Scene, patterns: Sequence[str], what: str) -> np.ndarray
 
 # -- loaders ---------------------------------------------------------------------------------
 
-def load_scene(source, *, unit_albedo: float | None = None) -> Scene:
+def load_scene(source) -> Scene:
     """Load a scene from a path (``.obj``, ``.gltf``, ``.glb``, ``.ply``, ``.stl``, ``.off``),
-    the name of a built-in scene (``"room"``), or a ``trimesh.Scene``/``Trimesh``."""
+    the name of a built-in scene (``"room"``), a ``trimesh.Scene``/``Trimesh``, or a list of
+    pieces to compose (see :func:`compose`)."""
     if isinstance(source, Scene):
         return source
+    if isinstance(source, (list, tuple)):
+        return compose(source)
     if isinstance(source, str) and source in BUILTIN:
         return BUILTIN[source]()
     try:
@@ -186,6 +189,52 @@ def load_scene(source, *, unit_albedo: float | None = None) -> Scene:
     except Exception as e:
         raise ValueError(f"cannot read scene file {path}: {e}") from None
     return _from_trimesh(loaded, str(path))
+
+
+def compose(pieces) -> Scene:
+    """One scene from several files, each placed by a table.
+
+    Each piece is a path or a table ``{path, name, scale, rotate_y, translate, fit,
+    albedo}``: ``scale`` (number) then ``rotate_y`` (degrees about +y) then ``translate``
+    (xyz); or ``fit = [[x0, y0, z0], [x1, y1, z1]]`` scales uniformly and centres the piece
+    in that box, resting on its bottom. ``name`` is added to every part's names (so a
+    single-mesh file can be a hook or target), ``albedo`` overrides its materials.
+    """
+    V, F, FP, parts, nv, src = [], [], [], [], 0, []
+    for i, piece in enumerate(pieces):
+        if isinstance(piece, (str, Path)):
+            piece = {"path": str(piece)}
+        if not isinstance(piece, dict) or "path" not in piece:
+            raise ValueError(f"scene[{i}] must be a path or a table with 'path', got {piece!r}")
+        unknown = set(piece) - {"path", "name", "scale", "rotate_y", "translate", "fit", "albedo"}
+        if unknown:
+            raise ValueError(f"scene[{i}]: unknown keys {sorted(unknown)}")
+        sc = load_scene(piece["path"])
+        v = sc.vertices.copy()
+        if "fit" in piece:
+            lo, hi = np.asarray(piece["fit"], float)
+            b0, b1 = v.min(0), v.max(0)
+            k = np.min((hi - lo) / np.maximum(b1 - b0, 1e-300))
+            v = (v - [(b0[0] + b1[0]) / 2, b0[1], (b0[2] + b1[2]) / 2]) * k + [(lo[0] + hi[0]) / 2, lo[1],
+                                                                                 (lo[2] + hi[2]) / 2]
+        else:
+            v = v * float(piece.get("scale", 1.0))
+            a = np.radians(float(piece.get("rotate_y", 0.0)))
+            R = np.array([[np.cos(a), 0, np.sin(a)], [0, 1, 0], [-np.sin(a), 0, np.cos(a)]])
+            v = v @ R.T + np.asarray(piece.get("translate", (0, 0, 0)), float)
+        for p in sc.parts:
+            names = p.names + ((piece["name"],) if piece.get("name") else ())
+            alb = tuple(piece["albedo"]) if "albedo" in piece else p.albedo
+            parts.append(Part(names=tuple(dict.fromkeys(names)), albedo=alb, specular=p.specular,
+                              shininess=p.shininess))
+        V.append(v)
+        F.append(sc.faces + nv)
+        FP.append(sc.face_part + len(parts) - len(sc.parts))
+        nv += len(v)
+        src.append(Path(str(piece["path"])).name)
+    if not V:
+        raise ValueError("an empty list of scene pieces")
+    return Scene(np.vstack(V), np.vstack(F), np.concatenate(FP), parts, source=" + ".join(src))
 
 
 def load_obj(path) -> Scene:

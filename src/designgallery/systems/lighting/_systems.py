@@ -35,8 +35,9 @@ class LightingSystem(System):
 
     Parameters
     ----------
-    scene : str, path or trimesh object
-        ``"room"`` (the built-in demo room), or a ``.obj``/``.gltf``/``.glb``/``.ply`` file.
+    scene : str, path, list or trimesh object
+        ``"room"`` (the built-in demo room), a ``.obj``/``.gltf``/``.glb``/``.ply`` file, or a
+        list of files placed by tables (:func:`compose`: a mesh set into a box).
     hooks, targets : list of str
         Glob patterns over the scene's group/object/material/node names: the light-hook
         and light-target surfaces. Default for the room: floor, ceiling, walls / figures
@@ -78,11 +79,12 @@ class LightingSystem(System):
                  camera: dict | None = None, types=None, positions: int = 500, reference_distance: float | None = None,
                  exposure="auto", cutoff: float = 0.02, supersample: int = 2, hook_offset: float = 0.01,
                  seed: int = 0):
-        self._options = {"scene": scene if isinstance(scene, (str, Path)) else f"<{type(scene).__name__}>",
+        self._options = {"scene": scene if isinstance(scene, (str, Path, list, tuple)) else f"<{type(scene).__name__}>",
                          "hooks": hooks, "targets": targets, "camera": camera, "types": types,
                          "positions": positions, "reference_distance": reference_distance, "exposure": exposure,
                          "cutoff": cutoff, "supersample": supersample, "hook_offset": hook_offset, "seed": seed}
-        self._options["scene"] = str(self._options["scene"])
+        if isinstance(self._options["scene"], Path):
+            self._options["scene"] = str(self._options["scene"])
         self.scene = load_scene(str(scene) if isinstance(scene, Path) else scene)
         if scene == "room":
             from ._room import ROOM_HOOKS, ROOM_TARGETS
@@ -211,25 +213,31 @@ class LightingSystem(System):
 
     # -- media ------------------------------------------------------------------------------------
     def render(self, X, folder, ids, progress=None):
+        """Media of the gallery lights, rendered in chunks of 8 from the shared 512×400
+        G-buffer; files are encoded on a writer thread while the next chunk renders."""
+        from concurrent.futures import ThreadPoolExecutor
         X = self._check(X)
         folder = Path(folder)
         folder.mkdir(parents=True, exist_ok=True)
         fw, fh = self.FULL
         chunk = 8
-        records = []
-        for a in range(0, len(X), chunk):
-            imgs = self.images(X[a:a + chunk], fw, fh, 1, full_samples=True)
-            for img, x, eid in zip(imgs, X[a:a + chunk], ids[a:a + chunk]):
-                records.append(self._write_media(folder, eid, img, x))
-            if progress:
-                progress(min(a + chunk, len(X)), len(X))
+        exposure = self.exposure
+        futures = []
+        with ThreadPoolExecutor(1, thread_name_prefix="dg-media") as writer:
+            for a in range(0, len(X), chunk):
+                imgs = self.images(X[a:a + chunk], fw, fh, 1, full_samples=True)
+                for img, x, eid in zip(imgs, X[a:a + chunk], ids[a:a + chunk]):
+                    futures.append(writer.submit(self._write_media, folder, eid, img, x, exposure))
+                if progress:
+                    progress(min(a + chunk, len(X)), len(X))
+            records = [f.result() for f in futures]
         return records
 
-    def _write_media(self, folder, eid, img, x):
+    def _write_media(self, folder, eid, img, x, exposure):
         lin = write_linear(folder / f"{eid}.full.f16.gz", img)
-        write_png(folder / f"{eid}.full.png", tonemap(img, self.exposure))
-        write_png(folder / f"{eid}.medium.png", tonemap(downsample(img, self.FULL[0] // self.MEDIUM[0]), self.exposure))
-        write_png(folder / f"{eid}.thumb.png", tonemap(downsample(img, self.FULL[0] // self.THUMB[0]), self.exposure))
+        write_png(folder / f"{eid}.full.png", tonemap(img, exposure))
+        write_png(folder / f"{eid}.medium.png", tonemap(downsample(img, self.FULL[0] // self.MEDIUM[0]), exposure))
+        write_png(folder / f"{eid}.thumb.png", tonemap(downsample(img, self.FULL[0] // self.THUMB[0]), exposure))
         t = self.types[int(x[6])]
         return {"thumb": f"media/{eid}.thumb.png", "medium": f"media/{eid}.medium.png",
                 "full": f"media/{eid}.full.png", "linear": {"path": f"media/{eid}.full.f16.gz", **lin},
