@@ -158,3 +158,21 @@ def test_shared_shading_equals_rendering_each_light_from_scratch():
     assert shared.shape == (len(X), h, w, 3) and shared.max() > 0
     assert np.allclose(shared, scratch, rtol=1e-5, atol=1e-7)
     assert s.tracer.rays - rays_shared > rays_shared  # from scratch really traced more
+
+
+def test_adaptive_area_sampling_matches_tracing_every_sample():
+    import trimesh
+    box = trimesh.creation.box(extents=(0.6, 0.1, 0.6))
+    box.apply_translation((0.2, 0.95, 0))
+    scene, cam, tr, G = setup(box)
+    t = [LightType("a", "area", True, "quadratic", size=0.5, samples=16)]
+    L = lights(t, [[0, 2.0, 0, 0.3, 0, 0.1, 0]])
+    tr.rays = 0
+    full = render_lights(tr, G, L, r0=1.0, adaptive=False)
+    rays_full = tr.rays
+    tr.rays = 0
+    fast = render_lights(tr, G, L, r0=1.0, adaptive=True)
+    assert tr.rays < 0.6 * rays_full
+    same = np.isclose(fast, full, rtol=1e-6, atol=1e-9).all(axis=-1)
+    assert same.mean() > 0.98
+    assert abs(fast.sum() - full.sum()) < 0.01 * full.sum()

@@ -66,13 +66,17 @@ def _fill_and_smooth(depth, sigma):
 
 def depth_mesh(depth, f, cx, cy, step=4):
     """Grid mesh of a depth map ``(h, w)`` (metres along the optical axis) in camera
-    coordinates; one vertex every ``step`` pixels (and at the last row/column)."""
+    coordinates; one vertex every ``step`` pixels (and at the last row/column, the border
+    pushed one pixel outwards)."""
     h, w = depth.shape
     ys = np.unique(np.r_[np.arange(0, h, step), h - 1])
     xs = np.unique(np.r_[np.arange(0, w, step), w - 1])
     X, Y = np.meshgrid(xs, ys)
     Z = depth[Y, X]
-    V = np.stack([(X - cx) / f * Z, (Y - cy) / f * Z, Z], -1).reshape(-1, 3)
+    # The border vertices reach a pixel beyond the image, so every pixel's ray hits the mesh.
+    Xc, Yc = X.astype(float), Y.astype(float)
+    Xc[:, 0], Xc[:, -1], Yc[0, :], Yc[-1, :] = -1.0, w, -1.0, h
+    V = np.stack([(Xc - cx) / f * Z, (Yc - cy) / f * Z, Z], -1).reshape(-1, 3)
     nx = len(xs)
     i = np.arange(len(ys) - 1)[:, None] * nx + np.arange(nx - 1)[None, :]
     i = i.ravel()

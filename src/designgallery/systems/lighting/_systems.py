@@ -118,8 +118,9 @@ class LightingSystem(System):
         self.supersample = int(supersample)
         self.hook_offset = float(hook_offset) * diag
         self.seed = int(seed)
-        b = np.array([np.minimum(self.scene.bounds[0], self.hook_scene.bounds[0]),
-                      np.maximum(self.scene.bounds[1], self.hook_scene.bounds[1])])
+        # The space's box holds the scene, the hooks and the eye.
+        b = np.array([np.minimum.reduce([self.scene.bounds[0], self.hook_scene.bounds[0], self.camera.position]),
+                      np.maximum.reduce([self.scene.bounds[1], self.hook_scene.bounds[1], self.camera.position])])
         lo, hi = b[0] - 0.05 * diag, b[1] + 0.05 * diag
         self.space = Space([Real(n, lo[i % 3], hi[i % 3]) for i, n in enumerate(DIMS)]
                            + [Choice("type", [t.name for t in self.types])])
