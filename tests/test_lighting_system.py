@@ -11,8 +11,10 @@ pytest.importorskip("embreex")
 pytest.importorskip("trimesh")
 
 import designgallery as dg  # noqa: E402
+
+REC709 = np.array([0.2126, 0.7152, 0.0722])
 from designgallery.systems.lighting import LightingSystem  # noqa: E402
-from designgallery.systems.lighting._output import REC709  # noqa: E402
+from designgallery.metrics import default_level_weights  # noqa: E402
 from designgallery.systems.lighting._scene import load_obj, select_faces  # noqa: E402
 
 
@@ -60,7 +62,7 @@ def test_map_is_eq1_and_batch_independent(room):
     assert np.allclose(room.map(X[5:9]), Y[5:9], rtol=1e-6, atol=1e-9)
     # Direct eq. 1 on the thumbnails: Σ_ρ f(ρ) Σ_xy |Y_q − Y_r|.
     thumbs = room.images(X, 32, 25, room.supersample) @ REC709
-    f = [1.0, 0.8, 0.64]
+    f = default_level_weights(3)                      # f(ρ) for ρ = 1, 1/16, 1/256
 
     def levels(img):
         out = [img]
@@ -83,7 +85,9 @@ def test_mean_luminance_and_dim_light_cutoff(room):
     assert np.allclose(room.mean_luminance(Y), thumbs.mean(axis=(1, 2)), rtol=1e-5)
     m = thumbs.mean(axis=(1, 2))
     drop = room.reject(Y)
-    assert np.array_equal(drop, m < 0.02 * m.max())
+    white = 1.0 / room.exposure                       # the luminance shown as full white
+    assert np.array_equal(drop, m < 0.02 * white)
+    assert np.array_equal(room.reject(Y[:5]), drop[:5])   # a row's fate does not depend on its batch
     Yd = Y.copy()
     Yd[3] *= 0.001
     assert room.reject(Yd)[3]

@@ -57,7 +57,8 @@ class LightingSystem(System):
         exposure that maps the 99th percentile of thumbnail luminance over the first 64
         candidates to 0.9 (fixed per system, so all entries share it).
     cutoff : float
-        Dim-light cutoff c, as a fraction of the largest mean thumbnail luminance.
+        Dim-light cutoff c: lights whose thumbnail's mean luminance is under c × the maximum
+        luminance value (the luminance shown as white, 1 / exposure) are dropped.
     supersample : int
         Thumbnail G-buffer supersampling (2 → 64×50 rays box-filtered to 32×25).
     seed : int
@@ -175,12 +176,11 @@ class LightingSystem(System):
 
     def reject(self, Y: np.ndarray) -> np.ndarray:
         """The dim-light cutoff (fig. 1's ``find_dims``): True for rows whose mean thumbnail
-        luminance is under ``cutoff`` × the largest one among the valid rows of ``Y``."""
+        luminance is under ``cutoff`` × the maximum luminance value, taken as the luminance
+        the gallery's exposure shows as full white (1 / exposure). A fixed threshold, so a
+        row's fate does not depend on the batch it is evaluated in."""
         m = self.mean_luminance(Y)
-        ok = np.isfinite(m)
-        if not ok.any():
-            return ~ok
-        return ~ok | (m < self.cutoff * m[ok].max())
+        return ~np.isfinite(m) | (m < self.cutoff / self.exposure)
 
     # -- mapping ----------------------------------------------------------------------------------
     def _check(self, X):
