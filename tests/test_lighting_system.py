@@ -202,7 +202,8 @@ def test_render_writes_media(room, tmp_path):
     assert Image.open(tmp_path / r["thumb"]).size == (32, 25)
     assert Image.open(tmp_path / r["full"]).size == (512, 400)
     # The full-size image is the same light as the thumbnail the output vector saw.
-    small = room.images(X[1:2], 32, 25, 16)[0]
+    small = room.images(X[1:2], 32, 25, 16)[0] * room.exposure   # linear media are scaled by the exposure
+    assert r["detail"]["exposure"] == pytest.approx(room.exposure)
     assert np.allclose(lin.reshape(25, 16, 32, 16, 3).mean(axis=(1, 3)), small, rtol=0.02, atol=1e-3)
 
 

@@ -6,7 +6,8 @@ The dispersion is *selection* (fig. 1) over the candidate set L = H positions ×
 (:meth:`LightingSystem.candidates`), after the dim-light cutoff (:meth:`LightingSystem.reject`).
 The mapping renders each light's thumbnail from the shared G-buffer and returns the eq. 1
 output vector (Manhattan metric). Media: 32×25 thumb, 128×100 medium, 512×400 full-size
-PNGs, and the 512×400 linear image the viewer's palette adds up.
+PNGs, and the 512×400 linear image the viewer's palette adds up (radiance × the gallery's
+exposure, so 1.0 is white).
 """
 from __future__ import annotations
 
@@ -235,16 +236,20 @@ class LightingSystem(System):
         return records
 
     def _write_media(self, folder, eid, img, x, exposure):
+        """Write one light's media. The linear image is the radiance times the gallery's
+        exposure (one constant for all entries, so sums stay physical): 1.0 is white, and
+        the viewer's palette at exposure 1 shows what the PNGs show."""
+        img = np.asarray(img, np.float32) * np.float32(exposure)
         lin = write_linear(folder / f"{eid}.full.f16.gz", img)
-        write_png(folder / f"{eid}.full.png", tonemap(img, exposure))
-        write_png(folder / f"{eid}.medium.png", tonemap(downsample(img, self.FULL[0] // self.MEDIUM[0]), exposure))
-        write_png(folder / f"{eid}.thumb.png", tonemap(downsample(img, self.FULL[0] // self.THUMB[0]), exposure))
+        write_png(folder / f"{eid}.full.png", tonemap(img))
+        write_png(folder / f"{eid}.medium.png", tonemap(downsample(img, self.FULL[0] // self.MEDIUM[0])))
+        write_png(folder / f"{eid}.thumb.png", tonemap(downsample(img, self.FULL[0] // self.THUMB[0])))
         t = self.types[int(x[6])]
         return {"thumb": f"media/{eid}.thumb.png", "medium": f"media/{eid}.medium.png",
                 "full": f"media/{eid}.full.png", "linear": {"path": f"media/{eid}.full.f16.gz", **lin},
                 "detail": {"type": t.name, "class": t.kind, "shadows": t.shadows, "falloff": t.falloff,
                            "position": [round(float(v), 4) for v in x[:3]],
-                           "aim": [round(float(v), 4) for v in x[3:6]]}}
+                           "aim": [round(float(v), 4) for v in x[3:6]], "exposure": round(float(exposure), 6)}}
 
     # -- export -----------------------------------------------------------------------------------
     def export(self, x, fmt="json"):
