@@ -218,3 +218,26 @@ def test_contract_kit(room):
     from designgallery.testing import check_system
     passed = check_system(room, n=4)
     assert "determinism" in passed and "media" in passed
+
+
+def test_gltf_scene_names_material_and_camera(tmp_path):
+    import trimesh
+    floor = trimesh.creation.box(extents=(4, 0.1, 4))
+    floor.visual = trimesh.visual.TextureVisuals(material=trimesh.visual.material.PBRMaterial(
+        name="floormat", baseColorFactor=[204, 102, 51, 255]))
+    ball = trimesh.creation.icosphere()
+    ball.apply_translation((0, 1.2, 0))
+    sc = trimesh.Scene()
+    sc.add_geometry(floor, node_name="floor", geom_name="floor_mesh")
+    sc.add_geometry(ball, node_name="ball", geom_name="ball_mesh")
+    sc.set_camera(angles=(0.3, 0, 0), distance=8, center=(0, 0.5, 0))
+    sc.export(tmp_path / "s.glb")
+    s = LightingSystem(scene=tmp_path / "s.glb", hooks=["floor*"], targets=["ball"], positions=2)
+    assert {"floor", "floor_mesh", "floormat", "ball", "ball_mesh"} <= set(s.scene.names)
+    part = next(p for p in s.scene.parts if "floormat" in p.names)
+    assert np.allclose(part.albedo, [0.8, 0.4, 0.2])
+    # The file's camera looks at the centre it was set on, from the distance it was set at.
+    cam = s.camera
+    assert np.isclose(np.linalg.norm(cam.position - [0, 0.5, 0]), 8.0)
+    assert np.allclose(cam.position + 8.0 * cam.forward, [0, 0.5, 0], atol=1e-6)
+    assert s.map(s.candidates()).sum() > 0
