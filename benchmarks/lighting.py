@@ -45,24 +45,6 @@ class Clock:
         return _T()
 
 
-def select(Y, n, metric_l1=True):
-    """Fig. 1 selection, vectorised: repeatedly add the candidate farthest (L1) from the set."""
-    try:
-        import designgallery as dg
-        res = dg.disperse(None, lambda X: Y[X[:, 0].astype(int)], n=n, method="selection",
-                          candidates=np.arange(len(Y), dtype=float)[:, None], metric="manhattan")
-        return res.inputs[:, 0].astype(int), "designgallery.disperse"
-    except Exception:
-        pass
-    chosen = [int(np.argmax(Y.sum(1)))]
-    d = np.abs(Y - Y[chosen[0]]).sum(1)
-    for _ in range(n - 1):
-        i = int(np.argmax(d))
-        chosen.append(i)
-        d = np.minimum(d, np.abs(Y - Y[i]).sum(1))
-    return np.array(chosen), "inline fig. 1"
-
-
 def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--positions", type=int, default=500)
@@ -83,37 +65,42 @@ def main(argv=None):
     tr = s.tracer
     with clock("candidates"):
         C = s.candidates()
+    import designgallery as dg
     r0 = tr.rays
-    with clock(f"thumbnails + eq. 1 for {len(C)} candidates"):
-        batch = s.defaults["batch"]
-        Y = np.concatenate([s.map(C[i:i + batch]) for i in range(0, len(C), batch)])
+    batch = s.defaults["batch"]
+    with clock(f"thumbnails + eq. 1 + cutoff + selection ({len(C)} -> {a.n})"):
+        res = dg.disperse(s.space, s.map, n=a.n, method="selection", candidates=C, batch=batch,
+                          metric="manhattan", reject=s.reject)
     rays_thumb = tr.rays - r0
-    with clock("dim-light cutoff + selection"):
-        keep = np.flatnonzero(~s.reject(Y))
-        n = min(a.n, len(keep))
-        idx, how = select(Y[keep], n)
-        chosen = keep[idx]
-    arranged = "skipped (designgallery.arrange not available)"
-    try:
-        import designgallery as dg
-        with clock("hierarchy arrangement (METIS)"):
-            dg.arrange(Y[chosen], kind="hierarchy", metric="manhattan", branching=8, height=3)
-        arranged = "done"
-    except Exception as e:  # the arrangement module may not have landed yet
-        arranged = f"skipped ({type(e).__name__}: {e})"[:100]
-    r1 = tr.rays
+    chosen = res.inputs
+    n = len(chosen)
+    with clock("hierarchy arrangement (METIS)"):
+        dg.arrange(res.outputs, kind="hierarchy", metric="manhattan", branching=8, height=3)
     out = a.out or Path(tempfile.mkdtemp(prefix="dg-lighting-bench-"))
-    with clock(f"media for {n} gallery lights (512x400 linear + PNGs)"):
-        s.render(C[chosen], out / "media", [f"e{i:04d}" for i in range(n)])
+    media = out / "media"
+    media.mkdir(parents=True, exist_ok=True)
+    r1 = tr.rays
+    imgs_all = []
+    with clock(f"full-size rendering of {n} gallery lights (512x400)"):
+        for i in range(0, n, 8):
+            imgs_all.append(s.images(chosen[i:i + 8], 512, 400, 1, full_samples=True))
     rays_full = tr.rays - r1
+    with clock(f"writing media of {n} lights (linear f16.gz + 3 PNGs)"):
+        ex = s.exposure
+        k = 0
+        for imgs in imgs_all:
+            for img in imgs:
+                s._write_media(media, f"e{k:04d}", img, chosen[k], ex)
+                k += 1
+    del imgs_all
 
     # Baseline on a sample of the same lights, from scratch.
     rng = np.random.default_rng(0)
     smp_t = np.sort(rng.choice(len(C), a.sample, replace=False))
-    smp_f = np.sort(rng.choice(chosen, min(a.sample, n), replace=False))
+    smp_f = np.sort(rng.choice(n, min(a.sample, n), replace=False))
     G_t = s.gbuffer(64, 50)
     G_f = s.gbuffer(512, 400)
-    Lt, Lf = light_arrays(C[smp_t], s.types), light_arrays(C[smp_f], s.types, full=True)
+    Lt, Lf = light_arrays(C[smp_t], s.types), light_arrays(chosen[smp_f], s.types, full=True)
     t = time.perf_counter(); c = time.process_time()
     render_lights(tr, G_t, Lt, s.r0)
     shared_t = (time.perf_counter() - t, time.process_time() - c)
@@ -129,26 +116,27 @@ def main(argv=None):
 
     total_w = sum(r[1] for r in clock.rows[1:])
     total_c = sum(r[2] for r in clock.rows[1:])
-    print(f"\n{'phase':58s} {'wall s':>8s} {'cpu s':>8s}")
+    print(f"\n{'phase':62s} {'wall s':>8s} {'cpu s':>8s}")
     for name, w, cpu in clock.rows:
-        print(f"{name:58s} {w:8.2f} {cpu:8.2f}")
-    print(f"{'whole gallery (after setup)':58s} {total_w:8.2f} {total_c:8.2f}   goal <= 120 s wall")
-    print(f"\nselection: {how}; arrangement: {arranged}")
-    tw = clock.rows[2][1]
-    fw = clock.rows[-1][1]
-    print(f"rays: thumbnails {rays_thumb / 1e6:.1f} M ({rays_thumb / tw / 1e6:.2f} M rays/s incl. shading), "
-          f"full-size {rays_full / 1e6:.1f} M ({rays_full / fw / 1e6:.2f} M rays/s incl. shading)")
+        print(f"{name:62s} {w:8.2f} {cpu:8.2f}")
+    print(f"{'whole gallery (after setup)':62s} {total_w:8.2f} {total_c:8.2f}   goal <= 120 s wall")
+    print(f"\n{res.n_evaluations} candidates evaluated, {res.n_rejected} dropped by the dim-light cutoff, "
+          f"{res.n_invalid} invalid")
+    tw, fw = clock.rows[2][1], clock.rows[4][1]
+    print(f"rays: thumbnails {rays_thumb / 1e6:.1f} M ({rays_thumb / tw / 1e6:.2f} M rays/s wall, incl. shading "
+          f"and selection), full size {rays_full / 1e6:.1f} M ({rays_full / fw / 1e6:.2f} M rays/s wall, incl. "
+          f"shading; {rays_full / max(clock.rows[4][2], 1e-9) / 1e6:.2f} M per cpu-second)")
     for label, sh, sc in (("thumbnail (64x50 rays)", shared_t, scratch_t), ("full size (512x400)", shared_f, scratch_f)):
-        print(f"baseline {label}: from scratch {sc[0]:.3f} s wall / {sc[1]:.3f} s cpu vs shared "
-              f"{sh[0]:.3f} / {sh[1]:.3f} for {a.sample} lights -> ratio {sc[0] / sh[0]:.1f}x wall, "
-              f"{sc[1] / max(sh[1], 1e-9):.1f}x cpu")
-    est_w = scratch_t[0] / a.sample * len(C) + scratch_f[0] / len(smp_f) * n
-    est_c = scratch_t[1] / a.sample * len(C) + scratch_f[1] / len(smp_f) * n
-    ours_w = clock.rows[2][1] + clock.rows[-1][1]
-    ours_c = clock.rows[2][2] + clock.rows[-1][2]
-    print(f"whole workload, re-tracing primary rays for every light (extrapolated): {est_w:.1f} s wall, "
-          f"{est_c:.1f} s cpu; shared: {ours_w:.1f} s wall, {ours_c:.1f} s cpu -> ratio "
-          f"{est_w / ours_w:.1f}x wall, {est_c / ours_c:.1f}x cpu (goal >= 10x)")
+        print(f"per light, {label}: from scratch {sc[0] / a.sample * 1e3:.1f} ms wall / {sc[1] / a.sample * 1e3:.1f} "
+              f"ms cpu; shared {sh[0] / a.sample * 1e3:.1f} / {sh[1] / a.sample * 1e3:.1f} -> ratio "
+              f"{sc[0] / sh[0]:.1f}x wall, {sc[1] / max(sh[1], 1e-9):.1f}x cpu")
+    nt, nf = len(C), n
+    for k, label in ((0, "wall"), (1, "cpu")):
+        base = scratch_t[k] / a.sample * nt + scratch_f[k] / len(smp_f) * nf
+        ours = shared_t[k] / a.sample * nt + shared_f[k] / len(smp_f) * nf
+        print(f"rendering the whole workload ({nt} thumbnails + {nf} full size), extrapolated from the samples: "
+              f"re-tracing primary rays per light {base:.1f} s {label}, shared {ours:.1f} s -> ratio "
+              f"{base / ours:.1f}x (goal >= 10x)")
     print(f"load average at the end: {os.getloadavg()[0]:.1f}; media in {out}")
 
 
