@@ -131,6 +131,8 @@ class PhotoLightingSystem(LightingSystem):
     """
 
     name = "photo"
+    #: a depth-map proxy is bumpy at the pixel scale: a larger shadow offset avoids acne
+    shadow_bias = 2e-3
 
     def __init__(self, *, photo="motorcycle", depth=None, disparity=None, calibration=None, proxy=None,
                  step: int = 4, smooth: float = 2.0, hooks=None, targets=None, types=None, positions: int = 500,

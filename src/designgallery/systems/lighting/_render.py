@@ -153,11 +153,13 @@ class GBuffer:
         return self.width * self.height
 
 
-def gbuffer(tracer: Tracer, scene, camera, width: int, height: int, albedo_image=None) -> GBuffer:
+def gbuffer(tracer: Tracer, scene, camera, width: int, height: int, albedo_image=None,
+            bias: float = 1e-4) -> GBuffer:
     """Trace the primary rays of a ``width × height`` image once.
 
     ``albedo_image`` (``(height, width, 3)``, linear) replaces the materials' albedo per
-    pixel (the photograph of fig. 11 as the proxy's texture).
+    pixel (the photograph of fig. 11 as the proxy's texture). ``bias``: shadow-ray offset
+    as a fraction of the scene's diagonal.
     """
     o, d = camera.rays(width, height)
     prim, t = tracer.intersect(o, d)
@@ -171,7 +173,7 @@ def gbuffer(tracer: Tracer, scene, camera, width: int, height: int, albedo_image
         A = np.asarray(albedo_image, float).reshape(-1, 3)
     A = np.where(hit[:, None], A, 0.0)
     return GBuffer(width, height, P, N, A, scene.face_specular()[f], scene.face_shininess()[f], -d, hit,
-                   pixel_jitter(width * height), 1e-4 * scene.diagonal)
+                   pixel_jitter(width * height), bias * scene.diagonal)
 
 
 def pixel_jitter(n: int) -> np.ndarray:
@@ -585,11 +587,11 @@ def render_chunked(tracer, G, L: LightArrays, r0, max_samples: int = 128, share:
     return np.concatenate(out)
 
 
-def render_from_scratch(tracer, scene, camera, width, height, L: LightArrays, r0, albedo_image=None):
+def render_from_scratch(tracer, scene, camera, width, height, L: LightArrays, r0, albedo_image=None, bias=1e-4):
     """Baseline: re-trace the primary rays for each light, then shade it alone."""
     out = []
     for j in range(L.m):
-        G = gbuffer(tracer, scene, camera, width, height, albedo_image)
+        G = gbuffer(tracer, scene, camera, width, height, albedo_image, bias)
         out.append(render_lights(tracer, G, _take(L, [j]), r0, share=False))
     return np.concatenate(out)
 

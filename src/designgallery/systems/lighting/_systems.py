@@ -143,6 +143,9 @@ class LightingSystem(System):
         return d
 
     # -- shared G-buffers -----------------------------------------------------------------------
+    #: shadow-ray offset, fraction of the scene's diagonal
+    shadow_bias = 1e-4
+
     def _albedo_image(self, width, height):
         return None
 
@@ -151,7 +154,7 @@ class LightingSystem(System):
         key = (width, height)
         if key not in self._gb:
             self._gb[key] = gbuffer(self.tracer, self.scene, self.camera, width, height,
-                                    self._albedo_image(width, height))
+                                    self._albedo_image(width, height), self.shadow_bias)
         return self._gb[key]
 
     @property
