@@ -49,7 +49,7 @@ def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--positions", type=int, default=500)
     ap.add_argument("--n", type=int, default=584)
-    ap.add_argument("--sample", type=int, default=16, help="lights rendered from scratch for the baseline")
+    ap.add_argument("--sample", type=int, default=48, help="lights rendered from scratch for the baseline")
     ap.add_argument("--out", type=Path, default=None, help="keep the media here")
     a = ap.parse_args(argv)
 

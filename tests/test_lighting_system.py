@@ -241,3 +241,35 @@ def test_gltf_scene_names_material_and_camera(tmp_path):
     assert np.isclose(np.linalg.norm(cam.position - [0, 0.5, 0]), 8.0)
     assert np.allclose(cam.position + 8.0 * cam.forward, [0, 0.5, 0], atol=1e-6)
     assert s.map(s.candidates()).sum() > 0
+
+
+def test_hook_positions_are_area_uniform():
+    s = LightingSystem(positions=4000, types=[{"name": "p", "kind": "point"}])
+    X = s.candidates()
+    from designgallery.systems.lighting._room import H, W, Z0, Z1
+    areas = {"floor": 2 * W * (Z1 - Z0), "ceiling": 2 * W * (Z1 - Z0), "x": 2 * H * (Z1 - Z0), "z": 2 * 2 * W * H}
+    total = sum(areas.values())
+    off = s.hook_offset
+    counts = {"floor": np.isclose(X[:, 1], off).sum(), "ceiling": np.isclose(X[:, 1], H - off).sum(),
+              "x": np.isclose(np.abs(X[:, 0]), W - off).sum(),
+              "z": (np.isclose(X[:, 2], Z0 + off) | np.isclose(X[:, 2], Z1 - off)).sum()}
+    for k, a in areas.items():
+        p = a / total
+        sigma = np.sqrt(len(X) * p * (1 - p))
+        assert abs(counts[k] - len(X) * p) < 4 * sigma, (k, counts[k], len(X) * p)
+
+
+def test_composed_scene_places_and_names_pieces(tmp_path):
+    import trimesh
+    trimesh.creation.box(extents=(2, 2, 2)).export(tmp_path / "cube.ply")
+    obj = tmp_path / "floor.obj"
+    obj.write_text("v -5 0 -5\nv 5 0 -5\nv 5 0 5\nv -5 0 5\ng ground\nf 1 4 3 2\n")
+    s = LightingSystem(scene=[str(obj), {"path": str(tmp_path / "cube.ply"), "name": "statue",
+                                          "fit": [[1, 0, 1], [2, 3, 2]], "albedo": [0.9, 0.1, 0.1]}],
+                       hooks=["ground"], targets=["statue"], positions=3)
+    m = select_faces(s.scene, ["statue"], "targets")
+    v = s.scene.vertices[np.unique(s.scene.faces[m])]
+    assert np.allclose(v.min(0), [1, 0, 1]) and np.allclose(v.max(0), [2, 1, 2])   # uniform scale 0.5
+    assert np.allclose(s.scene.face_albedo()[m][0], [0.9, 0.1, 0.1])
+    with pytest.raises(ValueError, match="unknown keys"):
+        LightingSystem(scene=[{"path": str(obj), "colour": 1}], hooks=["ground"], targets=["ground"])
