@@ -80,19 +80,9 @@ def main(argv=None):
     media = out / "media"
     media.mkdir(parents=True, exist_ok=True)
     r1 = tr.rays
-    imgs_all = []
-    with clock(f"full-size rendering of {n} gallery lights (512x400)"):
-        for i in range(0, n, 8):
-            imgs_all.append(s.images(chosen[i:i + 8], 512, 400, 1, full_samples=True))
+    with clock(f"media of {n} gallery lights: 512x400 render + linear f16.gz + 3 PNGs"):
+        s.render(chosen, media, [f"e{k:04d}" for k in range(n)])
     rays_full = tr.rays - r1
-    with clock(f"writing media of {n} lights (linear f16.gz + 3 PNGs)"):
-        ex = s.exposure
-        k = 0
-        for imgs in imgs_all:
-            for img in imgs:
-                s._write_media(media, f"e{k:04d}", img, chosen[k], ex)
-                k += 1
-    del imgs_all
 
     # Baseline on a sample of the same lights, from scratch.
     rng = np.random.default_rng(0)
@@ -107,9 +97,10 @@ def main(argv=None):
     t = time.perf_counter(); c = time.process_time()
     render_from_scratch(tr, s.scene, s.camera, 64, 50, Lt, s.r0)
     scratch_t = (time.perf_counter() - t, time.process_time() - c)
-    t = time.perf_counter(); c = time.process_time()
+    t = time.perf_counter(); c = time.process_time(); rr = tr.rays
     render_lights(tr, G_f, Lf, s.r0)
     shared_f = (time.perf_counter() - t, time.process_time() - c)
+    rays_f_sample = tr.rays - rr
     t = time.perf_counter(); c = time.process_time()
     render_from_scratch(tr, s.scene, s.camera, 512, 400, Lf, s.r0)
     scratch_f = (time.perf_counter() - t, time.process_time() - c)
@@ -125,7 +116,11 @@ def main(argv=None):
     tw, fw = clock.rows[2][1], clock.rows[4][1]
     print(f"rays: thumbnails {rays_thumb / 1e6:.1f} M ({rays_thumb / tw / 1e6:.2f} M rays/s wall, incl. shading "
           f"and selection), full size {rays_full / 1e6:.1f} M ({rays_full / fw / 1e6:.2f} M rays/s wall, incl. "
-          f"shading; {rays_full / max(clock.rows[4][2], 1e-9) / 1e6:.2f} M per cpu-second)")
+          f"shading and writing the media)")
+    sw, sc_ = shared_f
+    print(f"full-size rendering alone, on the sample: {Lf.m * 512 * 400 / 1e3:.0f} k pixels, "
+          f"{rays_f_sample / 1e6:.1f} M shadow rays in {sw:.2f} s wall ({rays_f_sample / sw / 1e6:.2f} M rays/s "
+          f"incl. shading)")
     for label, sh, sc in (("thumbnail (64x50 rays)", shared_t, scratch_t), ("full size (512x400)", shared_f, scratch_f)):
         print(f"per light, {label}: from scratch {sc[0] / a.sample * 1e3:.1f} ms wall / {sc[1] / a.sample * 1e3:.1f} "
               f"ms cpu; shared {sh[0] / a.sample * 1e3:.1f} / {sh[1] / a.sample * 1e3:.1f} -> ratio "

@@ -219,7 +219,8 @@ class LightingSystem(System):
     # -- media ------------------------------------------------------------------------------------
     def render(self, X, folder, ids, progress=None):
         """Media of the gallery lights, rendered in chunks of 8 from the shared 512×400
-        G-buffer; files are encoded on a writer thread while the next chunk renders."""
+        G-buffer; files are encoded on two writer threads (zlib and PNG encoding release
+        the GIL) while the next chunk renders."""
         from concurrent.futures import ThreadPoolExecutor
         X = self._check(X)
         folder = Path(folder)
@@ -228,11 +229,14 @@ class LightingSystem(System):
         chunk = 8
         exposure = self.exposure
         futures = []
-        with ThreadPoolExecutor(1, thread_name_prefix="dg-media") as writer:
+        with ThreadPoolExecutor(2, thread_name_prefix="dg-media") as writer:
             for a in range(0, len(X), chunk):
                 imgs = self.images(X[a:a + chunk], fw, fh, 1, full_samples=True)
                 for img, x, eid in zip(imgs, X[a:a + chunk], ids[a:a + chunk]):
                     futures.append(writer.submit(self._write_media, folder, eid, img, x, exposure))
+                # at most ~4 chunks of images wait for the writers (bounded memory)
+                for f in futures[max(0, len(futures) - 5 * chunk):len(futures) - 4 * chunk]:
+                    f.result()
                 if progress:
                     progress(min(a + chunk, len(X)), len(X))
             records = [f.result() for f in futures]
