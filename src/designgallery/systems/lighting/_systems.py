@@ -123,7 +123,9 @@ class LightingSystem(System):
         # The space's box holds the scene, the hooks and the eye.
         b = np.array([np.minimum.reduce([self.scene.bounds[0], self.hook_scene.bounds[0], self.camera.position]),
                       np.maximum.reduce([self.scene.bounds[1], self.hook_scene.bounds[1], self.camera.position])])
-        lo, hi = b[0] - 0.05 * diag, b[1] + 0.05 * diag
+        # margin: lights are pushed off their hooks by up to hook_offset + 0.75 × area size
+        margin = 0.05 * diag + self.hook_offset + 0.75 * max([t.size for t in self.types if t.kind == "area"] + [0])
+        lo, hi = b[0] - margin, b[1] + margin
         self.space = Space([Real(n, lo[i % 3], hi[i % 3]) for i, n in enumerate(DIMS)]
                            + [Choice("type", [t.name for t in self.types])])
         tw, th = self.THUMB
