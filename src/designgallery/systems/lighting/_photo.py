@@ -149,7 +149,7 @@ class PhotoLightingSystem(LightingSystem):
         fw, fh = self.FULL
         cw, ch = (min(w, round(h * fw / fh)), min(h, round(w * fh / fw)))
         x0, y0 = (w - cw) // 2, (h - ch) // 2
-        self.photo = _srgb_to_linear(image[y0:y0 + ch, x0:x0 + cw])
+        self.photo = _srgb_to_linear(image[y0:y0 + ch, x0:x0 + cw]).astype(np.float32)   # pickled to workers
         f, cx, cy = float(cal["f"]), float(cal["cx"]) - x0, float(cal["cy"]) - y0
         self.camera = Camera(np.zeros(3), np.eye(3), fx=f / cw, fy=f / ch, cx=(cx + 0.5) / cw, cy=(cy + 0.5) / ch)
         if proxy is not None:
