@@ -1,6 +1,7 @@
 // Entry point: load gallery/gallery.json (docs/gallery-format.md), show the hierarchy interface
 // (fig. 2) or the map interface (fig. 5), the palette when the media are additive lights, the
-// convergence trace (fig. 6) and the export of the chosen entry's input vector.
+// convergence trace (fig. 6), the export of the chosen entry's input vector and, in the
+// pop-up, the command that refines around it (run from the page with --allow-runs).
 // Test hooks: window.dg (gallery, palette, view, animator, firstPaint ms), performance mark
 // "dg-first-paint", and data-entry on every element that shows an entry.
 
@@ -9,6 +10,7 @@ import { HierarchyView } from "./hierarchy.js";
 import { MapView } from "./map.js";
 import { Palette } from "./palette.js";
 import { copy, download, large, popup } from "./popup.js";
+import { loadInfo } from "./refine.js";
 import { drawTrace } from "./trace.js";
 import { GALLERY, linkHover, showError } from "./util.js";
 
@@ -75,9 +77,11 @@ function header(gallery) {
 
 async function start() {
   const params = new URLSearchParams(location.search);
+  const infoP = loadInfo();                              // folder for the refine command
   const resp = await fetch(GALLERY + "gallery.json");    // preloaded by index.html
   if (!resp.ok) throw new Error(`gallery/gallery.json: HTTP ${resp.status}`);
   const gallery = check(await resp.json());
+  dg.info = await infoP;
   dg.gallery = gallery;
   const onChoose = header(gallery);
   const app = document.getElementById("dg-app");

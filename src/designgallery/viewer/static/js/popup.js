@@ -1,6 +1,7 @@
 // The pop-up of fig. 3 (an entry's input parameters by name, the system's picture such as
 // transfer functions, detail key/values), the full-size view, and the export of an input vector.
 
+import { refineSection } from "./refine.js";
 import { el, fmt, mediaUrl, picture } from "./util.js";
 
 /** The entry's input as the native vector in space order (a choice → its option index). */
@@ -101,7 +102,8 @@ export function popup(gallery, id) {
           ? el("img", { class: "dg-detail-img", src: mediaUrl(detailPic), alt: "detail",
             dataset: { entry: id } }) : null,
         details.length ? el("table", { class: "dg-details" }, ...details) : null,
-        el("div", { class: "dg-popup-actions" }, dl, " ", cp))));
+        el("div", { class: "dg-popup-actions" }, dl, " ", cp))),
+    refineSection(id));
   close.addEventListener("click", () => box.remove());
   dl.addEventListener("click", () => download(gallery, id));
   cp.addEventListener("click", () => copy(gallery, id).then(() => { cp.textContent = "copied"; }));
