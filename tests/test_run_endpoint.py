@@ -174,3 +174,25 @@ def test_accepted_run_writes_and_serves_the_refined_gallery(served, blobs):
         assert status == 202
         second = _wait(served, json.loads(body)["id"])
         assert second["state"] == "done" and second["gallery"] != run["gallery"]
+
+
+def test_serve_prints_the_token_url_first(blobs, capsys):
+    import threading
+
+    from designgallery.viewer import serve
+    stop = threading.Event()
+    stop.set()
+    srv = serve(blobs, open_browser=False, stop=stop, allow_runs=True)
+    first = capsys.readouterr().out.splitlines()[0]
+    assert first == srv.url and first.endswith(f"/?token={srv.token}")
+
+
+def test_cli_serve_has_the_flag():
+    from designgallery.cli import _parser
+    assert _parser().parse_args(["serve", "g", "--allow-runs"]).allow_runs is True
+    assert _parser().parse_args(["serve", "g"]).allow_runs is False
+
+
+def test_runs_need_a_loopback_host(blobs):
+    with pytest.raises(ValueError, match="loopback"):
+        start_server(blobs, host="0.0.0.0", allow_runs=True)

@@ -5,7 +5,7 @@
     designgallery run CONFIG.toml [--out DIR] [--workers N] [--cluster ADDR] [--restart]
     designgallery demo NAME [--out DIR] [--no-serve]
     designgallery systems
-    designgallery serve DIR [--port P] [--no-browser]
+    designgallery serve DIR [--port P] [--no-browser] [--allow-runs]
 
 Exit codes: 0 done; 1 an unexpected error (one line; ``--debug`` shows the traceback);
 2 a bad configuration or command line (one sentence naming the file, the key and what
@@ -73,6 +73,8 @@ def _parser() -> argparse.ArgumentParser:
     s.add_argument("folder", metavar="DIR")
     s.add_argument("--port", type=int, default=0, help="port (default: a free one)")
     s.add_argument("--no-browser", action="store_true", help="do not open a browser")
+    s.add_argument("--allow-runs", action="store_true",
+                   help="let the page (at the printed URL, which holds a secret token) run refine")
 
     from .export import add_export_parser
     from .refine import add_refine_parser
@@ -131,7 +133,7 @@ def _cmd_systems(a) -> int:
     return 0
 
 
-def _serve(folder, port, browser) -> int:
+def _serve(folder, port, browser, allow_runs=False) -> int:
     if importlib.util.find_spec("designgallery.viewer") is None or \
             importlib.util.find_spec("designgallery.viewer.server") is None:
         print(folder)
@@ -139,7 +141,7 @@ def _serve(folder, port, browser) -> int:
               "(gallery.json and media/) with another tool", file=sys.stderr)
         return 0
     from .viewer.server import serve
-    serve(Path(folder), port=port or None, open_browser=browser)
+    serve(Path(folder), port=port or None, open_browser=browser, allow_runs=allow_runs)
     return 0
 
 
@@ -149,7 +151,7 @@ def _cmd_serve(a) -> int:
         from .config import ConfigError
         raise ConfigError(f"{folder}: not a gallery folder (no gallery.json); expected a folder made by "
                           f"`designgallery run` or `designgallery demo`.")
-    return _serve(folder, a.port, not a.no_browser)
+    return _serve(folder, a.port, not a.no_browser, a.allow_runs)
 
 
 def main(argv=None) -> int:

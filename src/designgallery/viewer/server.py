@@ -325,6 +325,12 @@ class _Server(ThreadingHTTPServer):
             self.open_connections.discard(request)
         super().shutdown_request(request)
 
+    def handle_error(self, request, client_address):
+        # a client (or shutdown) closing a kept-alive connection is not an error worth a traceback
+        if isinstance(sys.exc_info()[1], (ConnectionResetError, BrokenPipeError)):
+            return
+        super().handle_error(request, client_address)
+
     def close_connections(self):
         """End kept-alive connections too, so a stopped server serves nothing more."""
         with self._lock:
