@@ -64,4 +64,11 @@ def test_run_button_opens_the_refined_gallery(page, serve_gallery, blobs):
     cmd = _popup(page, child.entries[0]["id"])
     assert shlex.split(cmd)[2] == str((blobs.parent / name).resolve())
     assert page.locator(".dg-refine-run").count() == 1
+    page.keyboard.press("Escape")
+    # and links back to its parent, token kept
+    with page.expect_navigation():
+        page.click("#dg-parent")
+    page.wait_for_selector("body[data-ready]", timeout=30000)
+    assert page.evaluate("location.pathname + location.search") == "/" + url.split("/", 3)[3]
+    assert page.evaluate("dg.gallery.entries.length") == 8
     assert not page.js_errors

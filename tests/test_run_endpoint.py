@@ -165,6 +165,8 @@ def test_accepted_run_writes_and_serves_the_refined_gallery(served, blobs):
     assert s == 200 and json.loads(doc)["provenance"]["parent"]["entry"] == "e0003"
     s, info = _req(served, "GET", run["url"] + "api/info")
     assert json.loads(info)["folder"] == str(child.resolve())
+    assert json.loads(info)["parent"] == "/"                              # provenance.parent, as a URL
+    assert json.loads(_req(served, "GET", "/api/info")[1])["parent"] is None
     s, _ = _req(served, "GET", run["url"] + "gallery/../../blobs/gallery.json")
     assert s in (403, 404)
     assert _req(served, "GET", "/g/blobs/gallery/gallery.json")[0] == 404   # only run results

@@ -210,11 +210,26 @@ class _Handler(BaseHTTPRequestHandler):
             return "missing or wrong X-DG-Token (use the URL the server printed)"
         return None
 
+    def _parent_url(self, gallery: Path) -> str | None:
+        """URL of the gallery's ``provenance.parent`` when this server serves it, else None."""
+        try:
+            link = json.loads((gallery / "gallery.json").read_text())["provenance"]["parent"]["gallery"]
+            target = Path(os.path.realpath(gallery / link))
+        except (OSError, ValueError, KeyError, TypeError):
+            return None
+        if target == Path(os.path.realpath(self.gallery)):
+            return "/"
+        for name, folder in list(self.state.galleries.items()):
+            if Path(os.path.realpath(folder)) == target:
+                return f"/g/{quote(name)}/"
+        return None
+
     def _api(self, base: str, gallery: Path, path: str, head: bool):
         st = self.state
         if path == "/api/info":
             return self._json(HTTPStatus.OK, {"folder": str(gallery), "name": gallery.name, "base": base,
-                                              "runs": st.allow_runs, "max_n": MAX_N}, head)
+                                              "runs": st.allow_runs, "max_n": MAX_N,
+                                              "parent": self._parent_url(gallery)}, head)
         if st.allow_runs and path == "/api/refine":
             return self._refuse(HTTPStatus.METHOD_NOT_ALLOWED, "POST a JSON body {entry, radius, n}",
                                 head, allow="POST")

@@ -10,7 +10,7 @@ import { HierarchyView } from "./hierarchy.js";
 import { MapView } from "./map.js";
 import { Palette } from "./palette.js";
 import { copy, download, large, popup } from "./popup.js";
-import { loadInfo } from "./refine.js";
+import { loadInfo, parentLink } from "./refine.js";
 import { drawTrace } from "./trace.js";
 import { GALLERY, linkHover, showError } from "./util.js";
 
@@ -58,6 +58,8 @@ function header(gallery) {
     `${gallery.entries.length} entries · ${gallery.system.name || "?"} · ` +
     gallery.arrangement.kind;
   drawTrace(document.getElementById("dg-trace"), gallery.trace);
+  const up = parentLink(gallery);
+  if (up) document.getElementById("dg-trace").after(up);
   const chosen = document.getElementById("dg-chosen");
   const buttons = ["dg-info", "dg-download", "dg-copy"].map((b) => document.getElementById(b));
   const [info, dl, cp] = buttons;

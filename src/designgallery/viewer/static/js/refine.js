@@ -24,6 +24,15 @@ export function canRun() {
   return Boolean(info && info.runs && token);
 }
 
+/** A link to the parent gallery (provenance.parent) when the server serves it, else null. */
+export function parentLink(gallery) {
+  const link = gallery.provenance && gallery.provenance.parent;
+  if (!info || !info.parent || !link) return null;
+  const href = info.parent + (token ? `?token=${encodeURIComponent(token)}` : "");
+  return el("a", { id: "dg-parent", href, dataset: { entry: link.entry },
+    text: `↑ refined from ${link.entry} (±${link.radius})` });
+}
+
 /** POSIX shell quoting: plain words as they are, anything else in single quotes. */
 export function shellQuote(s) {
   return /^[A-Za-z0-9_@%+=:,./-]+$/.test(s) ? s : "'" + s.replace(/'/g, "'\"'\"'") + "'";
