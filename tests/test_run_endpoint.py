@@ -140,10 +140,7 @@ def test_accepted_run_writes_and_serves_the_refined_gallery(served, blobs):
     status, body = _req(served, "POST", "/api/refine", GOOD)
     assert status == 202, body
     rid = json.loads(body)["id"]
-    # one at a time
-    again, _ = _req(served, "POST", "/api/refine", GOOD)
     run = _wait(served, rid)
-    assert again in (409, 202)
     assert run["state"] == "done", run
     assert run["total"] and run["done"] == run["total"]
     child = blobs.parent / run["gallery"]
@@ -171,11 +168,38 @@ def test_accepted_run_writes_and_serves_the_refined_gallery(served, blobs):
     assert s in (403, 404)
     assert _req(served, "GET", "/g/blobs/gallery/gallery.json")[0] == 404   # only run results
     # a second run with the same settings gets a fresh folder beside the first
-    if again == 409:
-        status, body = _req(served, "POST", "/api/refine", GOOD)
-        assert status == 202
-        second = _wait(served, json.loads(body)["id"])
-        assert second["state"] == "done" and second["gallery"] != run["gallery"]
+    status, body = _req(served, "POST", "/api/refine", GOOD)
+    assert status == 202
+    second = _wait(served, json.loads(body)["id"])
+    assert second["state"] == "done" and second["gallery"] == run["gallery"] + "-2"
+    assert len(read_gallery(blobs.parent / second["gallery"])) == 6
+
+
+def test_one_run_at_a_time_and_errors_reported(served, monkeypatch):
+    import threading
+
+    import designgallery.refine
+    release = threading.Event()
+    calls = []
+
+    def fake_refine(parent, entry, **kw):               # holds the run until released, then fails
+        calls.append((parent, entry, kw["radius"], kw["n"]))
+        release.wait(30)
+        raise RuntimeError("boom\nsecond line")
+
+    monkeypatch.setattr(designgallery.refine, "refine", fake_refine)
+    status, body = _req(served, "POST", "/api/refine", GOOD)
+    assert status == 202
+    rid = json.loads(body)["id"]
+    status, body = _req(served, "POST", "/api/refine", {**GOOD, "entry": "e0001"})
+    assert status == 409 and "in progress" in json.loads(body)["error"]
+    release.set()
+    run = _wait(served, rid)
+    assert run["state"] == "error" and run["error"] == "RuntimeError: boom"
+    assert calls == [(served.folder, "e0003", 0.2, 6)]
+    # the server goes on: the next request is accepted again
+    status, _ = _req(served, "POST", "/api/refine", GOOD)
+    assert status == 202
 
 
 def test_serve_prints_the_token_url_first(blobs, capsys):
