@@ -8,9 +8,10 @@ folder*: its ``run.sqlite`` (:mod:`designgallery.store`) records every evaluatio
   replays the recorded batches, maps only the missing ones and ends with exactly the
   result of an uninterrupted run (same seed, same entries, same trace);
 - a finished build is never recomputed: rerunning returns the folder at once;
-- a build with other run-defining arguments (system and its options, dispersion,
-  arrangement, title) in the same folder is refused; ``restart=True`` discards the old
-  run, or choose another ``out``.
+- a build with other run-defining arguments (system class and options, dispersion,
+  arrangement, title, designgallery version) in the same folder is refused;
+  ``restart=True`` discards the old run, or choose another ``out``. (A mapping whose
+  code changed without any of these is caught when a replayed batch's inputs differ.)
 
 The executor (serial, processes, Dask) is not run-defining: results are identical on
 every executor, so a run may be resumed on another one.
@@ -91,7 +92,7 @@ def _resolve_arrangement(arrangement, defaults):
 
 def build(system, *, out, n=None, method=None, trials=None, samples=None, batch=None, seed=0,
           arrangement=None, executor="processes", workers=None, progress=True, title=None,
-          cluster=None, timeout=None, chunk=None, restart=False, config=None) -> Path:
+          cluster=None, timeout=None, chunk=None, restart=False, config=None, provenance=None) -> Path:
     """Run a Design Gallery for ``system`` and write its gallery folder ``out``.
 
     Parameters
@@ -119,6 +120,8 @@ def build(system, *, out, n=None, method=None, trials=None, samples=None, batch=
         Discard an earlier run in ``out`` instead of resuming it or refusing a change.
     config : dict, optional
         The configuration this build came from, stored in the provenance.
+    provenance : dict, optional
+        Extra provenance keys (e.g. ``parent`` for a refined gallery); not run-defining.
 
     Returns
     -------
@@ -150,7 +153,8 @@ def build(system, *, out, n=None, method=None, trials=None, samples=None, batch=
         disp["trials"] = int(trials if trials is not None else d.get("trials", 20 * n))
     arr = _resolve_arrangement(arrangement, d)
     title = title or getattr(system, "title", None) or f"{system.name} gallery"
-    run_def = {"title": title,
+    from . import __version__
+    run_def = {"title": title, "designgallery": __version__,
                "system": {"name": system.name, "class": f"{type(system).__module__}:{type(system).__qualname__}",
                           "options": system.options()},
                "dispersion": disp, "arrangement": arr}
@@ -196,9 +200,7 @@ def build(system, *, out, n=None, method=None, trials=None, samples=None, batch=
         A = arrange(np.asarray(points, float), kind=arr["kind"], metric=metric,
                     **({"branching": arr["branching"], "height": arr["height"]} if arr["kind"] == "hierarchy" else {}),
                     seed=seed)
-        arr_json = A.to_json(ids)
-        if arr["kind"] == "map":
-            arr_json.setdefault("on", on)
+        arr_json = A.to_json(ids, on=on) if arr["kind"] == "map" else A.to_json(ids)
         timings["arrangement_s"] = time.perf_counter() - t0
 
         entries = make_entries(system.space, res.inputs, res.outputs, [records[eid] for eid in ids], ids)
@@ -210,6 +212,8 @@ def build(system, *, out, n=None, method=None, trials=None, samples=None, batch=
                            "workers": ev.n_workers if ev.kind != "dask" else None,
                            "n_evaluations": int(res.n_evaluations), "n_invalid": int(res.n_invalid),
                            "first_error": res.first_error, "replayed": int(ev.n_replayed)},
+            "system_class": run_def["system"]["class"],
+            **(provenance or {}),
         }
         Gallery.write(out, title=title, system=system, entries=entries, arrangement=arr_json,
                       trace=res.trace, provenance=provenance)
@@ -227,16 +231,29 @@ def build(system, *, out, n=None, method=None, trials=None, samples=None, batch=
     return out
 
 
+def _media_present(folder: Path, record: dict) -> bool:
+    """Whether every file a media record names exists under the gallery ``folder``."""
+    for kind, v in record.items():
+        if kind == "detail" and isinstance(v, dict) and "path" not in v:
+            continue  # pop-up key/values, not a file
+        path = v.get("path") if isinstance(v, dict) else v
+        if isinstance(path, str) and not (folder / path).is_file():
+            return False
+    return True
+
+
 def _render(system, ev, store, X, ids, media, progress):
     """Render the entries' media in chunks on the evaluator's executor, resumably."""
-    done = store.get_media()
+    done = {k: v for k, v in store.get_media().items() if _media_present(media.parent, v)}
     todo = [i for i, eid in enumerate(ids) if eid not in done]
     if not todo:
         return done
     media.mkdir(parents=True, exist_ok=True)
     remote = ev.kind == "dask"
-    k = max(1, ev.n_workers * 4) if ev.kind != "serial" else max(1, math.ceil(len(todo) / 16))
-    size = max(1, math.ceil(len(todo) / k))
+    if ev.kind == "serial":  # small chunks: a fine progress bar, little lost when interrupted
+        size = max(1, min(16, math.ceil(len(todo) / 32)))
+    else:  # a few chunks per worker, for load balance
+        size = max(1, math.ceil(len(todo) / (4 * ev.n_workers)))
     groups = [todo[j:j + size] for j in range(0, len(todo), size)]
     args = [(system, X[g], [ids[i] for i in g], None if remote else media) for g in groups]
     from tqdm.auto import tqdm
@@ -274,7 +291,8 @@ def run_config(path, *, out=None, workers=None, cluster=None, executor=None, res
 
     cfg = load_config(path)
     kw = cfg.build_kwargs()
-    cls = resolve_system_class(cfg.system)
+    from .config import _search
+    cls = resolve_system_class(cfg.system, search=_search(cfg.path))
     try:
         system = cls(**cfg.system_options)
     except (TypeError, ValueError) as e:
