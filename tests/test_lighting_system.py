@@ -273,3 +273,27 @@ def test_composed_scene_places_and_names_pieces(tmp_path):
     assert np.allclose(s.scene.face_albedo()[m][0], [0.9, 0.1, 0.1])
     with pytest.raises(ValueError, match="unknown keys"):
         LightingSystem(scene=[{"path": str(obj), "colour": 1}], hooks=["ground"], targets=["ground"])
+
+
+def test_palette_design_exports_with_slot_intensity_and_colour(room, tmp_path):
+    import pygltflib
+    X = room.candidates()[[1, 4]]
+    design = {"system": "lighting", "exposure": 0.5, "names": room.space.names,
+              "lights": [{"slot": 0, "vector": X[0].tolist(), "intensity": 2.5, "rgb": [1.2, 1.0, 0.7]},
+                         {"slot": 3, "input": room.space.to_dicts(X[1:2])[0], "intensity": 0.5,
+                          "rgb": [1.0, 1.0, 1.0]}]}
+    (tmp_path / "lighting.json").write_text(json.dumps(design))
+    suffix, data = room.export_palette(tmp_path / "lighting.json", "gltf")
+    (tmp_path / "p.gltf").write_bytes(data)
+    g = pygltflib.GLTF2().load(str(tmp_path / "p.gltf"))
+    lights = g.extensions["KHR_lights_punctual"]["lights"]
+    t0, t1 = room.types[1], room.types[4]
+    assert np.isclose(lights[0]["intensity"], 2.5 * t0.intensity * room.r0 ** 2)
+    assert np.allclose(lights[0]["color"], [1.2, 1.0, 0.7])
+    assert np.isclose(lights[1]["intensity"], 0.5 * t1.intensity * room.r0 ** 2)
+    assert np.allclose(g.nodes[1].translation, X[1, :3])
+    assert np.isclose(g.asset.extras["exposure"], 0.5 * room.exposure)
+    _, js = room.export_palette(design, "json")
+    assert [L["type"] for L in json.loads(js)["lights"]] == [t0.name, t1.name]
+    with pytest.raises(ValueError, match="lights"):
+        room.export_palette({"lights": []})

@@ -49,11 +49,15 @@ def light_records(system, X, intensities=None, colours=None) -> list[dict]:
     return out
 
 
-def export_lights(system, X, fmt="json", intensities=None, colours=None) -> tuple[str, bytes]:
-    """``(suffix, bytes)`` of the light set ``X`` (``(k, 7)``) in ``fmt`` ("json" or "gltf")."""
+def export_lights(system, X, fmt="json", intensities=None, colours=None, exposure=None) -> tuple[str, bytes]:
+    """``(suffix, bytes)`` of the light set ``X`` (``(k, 7)``) in ``fmt`` ("json" or "gltf");
+    ``intensities`` (gains) and ``colours`` (linear RGB) per light override the types'."""
     recs = light_records(system, X, intensities, colours)
     if fmt == "json":
-        return ".json", json.dumps({"system": system.name, "lights": recs}, indent=2).encode()
+        doc = {"system": system.name, "lights": recs}
+        if exposure is not None:
+            doc["exposure"] = exposure
+        return ".json", json.dumps(doc, indent=2).encode()
     if fmt != "gltf":
         raise ValueError(f"{system.name} exports json or gltf, not {fmt!r}")
     import pygltflib as g
@@ -78,16 +82,17 @@ def export_lights(system, X, fmt="json", intensities=None, colours=None) -> tupl
         nodes.append(g.Node(name=f"light{i}", translation=r["position"], rotation=quat_from_minus_z(r["direction"]),
                             extensions={"KHR_lights_punctual": {"light": i}}))
     cam = system.camera
-    fwd = cam.rotation[:, 2]
     fov = 2 * np.arctan(0.5 / cam.fy)
     nodes.append(g.Node(name="camera", camera=0, translation=cam.position.tolist(), rotation=_cam_quat(cam)))
-    gl = g.GLTF2(asset=g.Asset(version="2.0", generator="designgallery"),
+    asset = g.Asset(version="2.0", generator="designgallery")
+    if exposure is not None:
+        asset.extras = {"exposure": exposure}
+    gl = g.GLTF2(asset=asset,
                  scene=0, scenes=[g.Scene(nodes=list(range(len(nodes))))], nodes=nodes,
                  cameras=[g.Camera(type="perspective", perspective=g.Perspective(
                      yfov=float(fov), aspectRatio=float(cam.fy / cam.fx), znear=0.01))],
                  extensionsUsed=["KHR_lights_punctual"],
                  extensions={"KHR_lights_punctual": {"lights": lights}})
-    del fwd
     return ".gltf", gl.gltf_to_json().encode()
 
 

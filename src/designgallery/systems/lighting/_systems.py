@@ -266,6 +266,37 @@ class LightingSystem(System):
         from ._export import export_lights
         return export_lights(self, np.atleast_2d(np.asarray(x, float)), fmt)
 
+    def export_palette(self, design, fmt: str = "gltf") -> tuple[str, bytes]:
+        """Export a palette design — the viewer's *export lighting* file (``lighting.json``,
+        a dict or a path) — as glTF or JSON: each slot's light with its intensity times the
+        slot's intensity and its colour times the slot's temperature multipliers.
+
+        The display exposure (the palette's × the gallery's) is kept as ``exposure`` (JSON)
+        or in the glTF asset's ``extras``.
+        """
+        from ._export import export_lights
+        if isinstance(design, (str, Path)):
+            design = json.loads(Path(design).read_text())
+        lights = design.get("lights") if isinstance(design, dict) else None
+        if not lights:
+            raise ValueError("a palette design needs a non-empty 'lights' list (the viewer's lighting.json)")
+        rows, gains, cols = [], [], []
+        for i, L in enumerate(lights):
+            if "vector" in L:
+                x = np.asarray(L["vector"], float)
+            elif "input" in L:
+                x = self.space.from_dicts([L["input"]])[0]
+            else:
+                raise ValueError(f"palette light {i} has neither 'vector' nor 'input'")
+            if x.shape != (self.space.d,):
+                raise ValueError(f"palette light {i}: vector has {x.size} values, the space has {self.space.d}")
+            t = self.types[int(x[6])]
+            rows.append(x)
+            gains.append(float(L.get("intensity", 1.0)))
+            cols.append(np.asarray(t.colour) * np.asarray(L.get("rgb", (1.0, 1.0, 1.0)), float))
+        exposure = float(design.get("exposure", 1.0)) * self.exposure
+        return export_lights(self, np.array(rows), fmt, intensities=gains, colours=cols, exposure=exposure)
+
     def describe(self) -> dict:
         return {"scene": self.scene.source, "names": self.scene.names, "camera": self.camera.to_dict(),
                 "types": [t.to_dict() for t in self.types], "reference_distance": self.r0}
