@@ -5,14 +5,8 @@ See ``docs/systems/lighting.md``.
 """
 from ._camera import Camera
 from ._lights import LightType, default_types
+from ._photo import PhotoLightingSystem
 from ._scene import Scene, load_scene
 from ._systems import LightingSystem
 
 __all__ = ["LightingSystem", "PhotoLightingSystem", "Camera", "LightType", "default_types", "Scene", "load_scene"]
-
-
-def __getattr__(name):
-    if name == "PhotoLightingSystem":
-        from ._photo import PhotoLightingSystem
-        return PhotoLightingSystem
-    raise AttributeError(name)
