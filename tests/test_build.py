@@ -114,3 +114,40 @@ def test_deleted_media_are_rendered_again_and_extra_provenance_is_kept(tmp_path)
     g = dg.read_gallery(out)
     assert g.provenance["parent"] == PARENT
     assert g.provenance["system_class"] == "toy_systems:Toy"
+
+
+def test_selection_draws_from_the_systems_own_candidate_set(tmp_path):
+    """A system with ``defaults["candidates"]`` (lighting's H positions x T types) is
+    dispersed over that set, not over random points of its space."""
+    import numpy as np
+    from designgallery.gallery import read_gallery
+    from designgallery.systems import System
+    from designgallery.media import write_png
+
+    class Grid(System):
+        name = "grid"
+
+        def __init__(self):
+            self.space = dg.Space([dg.Real("x", 0, 1), dg.Real("y", 0, 1)])
+            self.output_names = ["x", "y"]
+            self.defaults = {"method": "selection", "n": 4, "samples": 9, "candidates": True,
+                             "arrangement": "map"}
+
+        def candidates(self, seed=None):
+            g = np.array([0.1, 0.5, 0.9])
+            return np.array([(a, b) for a in g for b in g])
+
+        def map(self, X):
+            return np.asarray(X, float)
+
+        def render(self, X, folder, ids, progress=None):
+            for i in ids:
+                write_png(folder / f"{i}.thumb.png", np.zeros((4, 4, 3), np.uint8))
+            return [{"thumb": f"media/{i}.thumb.png"} for i in ids]
+
+    out = dg.build(Grid(), out=tmp_path / "g", executor="serial", progress=False)
+    X = read_gallery(out).inputs_array()
+    grid = Grid().candidates()
+    assert all(np.any(np.all(np.isclose(grid, x), axis=1)) for x in X)
+    # farthest-point selection over a 3x3 grid takes its four corners
+    assert {tuple(np.round(x, 1)) for x in X} == {(0.1, 0.1), (0.1, 0.9), (0.9, 0.1), (0.9, 0.9)}

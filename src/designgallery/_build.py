@@ -90,6 +90,22 @@ def _resolve_arrangement(arrangement, defaults):
     return a
 
 
+def _budget(system, disp: dict, defaults: dict) -> dict:
+    """The dispersion budget keywords: trials for evolution; for selection either random
+    samples or, when the system offers one (``defaults["candidates"]``), its own candidate
+    set (the paper's H positions x T light types), of which ``samples`` rows are drawn with
+    the run's seed when fewer are asked for."""
+    if "trials" in disp:
+        return {"trials": disp["trials"]}
+    if defaults.get("candidates") and hasattr(system, "candidates"):
+        pool = np.asarray(system.candidates(disp["seed"]), float)
+        if disp["samples"] < len(pool):
+            keep = np.random.default_rng(disp["seed"]).choice(len(pool), disp["samples"], replace=False)
+            pool = pool[np.sort(keep)]
+        return {"candidates": pool}
+    return {"samples": disp["samples"]}
+
+
 def build(system, *, out, n=None, method=None, trials=None, samples=None, batch=None, seed=0,
           arrangement=None, executor="processes", workers=None, progress=True, title=None,
           cluster=None, timeout=None, chunk=None, restart=False, config=None, provenance=None) -> Path:
@@ -177,8 +193,7 @@ def build(system, *, out, n=None, method=None, trials=None, samples=None, batch=
                        f"{method} with {budget}, batch {batch}, {where}"
                        + (f" ({resumed} batches recorded)" if resumed else ""))
         t0 = time.perf_counter()
-        res = disperse(system.space, ev, n=n, method=method,
-                       **({"samples": disp["samples"]} if "samples" in disp else {"trials": disp["trials"]}),
+        res = disperse(system.space, ev, n=n, method=method, **_budget(system, disp, d),
                        batch=batch, seed=seed, metric=system.metric, scale=system.scale,
                        reject=getattr(system, "reject", None), progress=progress)
         store.flush()
