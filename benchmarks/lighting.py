@@ -1,0 +1,139 @@
+"""Benchmark: a whole lighting gallery on the demo room (Marks et al. 1997, §2.4).
+
+From |L| = H × T candidate lights (default 500 × 8 = 4,000) to |I| = 584 gallery lights with
+512×400 images: thumbnails and eq. 1 outputs for every candidate, the dim-light cutoff,
+selection (fig. 1), the hierarchy (w = 8, h = 3) when the arrangement module is present,
+and the media of every gallery light. The paper: about 5 h for the full-size images alone
+on a MIPS R10000; the goal here is ≤ 120 s.
+
+Baseline measured in the same run: rendering each light *from scratch* — re-tracing the
+primary rays for every light and giving it its own shadow rays — on a sample of the same
+lights at both resolutions, extrapolated to the whole workload. Printed: wall and CPU time
+per phase (the machine is shared: CPU time is the steadier figure), rays per second, and
+the ratio baseline / shared.
+
+    PYTHONPATH=src python benchmarks/lighting.py [--positions 500] [--n 584] [--sample 16]
+"""
+from __future__ import annotations
+
+import argparse
+import os
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+import numpy as np
+
+
+class Clock:
+    def __init__(self):
+        self.rows = []
+
+    def __call__(self, name):
+        clock = self
+
+        class _T:
+            def __enter__(self):
+                self.w, self.c = time.perf_counter(), time.process_time()
+                return self
+
+            def __exit__(self, *a):
+                self.wall = time.perf_counter() - self.w
+                self.cpu = time.process_time() - self.c
+                clock.rows.append((name, self.wall, self.cpu))
+        return _T()
+
+
+def main(argv=None):
+    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("--positions", type=int, default=500)
+    ap.add_argument("--n", type=int, default=584)
+    ap.add_argument("--sample", type=int, default=48, help="lights rendered from scratch for the baseline")
+    ap.add_argument("--out", type=Path, default=None, help="keep the media here")
+    a = ap.parse_args(argv)
+
+    from designgallery.systems.lighting import LightingSystem
+    from designgallery.systems.lighting._render import light_arrays, render_from_scratch, render_lights
+
+    clock = Clock()
+    print(f"machine: {os.cpu_count()} cores, load average {os.getloadavg()[0]:.1f} "
+          f"(shared machine: wall times vary with load)", flush=True)
+    with clock("setup (scene, warm numba)"):
+        s = LightingSystem(positions=a.positions)
+        s.map(s.candidates()[:8])
+    tr = s.tracer
+    with clock("candidates"):
+        C = s.candidates()
+    import designgallery as dg
+    r0 = tr.rays
+    batch = s.defaults["batch"]
+    with clock(f"thumbnails + eq. 1 + cutoff + selection ({len(C)} -> {a.n})"):
+        res = dg.disperse(s.space, s.map, n=a.n, method="selection", candidates=C, batch=batch,
+                          metric="manhattan", reject=s.reject)
+    rays_thumb = tr.rays - r0
+    chosen = res.inputs
+    n = len(chosen)
+    with clock("hierarchy arrangement (METIS)"):
+        dg.arrange(res.outputs, kind="hierarchy", metric="manhattan", branching=8, height=3)
+    out = a.out or Path(tempfile.mkdtemp(prefix="dg-lighting-bench-"))
+    media = out / "media"
+    media.mkdir(parents=True, exist_ok=True)
+    r1 = tr.rays
+    with clock(f"media of {n} gallery lights: 512x400 render + linear f16.gz + 3 PNGs"):
+        s.render(chosen, media, [f"e{k:04d}" for k in range(n)])
+    rays_full = tr.rays - r1
+
+    # Baseline on a sample of the same lights, from scratch.
+    rng = np.random.default_rng(0)
+    smp_t = np.sort(rng.choice(len(C), a.sample, replace=False))
+    smp_f = np.sort(rng.choice(n, min(a.sample, n), replace=False))
+    G_t = s.gbuffer(64, 50)
+    G_f = s.gbuffer(512, 400)
+    Lt, Lf = light_arrays(C[smp_t], s.types), light_arrays(chosen[smp_f], s.types, full=True)
+    t = time.perf_counter(); c = time.process_time()
+    render_lights(tr, G_t, Lt, s.r0)
+    shared_t = (time.perf_counter() - t, time.process_time() - c)
+    t = time.perf_counter(); c = time.process_time()
+    render_from_scratch(tr, s.scene, s.camera, 64, 50, Lt, s.r0)
+    scratch_t = (time.perf_counter() - t, time.process_time() - c)
+    t = time.perf_counter(); c = time.process_time(); rr = tr.rays
+    render_lights(tr, G_f, Lf, s.r0)
+    shared_f = (time.perf_counter() - t, time.process_time() - c)
+    rays_f_sample = tr.rays - rr
+    t = time.perf_counter(); c = time.process_time()
+    render_from_scratch(tr, s.scene, s.camera, 512, 400, Lf, s.r0)
+    scratch_f = (time.perf_counter() - t, time.process_time() - c)
+
+    total_w = sum(r[1] for r in clock.rows[1:])
+    total_c = sum(r[2] for r in clock.rows[1:])
+    print(f"\n{'phase':62s} {'wall s':>8s} {'cpu s':>8s}")
+    for name, w, cpu in clock.rows:
+        print(f"{name:62s} {w:8.2f} {cpu:8.2f}")
+    print(f"{'whole gallery (after setup)':62s} {total_w:8.2f} {total_c:8.2f}   goal <= 120 s wall")
+    print(f"\n{res.n_evaluations} candidates evaluated, {res.n_rejected} dropped by the dim-light cutoff, "
+          f"{res.n_invalid} invalid")
+    tw, fw = clock.rows[2][1], clock.rows[4][1]
+    print(f"rays: thumbnails {rays_thumb / 1e6:.1f} M ({rays_thumb / tw / 1e6:.2f} M rays/s wall, incl. shading "
+          f"and selection), full size {rays_full / 1e6:.1f} M ({rays_full / fw / 1e6:.2f} M rays/s wall, incl. "
+          f"shading and writing the media)")
+    sw, sc_ = shared_f
+    print(f"full-size rendering alone, on the sample: {Lf.m * 512 * 400 / 1e3:.0f} k pixels, "
+          f"{rays_f_sample / 1e6:.1f} M shadow rays in {sw:.2f} s wall ({rays_f_sample / sw / 1e6:.2f} M rays/s "
+          f"incl. shading)")
+    for label, sh, sc in (("thumbnail (64x50 rays)", shared_t, scratch_t), ("full size (512x400)", shared_f, scratch_f)):
+        print(f"per light, {label}: from scratch {sc[0] / a.sample * 1e3:.1f} ms wall / {sc[1] / a.sample * 1e3:.1f} "
+              f"ms cpu; shared {sh[0] / a.sample * 1e3:.1f} / {sh[1] / a.sample * 1e3:.1f} -> ratio "
+              f"{sc[0] / sh[0]:.1f}x wall, {sc[1] / max(sh[1], 1e-9):.1f}x cpu")
+    nt, nf = len(C), n
+    for k, label in ((0, "wall"), (1, "cpu")):
+        base = scratch_t[k] / a.sample * nt + scratch_f[k] / len(smp_f) * nf
+        ours = shared_t[k] / a.sample * nt + shared_f[k] / len(smp_f) * nf
+        print(f"rendering the whole workload ({nt} thumbnails + {nf} full size), extrapolated from the samples: "
+              f"re-tracing primary rays per light {base:.1f} s {label}, shared {ours:.1f} s -> ratio "
+              f"{base / ours:.1f}x (goal >= 10x)")
+    print(f"load average at the end: {os.getloadavg()[0]:.1f}; media in {out}")
+
+
+if __name__ == "__main__":
+    sys.exit(main())
