@@ -20,7 +20,7 @@ import numpy as np
 from numba import njit
 
 from ._render import _cast_ray, _composite_ray
-from ._transfer import ct_table_into, protein_table_into
+from ._transfer import ct_rows_into, protein_rows_into
 
 __all__ = ["protein_map_fast", "protein_map_plain", "ct_map_fast", "ct_map_plain"]
 
@@ -45,14 +45,15 @@ def _px32(px):
 
 
 @njit(cache=True)
-def protein_map_fast(X, idx, n_bins, w, step_ratio, colours, starts, bins, dif, spec, t_min, bg):
+def protein_map_fast(X, pv, pj, pf, w, step_ratio, colours, starts, bins, dif, spec, t_min, bg):
     B = X.shape[0]
     P = starts.shape[0] - 1
     out = np.empty((B, 3 * P))
-    tab = np.empty((idx.shape[0], 4), np.float32)
+    tab = np.empty((pv.shape[0], 4), np.float32)
+    work = np.empty(537 + pv.shape[0])  # = _transfer.protein_work(len(pv))
     px = np.empty(3)
     for i in range(B):
-        protein_table_into(X[i], idx, n_bins, w, step_ratio, colours, tab)
+        protein_rows_into(X[i], pv, pj, pf, w, step_ratio, colours, work, tab)
         for p in range(P):
             _composite_ray(tab, bins, dif, spec, starts[p], starts[p + 1], t_min, bg, px)
             _px32(px)
@@ -61,14 +62,15 @@ def protein_map_fast(X, idx, n_bins, w, step_ratio, colours, starts, bins, dif, 
 
 
 @njit(cache=True)
-def ct_map_fast(X, idx, xs, thresholds, lo, hi, n_bins, step_ratio, colours, starts, bins, dif, spec, t_min, bg):
+def ct_map_fast(X, pv, pj, pt, thresholds, step_ratio, colours, starts, bins, dif, spec, t_min, bg):
     B = X.shape[0]
     P = starts.shape[0] - 1
     out = np.empty((B, 3 * P))
-    tab = np.empty((idx.shape[0], 4), np.float32)
+    tab = np.empty((pv.shape[0], 4), np.float32)
+    work = np.empty(X.shape[1] + 1 + pv.shape[0])
     px = np.empty(3)
     for i in range(B):
-        ct_table_into(X[i], idx, xs, thresholds, lo, hi, n_bins, step_ratio, colours, tab)
+        ct_rows_into(X[i], pv, pj, pt, thresholds, step_ratio, colours, work, tab)
         for p in range(P):
             _composite_ray(tab, bins, dif, spec, starts[p], starts[p + 1], t_min, bg, px)
             _px32(px)
@@ -77,15 +79,16 @@ def ct_map_fast(X, idx, xs, thresholds, lo, hi, n_bins, step_ratio, colours, sta
 
 
 @njit(cache=True)
-def protein_map_plain(X, idx, n_bins, w, step_ratio, colours, vol, sp, ext, step, lo, inv_w, bmax, shade, O, D,
+def protein_map_plain(X, pv, pj, pf, w, step_ratio, colours, vol, sp, ext, step, lo, inv_w, bmax, shade, O, D,
                       t_min, bg):
     B = X.shape[0]
     P = O.shape[0]
     out = np.empty((B, 3 * P))
-    tab = np.empty((n_bins, 4), np.float32)
+    tab = np.empty((pv.shape[0], 4), np.float32)
+    work = np.empty(537 + pv.shape[0])
     px = np.empty(3)
     for i in range(B):
-        protein_table_into(X[i], idx, n_bins, w, step_ratio, colours, tab)
+        protein_rows_into(X[i], pv, pj, pf, w, step_ratio, colours, work, tab)
         for p in range(P):
             _cast_ray(tab, vol, sp, ext, step, lo, inv_w, bmax, shade, O[p], D[p], t_min, bg, px)
             _px32(px)
@@ -94,15 +97,16 @@ def protein_map_plain(X, idx, n_bins, w, step_ratio, colours, vol, sp, ext, step
 
 
 @njit(cache=True)
-def ct_map_plain(X, idx, xs, thresholds, lo_tf, hi_tf, n_bins, step_ratio, colours, vol, sp, ext, step, lo,
-                 inv_w, bmax, shade, O, D, t_min, bg):
+def ct_map_plain(X, pv, pj, pt, thresholds, step_ratio, colours, vol, sp, ext, step, lo, inv_w, bmax, shade, O, D,
+                 t_min, bg):
     B = X.shape[0]
     P = O.shape[0]
     out = np.empty((B, 3 * P))
-    tab = np.empty((n_bins, 4), np.float32)
+    tab = np.empty((pv.shape[0], 4), np.float32)
+    work = np.empty(X.shape[1] + 1 + pv.shape[0])
     px = np.empty(3)
     for i in range(B):
-        ct_table_into(X[i], idx, xs, thresholds, lo_tf, hi_tf, n_bins, step_ratio, colours, tab)
+        ct_rows_into(X[i], pv, pj, pt, thresholds, step_ratio, colours, work, tab)
         for p in range(P):
             _cast_ray(tab, vol, sp, ext, step, lo, inv_w, bmax, shade, O[p], D[p], t_min, bg, px)
             _px32(px)

@@ -156,6 +156,9 @@ class VolumeSystem(System):
         self._cache = {"volume": vol, "params": params, "camera": cam, "pixels": pixels, "rays": (Oo, Do),
                        "samples": (starts, compact, dif, spec), "used_bins": used,
                        "all_bins": np.arange(params.n_bins), "image_samples": None}
+        # where those rows (and all rows, for the plain path) fall on the transfer function
+        self._cache["used_pos"] = self._positions(used, params)
+        self._cache["all_pos"] = self._positions(self._cache["all_bins"], params)
         return self._cache
 
     @property
@@ -187,8 +190,12 @@ class VolumeSystem(System):
         return X
 
     # -- the mapping -------------------------------------------------------------------
+    def _positions(self, idx, params) -> tuple:
+        """Per-row constants of the table rows ``idx`` (``_transfer.*_positions``)."""
+        raise NotImplementedError
+
     def _tf_args(self) -> tuple:
-        """The transfer-function arguments of this system's ``_mapping`` kernels."""
+        """The transfer-function arguments of this system's ``_mapping`` kernels (after the positions)."""
         raise NotImplementedError
 
     def map(self, X) -> np.ndarray:
@@ -196,7 +203,7 @@ class VolumeSystem(System):
         X = self._check(X)
         c = self._prepare()
         p = c["params"]
-        return self._fast(X, c["used_bins"], *self._tf_args(), *c["samples"], p.t_min, p.background)
+        return self._fast(X, *c["used_pos"], *self._tf_args(), *c["samples"], p.t_min, p.background)
 
     def map_plain(self, X) -> np.ndarray:
         """The same mapping by casting the 8 rays afresh for every input (the baseline)."""
@@ -204,7 +211,7 @@ class VolumeSystem(System):
         c = self._prepare()
         p = c["params"]
         O, D = c["rays"]
-        return self._plain(X, c["all_bins"], *self._tf_args(), *p.args(), O, D, p.t_min, p.background)
+        return self._plain(X, *c["all_pos"], *self._tf_args(), *p.args(), O, D, p.t_min, p.background)
 
     def images(self, X, *, plain: bool = False) -> np.ndarray:
         """Full-size images ``(b, height, width, 3)`` float32 display RGB (not clipped)."""
@@ -368,12 +375,15 @@ class ProteinSystem(VolumeSystem):
     _fast = staticmethod(M.protein_map_fast)
     _plain = staticmethod(M.protein_map_plain)
 
+    def _positions(self, idx, params):
+        return TF.protein_positions(idx, params.n_bins)
+
     def _tf_args(self):
         p = self._prepare()["params"]
-        return p.n_bins, self._options["lowpass"], p.step_ratio, TF.PROTEIN_COLOURS
+        return self._options["lowpass"], p.step_ratio, TF.PROTEIN_COLOURS
 
     def tables(self, X):
-        return TF.protein_tables(np.ascontiguousarray(X, np.float64), *self._tf_args())
+        return TF.protein_tables_at(self._check(X), *self._prepare()["all_pos"], *self._tf_args())
 
     def to_file_units(self, v):
         lo, hi = self._window(self.volume)
@@ -433,16 +443,18 @@ class CTSystem(VolumeSystem):
     _fast = staticmethod(M.ct_map_fast)
     _plain = staticmethod(M.ct_map_plain)
 
+    def _positions(self, idx, params):
+        return TF.ct_positions(np.asarray(idx, np.int64), TF.ct_control_x(self._options["thresholds"]), params.lo,
+                               params.hi, params.n_bins)
+
     def _tf_args(self):
         c = self._prepare()
         if "ct_args" not in c:
-            p = c["params"]
-            c["ct_args"] = (self.control_x, np.asarray(self._options["thresholds"], float), p.lo, p.hi, p.n_bins,
-                            p.step_ratio, TF.CT_COLOURS)
+            c["ct_args"] = (np.asarray(self._options["thresholds"], float), c["params"].step_ratio, TF.CT_COLOURS)
         return c["ct_args"]
 
     def tables(self, X):
-        return TF.ct_tables(np.ascontiguousarray(X, np.float64), *self._tf_args())
+        return TF.ct_tables_at(self._check(X), *self._prepare()["all_pos"], *self._tf_args())
 
     def to_file_units(self, v):
         return np.asarray(v, float) - self._offset(self.volume)

@@ -34,8 +34,9 @@ import numpy as np
 from numba import njit
 
 __all__ = ["PROTEIN_COLOURS", "PROTEIN_COLOUR_NAMES", "CT_COLOURS", "CT_CLASSES", "lowpass",
-           "protein_opacity", "protein_bands", "protein_tables", "ct_control_x", "ct_opacity", "ct_tables",
-           "bin_values"]
+           "protein_opacity", "protein_bands", "protein_positions", "protein_work", "protein_rows_into",
+           "protein_tables_at", "protein_tables", "ct_control_x", "ct_opacity", "ct_positions", "ct_rows_into",
+           "ct_tables_at", "ct_tables", "bin_values"]
 
 PROTEIN_COLOUR_NAMES = ("red", "yellow", "green", "cyan", "blue", "magenta")
 PROTEIN_COLOURS = np.array([[1, 0, 0], [1, 1, 0], [0, 1, 0], [0, 1, 1], [0, 0, 1], [1, 0, 1]], np.float64)
@@ -54,7 +55,11 @@ def bin_values(lo: float, hi: float, n_bins: int) -> np.ndarray:
 
 @njit(cache=True)
 def _moving_average_into(a, w, out):
-    """Centred moving average of width ``2w+1`` with edges replicated, O(n) by running sum."""
+    """Centred moving average of width ``2w+1`` with edges replicated, O(n) by running sum.
+
+    (Direct vectorised sums over a padded copy, and four interleaved running sums, were
+    both measured slower here for w = 6.)
+    """
     n = a.shape[0]
     s = 0.0
     for k in range(-w, w + 1):
@@ -66,39 +71,36 @@ def _moving_average_into(a, w, out):
 
 
 @njit(cache=True)
-def _moving_average(a, w):
-    out = np.empty(a.shape[0])
-    _moving_average_into(a, w, out)
-    return out
-
-
-@njit(cache=True)
 def lowpass(a, w):
     """Triangle low-pass filter of half-width ``w`` (two moving averages); ``w = 0`` is identity."""
     if w <= 0:
         return a.copy()
-    return _moving_average(_moving_average(a, w), w)
+    tmp = np.empty(a.shape[0])
+    out = np.empty(a.shape[0])
+    _moving_average_into(a, w, tmp)
+    _moving_average_into(tmp, w, out)
+    return out
 
 
 @njit(cache=True)
-def _sorted_copy(v):
-    out = v.copy()
-    for i in range(1, out.shape[0]):  # insertion sort: 5 or 8 values
-        t = out[i]
+def _sort_into(v, out):
+    for i in range(v.shape[0]):  # insertion sort: 5 or 8 values
+        t = v[i]
         j = i - 1
         while j >= 0 and out[j] > t:
             out[j + 1] = out[j]
             j -= 1
         out[j + 1] = t
-    return out
 
 
 @njit(cache=True)
 def _protein_curve_into(row, w, xs, ys, curve, tmp):
     """Filtered opacity at the 256 integer data values of one 23-vector ``row``, into ``curve``.
 
-    ``xs``, ``ys`` (10,) and ``tmp`` (256,) are scratch. The polyline's heights are in
-    [0, 1] and the filter is a convex combination, so the result stays in [0, 1].
+    ``xs``, ``ys`` (10,) and ``tmp`` (256,) are scratch. The polyline
+    is filled segment by segment (a vectorisable loop each); value ``v`` lies on the first
+    segment whose right end is ``>= v``. Its heights are in [0, 1] and the filter is a
+    convex combination, so the result stays in [0, 1].
     """
     xs[0], ys[0] = 0.0, row[16]
     for i in range(8):  # stable insertion sort of the 8 control points by x into xs[1..8]
@@ -109,12 +111,19 @@ def _protein_curve_into(row, w, xs, ys, curve, tmp):
             j -= 1
         xs[j + 1], ys[j + 1] = x, y
     xs[9], ys[9] = 255.0, row[17]
-    j = 0
-    for v in range(256):  # walk the segments as v increases
-        while j < 8 and v > xs[j + 1]:
-            j += 1
-        dx = xs[j + 1] - xs[j]
-        curve[v] = ys[j + 1] if dx <= 0.0 else ys[j] + (v - xs[j]) / dx * (ys[j + 1] - ys[j])
+    v0 = 0
+    for j in range(9):
+        x0, x1, y0, y1 = xs[j], xs[j + 1], ys[j], ys[j + 1]
+        v1 = 256 if j == 8 else min(int(x1) + 1, 256)  # integers v <= x1 (x1 >= 0)
+        dx = x1 - x0
+        dy = y1 - y0
+        if dx <= 0.0:
+            for v in range(v0, v1):
+                curve[v] = y1
+        else:
+            for v in range(v0, v1):
+                curve[v] = y0 + (v - x0) / dx * dy
+        v0 = max(v0, v1)
     if w > 0:
         _moving_average_into(curve, w, tmp)
         _moving_average_into(tmp, w, curve)
@@ -131,58 +140,109 @@ def _protein_curve(row, w):
 
 
 @njit(cache=True)
-def _alpha(y, r):
-    """Opacity of one ray step of ``r`` unit lengths: ``1 − (1 − y)^r`` (fast for r = ½, 1)."""
+def _alpha_into(a, r):
+    """Opacity of one ray step of ``r`` unit lengths, in place: ``a ← 1 − (1 − a)^r``.
+
+    One branch for the whole array (r = ½, the default step, is a square root; r = 1 the
+    identity), so each case is a vectorised loop with no ``pow`` per entry.
+    """
+    n = a.shape[0]
     if r == 0.5:
-        return 1.0 - math.sqrt(1.0 - y)
-    if r == 1.0:
-        return y
-    return 1.0 - (1.0 - y) ** r
+        for q in range(n):
+            a[q] = 1.0 - math.sqrt(1.0 - a[q])
+    elif r != 1.0:
+        for q in range(n):
+            a[q] = 1.0 - (1.0 - a[q]) ** r
 
 
 @njit(cache=True)
-def _band(bps, v):
-    k = 0
-    for i in range(bps.shape[0]):
-        if v >= bps[i]:
-            k += 1
-    return k
+def _first_at_least(v, q0, x):
+    """First index ``q >= q0`` of the sorted ``v`` with ``v[q] >= x`` (``len(v)`` if none)."""
+    lo, hi = q0, v.shape[0]
+    while lo < hi:
+        m = (lo + hi) >> 1
+        if v[m] < x:
+            lo = m + 1
+        else:
+            hi = m
+    return lo
 
 
 @njit(cache=True)
-def protein_table_into(row, idx, n_bins, w, step_ratio, colours, out):
-    """Fill ``out`` ``(len(idx), 4)`` with the table rows ``idx`` (sorted bin numbers; all of
-    them for a full table) of one protein input vector ``row`` (23,)."""
-    xs = np.empty(10)
-    ys = np.empty(10)
-    curve = np.empty(256)
-    tmp = np.empty(256)
+def _colour_rows(a, v, bounds, colours, out):
+    """``out[q] = (a c_k, a)`` where ``k`` = number of ``bounds`` (sorted) ``<= v[q]`` (``v`` sorted)."""
+    n = a.shape[0]
+    q = 0
+    nb = bounds.shape[0]
+    for k in range(nb + 1):
+        e = n if k == nb else _first_at_least(v, q, bounds[k])
+        c0, c1, c2 = colours[k, 0], colours[k, 1], colours[k, 2]
+        for i in range(q, e):
+            ai = a[i]
+            out[i, 0] = ai * c0
+            out[i, 1] = ai * c1
+            out[i, 2] = ai * c2
+            out[i, 3] = ai
+        q = max(q, e)
+
+
+def protein_positions(idx, n_bins: int):
+    """Where the table rows ``idx`` (sorted bin numbers) fall on the 256-point curve.
+
+    Returns ``(v, j, f)``: the data value ``v = idx · 255 / (n_bins − 1)``, the curve
+    index ``j = min(⌊v⌋, 254)`` and the fraction ``f = v − j``. They depend only on the
+    bins, so a system computes them once per data set (for the bins its rays use).
+    """
+    v = np.asarray(idx, np.int64) * (255.0 / (n_bins - 1))
+    j = np.minimum(v.astype(np.int64), 254)
+    return v, j, v - j
+
+
+def protein_work(n_rows: int) -> np.ndarray:
+    """Scratch buffer for :func:`protein_rows_into` (allocated once per batch)."""
+    return np.empty(537 + n_rows)  # xs, ys, bps, curve, tmp, then a (n_rows)
+
+
+@njit(cache=True)
+def protein_rows_into(row, pv, pj, pf, w, step_ratio, colours, work, out):
+    """Fill ``out`` ``(len(pv), 4)`` with the table rows at positions ``(pv, pj, pf)``
+    (:func:`protein_positions`) of one protein input vector ``row`` (23,).
+
+    The filtered curve is built at the 256 integer values, linearly interpolated at each
+    row, corrected for the step length and coloured by subrange; ``work`` is
+    :func:`protein_work` scratch.
+    """
+    n = pv.shape[0]
+    xs = work[0:10]
+    ys = work[10:20]
+    bps = work[20:25]
+    curve = work[25:281]
+    tmp = work[281:537]
+    a = work[537:537 + n]
     _protein_curve_into(row, w, xs, ys, curve, tmp)
-    bps = _sorted_copy(row[18:23])
-    scale = 255.0 / (n_bins - 1)
-    k = 0
-    for q in range(idx.shape[0]):
-        v = idx[q] * scale
-        j = min(int(v), 254)
-        f = v - j
-        y = min(max(curve[j] + f * (curve[j + 1] - curve[j]), 0.0), 1.0)
-        a = _alpha(y, step_ratio)
-        while k < 5 and v >= bps[k]:
-            k += 1
-        out[q, 0] = a * colours[k, 0]
-        out[q, 1] = a * colours[k, 1]
-        out[q, 2] = a * colours[k, 2]
-        out[q, 3] = a
+    for q in range(n):
+        j = pj[q]
+        c0 = curve[j]
+        a[q] = min(max(c0 + pf[q] * (curve[j + 1] - c0), 0.0), 1.0)
+    _alpha_into(a, step_ratio)
+    _sort_into(row[18:23], bps)
+    _colour_rows(a, pv, bps, colours, out)
 
 
 @njit(cache=True)
+def protein_tables_at(X, pv, pj, pf, w, step_ratio, colours):
+    """Table rows ``(b, len(pv), 4)`` float32 at positions ``(pv, pj, pf)`` for a batch ``(b, 23)``."""
+    out = np.empty((X.shape[0], pv.shape[0], 4), np.float32)
+    work = np.empty(537 + pv.shape[0])  # = protein_work(len(pv))
+    for i in range(X.shape[0]):
+        protein_rows_into(X[i], pv, pj, pf, w, step_ratio, colours, work, out[i])
+    return out
+
+
 def protein_tables(X, n_bins, w, step_ratio, colours):
     """Look-up tables ``(b, n_bins, 4)`` float32 for a batch ``(b, 23)`` of protein inputs (layout above)."""
-    out = np.empty((X.shape[0], n_bins, 4), np.float32)
-    idx = np.arange(n_bins)
-    for i in range(X.shape[0]):
-        protein_table_into(X[i], idx, n_bins, w, step_ratio, colours, out[i])
-    return out
+    return protein_tables_at(np.ascontiguousarray(X, np.float64), *protein_positions(np.arange(n_bins), n_bins),
+                             int(w), float(step_ratio), colours)
 
 
 def protein_opacity(x, width: int = 6, at=None) -> np.ndarray:
@@ -211,41 +271,69 @@ def ct_control_x(thresholds=(-200.0, -30.0, 150.0), lo: float = -1000.0, hi: flo
 
 
 @njit(cache=True)
-def ct_table_into(ys, idx, xs, thresholds, lo, hi, n_bins, step_ratio, colours, out):
-    """Fill ``out`` ``(len(idx), 4)`` with the table rows ``idx`` (sorted bin numbers) of one
-    CT input vector ``ys`` (12,)."""
+def ct_positions(idx, xs, lo, hi, n_bins):
+    """Where the table rows ``idx`` (sorted bin numbers) fall on the CT polyline ``xs`` (12,).
+
+    Returns ``(v, j, t)``: the HU value ``v = lo + idx (hi − lo)/(n_bins − 1)``, its segment
+    ``j`` and the fraction ``t = (v − x_j)/(x_{j+1} − x_j)``, so the opacity is
+    ``y_j + t (y_{j+1} − y_j)``; values left of ``x_0`` get ``(0, 0)`` and values right of
+    the last point ``(11, 0)`` (the heights are padded with a copy of the last). They do
+    not depend on the heights, so a system computes them once per data set.
+    """
+    m = idx.shape[0]
+    v = np.empty(m)
+    jj = np.empty(m, np.int64)
+    t = np.empty(m)
     scale = (hi - lo) / (n_bins - 1)
     n = xs.shape[0]
     j = 0  # segment of the polyline, walked as v increases
-    k = 0  # tissue class
-    for q in range(idx.shape[0]):
-        v = lo + idx[q] * scale
-        while j < n - 1 and v > xs[j + 1]:
+    for q in range(m):
+        v[q] = lo + idx[q] * scale
+        while j < n - 1 and v[q] > xs[j + 1]:
             j += 1
-        if v <= xs[0]:
-            y = ys[0]
-        elif v >= xs[n - 1]:
-            y = ys[n - 1]
+        if v[q] <= xs[0]:
+            jj[q], t[q] = 0, 0.0
+        elif v[q] >= xs[n - 1]:
+            jj[q], t[q] = n - 1, 0.0
         else:
-            y = ys[j] + (v - xs[j]) / (xs[j + 1] - xs[j]) * (ys[j + 1] - ys[j])
-        y = min(max(y, 0.0), 1.0)
-        a = _alpha(y, step_ratio)
-        while k < thresholds.shape[0] and v >= thresholds[k]:
-            k += 1
-        out[q, 0] = a * colours[k, 0]
-        out[q, 1] = a * colours[k, 1]
-        out[q, 2] = a * colours[k, 2]
-        out[q, 3] = a
+            jj[q], t[q] = j, (v[q] - xs[j]) / (xs[j + 1] - xs[j])
+    return v, jj, t
 
 
 @njit(cache=True)
+def ct_rows_into(ys, pv, pj, pt, thresholds, step_ratio, colours, work, out):
+    """Fill ``out`` ``(len(pv), 4)`` with the table rows at positions ``(pv, pj, pt)``
+    (:func:`ct_positions`) of one CT input vector ``ys`` (12,); ``work`` is
+    ``len(pv) + 13`` scratch."""
+    n = pv.shape[0]
+    m = ys.shape[0]
+    y = work[0:m + 1]
+    a = work[m + 1:m + 1 + n]
+    for i in range(m):
+        y[i] = ys[i]
+    y[m] = ys[m - 1]
+    for q in range(n):
+        j = pj[q]
+        a[q] = min(max(y[j] + pt[q] * (y[j + 1] - y[j]), 0.0), 1.0)
+    _alpha_into(a, step_ratio)
+    _colour_rows(a, pv, thresholds, colours, out)
+
+
+@njit(cache=True)
+def ct_tables_at(Y, pv, pj, pt, thresholds, step_ratio, colours):
+    """Table rows ``(b, len(pv), 4)`` float32 at positions ``(pv, pj, pt)`` for a batch ``(b, 12)``."""
+    out = np.empty((Y.shape[0], pv.shape[0], 4), np.float32)
+    work = np.empty(Y.shape[1] + 1 + pv.shape[0])
+    for i in range(Y.shape[0]):
+        ct_rows_into(Y[i], pv, pj, pt, thresholds, step_ratio, colours, work, out[i])
+    return out
+
+
 def ct_tables(Y, xs, thresholds, lo, hi, n_bins, step_ratio, colours):
     """Look-up tables ``(b, n_bins, 4)`` float32 for a batch ``(b, 12)`` of CT opacity heights."""
-    out = np.empty((Y.shape[0], n_bins, 4), np.float32)
-    idx = np.arange(n_bins)
-    for i in range(Y.shape[0]):
-        ct_table_into(Y[i], idx, xs, thresholds, lo, hi, n_bins, step_ratio, colours, out[i])
-    return out
+    pos = ct_positions(np.arange(n_bins), np.asarray(xs, np.float64), float(lo), float(hi), int(n_bins))
+    return ct_tables_at(np.ascontiguousarray(Y, np.float64), *pos, np.asarray(thresholds, np.float64),
+                        float(step_ratio), colours)
 
 
 def ct_opacity(y, xs, at) -> np.ndarray:
