@@ -148,6 +148,38 @@ def test_system_fast_map_equals_plain_map(tmp_path):
     np.testing.assert_allclose(s.map(X[:3]).reshape(3, 8, 3), yuv(img[:, px[:, 1], px[:, 0]]), atol=1e-12)
 
 
+@pytest.mark.parametrize("step", [None, 1.0, 0.7])  # step ratios 0.5 (sqrt), 1 (identity), 0.7 (pow)
+def test_fast_map_equals_plain_map_both_systems(tmp_path, step):
+    """The lazy-row fast mappings equal the whole-table plain ones bit for bit, ties included."""
+    import designgallery as dg
+    vol = _smooth_volume((16, 14, 12), seed=7)
+    vol.astype("<u1").tofile(tmp_path / "v.raw")
+    (tmp_path / "v.json").write_text(json.dumps({"data_file": "v.raw", "sizes": [12, 14, 16], "type": "uint8",
+                                                 "spacing": [1, 1, 2]}))
+    opts = dict(width=40, height=40, step=step, opacity_unit=None if step is None else 1.0)
+    s = dg.system("protein", data=str(tmp_path / "v.json"), **opts)
+    X = s.space.sample(40, rng=8)
+    X[:10, 2] = X[:10, 0]  # tied control points (the rank sort must stay stable)
+    X[:10, 19] = X[:10, 18]  # tied colour breakpoints
+    X[10:20, 0:16:2] = np.round(X[10:20, 0:16:2])  # control points on the integer grid
+    X[20:25, 1:16:2] = 0.0  # transparent: rays run to the end
+    used_v = s._prepare()["used_pos"][0]  # breakpoints exactly at the data values of used rows
+    X[25:30, 18:23] = np.random.default_rng(1).choice(used_v, (5, 5))
+    fast, plain = s.map(X), s.map_plain(X)
+    assert np.array_equal(fast, plain) and np.isfinite(fast).all() and fast[:, 0::3].std() > 1e-3
+    ct = dg.system("ct", data=str(tmp_path / "v.json"), hu_offset=-1024.0, **opts)
+    Y = ct.space.sample(40, rng=9)
+    Y[:5] = 0.0
+    Y[5:10] = 1.0
+    hu = ct._prepare()["used_pos"][0]
+    hu = hu[hu > -990]
+    ct2 = dg.system("ct", data=str(tmp_path / "v.json"), hu_offset=-1024.0,  # thresholds at rows' values
+                    thresholds=hu[[0, len(hu) // 3, 2 * len(hu) // 3]].tolist(), **opts)
+    assert np.array_equal(ct2.map(Y), ct2.map_plain(Y))
+    fast, plain = ct.map(Y), ct.map_plain(Y)
+    assert np.array_equal(fast, plain) and fast[:, 0::3].std() > 1e-3
+
+
 def test_camera_geometry():
     cam = R.orbit_camera((10, 20, 30), azimuth=0, elevation=0, distance=4, width=11, height=11)
     O, D = R.pixel_rays(cam, [[5, 5]])
