@@ -1,16 +1,20 @@
 """Volume-rendering DG benchmark (paper §3.4): the precomputed-sample fast path vs plain ray casting.
 
-Prints, in one run on one data set:
+Prints, in one run on one data set, each ratio measured side by side and labelled:
 
-1. the time for ``--trials`` (default 500,000) fig. 4 evolution trials with the 8-pixel
-   output vectors, and its ratio to the same run with the 8 rays cast afresh each trial.
-   The baseline mapping is measured on ``--baseline-evals`` evaluations in the same batches
-   and extrapolated to the trial count; the dispersion's own bookkeeping (measured in the
-   fast run) is added to both sides. Paper: t = 500,000 in < 40 min on a MIPS R10000.
-2. the time for 256 full-size (300 × 300) images, by look-ups on per-pixel sample tables
+1. the MAPPING RATIO: one 8-pixel evaluation with the precomputed samples vs casting the
+   8 rays afresh, per evaluation, on the same ``--baseline-evals`` inputs in the same
+   batches (wall and CPU time), with how much of each is transfer-function work;
+2. the WHOLE-EVOLUTION times for ``--trials`` (default 500,000) fig. 4 evolution trials
+   (paper: t = 500,000 in < 40 min on a MIPS R10000): the fast run is measured, the plain
+   one is the same dispersion bookkeeping (measured in the fast run, identical for both)
+   plus the trials at the plain per-evaluation cost of part 1;
+3. the time for 256 full-size (300 × 300) images, by look-ups on per-pixel sample tables
    precomputed once (the precomputation reported and included), and its ratio to a plain
    per-image ray cast measured on ``--baseline-images`` images and extrapolated.
    Paper: about 4 h.
+
+The load average (1, 5, 15 min) is printed with each part: the machine may be shared.
 
 Usage (from the repository root)::
 
@@ -36,6 +40,10 @@ def _default_data() -> str:
     return str(p)
 
 
+def _load() -> str:
+    return "{:.1f} / {:.1f} / {:.1f}".format(*os.getloadavg())
+
+
 def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--data", default=None, help="volume file (default: shared/data ironProt.vtk)")
@@ -54,7 +62,7 @@ def main(argv=None):
     import designgallery as dg
     data = a.data or _default_data()
     print(f"machine: {platform.processor() or platform.machine()}, {os.cpu_count()} cores, "
-          f"numba threads {numba.get_num_threads()}, load average {os.getloadavg()[0]:.1f} at start")
+          f"numba threads {numba.get_num_threads()}, load average (1, 5, 15 min) {_load()} at start")
     print(f"data: {data}  system: {a.system}  image {a.size}x{a.size}")
 
     t = time.perf_counter()
@@ -67,7 +75,41 @@ def main(argv=None):
     s.map(s.space.sample(2, rng=0))  # compile / load the numba cache
     s.map_plain(s.space.sample(2, rng=0))
 
-    # -- 1. evolution ------------------------------------------------------------------
+    # -- 1. mapping alone, on the same inputs ------------------------------------------
+    X = s.space.sample(a.baseline_evals, rng=a.seed + 1)
+    p = c["params"]
+    O, D = c["rays"]
+
+    def per_eval(f, reps):
+        """Best of ``reps`` passes over X in batches: (wall s, CPU s) per evaluation."""
+        best = (np.inf, np.inf)
+        for _ in range(reps):
+            t, c0 = time.perf_counter(), time.process_time()
+            for i in range(0, len(X), a.batch):
+                f(X[i:i + a.batch])
+            w, cpu = (time.perf_counter() - t) / len(X), (time.process_time() - c0) / len(X)
+            best = (min(best[0], w), min(best[1], cpu))
+        return best
+
+    fast_w, fast_c = per_eval(s.map, 3)
+    plain_w, plain_c = per_eval(s.map_plain, 3)
+    # the same kernels on no rays: what is left is the transfer-function work alone
+    no_rays = (np.zeros(9, np.int64),) + tuple(c["samples"][1:])
+    tf_fast_w, tf_fast_c = per_eval(lambda x: s._fast(x, *c["used_pos"], *s._tf_args(), *no_rays, p.t_min,
+                                                      p.background), 3)
+    tf_plain_w, tf_plain_c = per_eval(lambda x: s._plain(x, *c["all_pos"], *s._tf_args(), *p.args(), O[:0], D[:0],
+                                                         p.t_min, p.background), 3)
+    print(f"\n1. the mapping alone (one 8-pixel evaluation, {a.baseline_evals:,} inputs in batches of {a.batch}, "
+          f"load {_load()})")
+    print(f"   fast (precomputed samples):  {fast_w * 1e6:6.2f} us wall  {fast_c * 1e6:6.2f} us CPU")
+    print(f"   plain (cast the 8 rays):     {plain_w * 1e6:6.2f} us wall  {plain_c * 1e6:6.2f} us CPU")
+    print(f"   MAPPING RATIO: {plain_w / fast_w:.1f}x wall, {plain_c / fast_c:.1f}x CPU   (goal >= 20x)")
+    print(f"   of which transfer-function work with no rays: fast {tf_fast_c * 1e6:.2f} us CPU (the opacity curve; "
+          f"its rows are built lazily while compositing), plain {tf_plain_c * 1e6:.2f} us CPU (curve and all "
+          f"{p.n_bins} rows);\n   the ray work alone (each minus its own transfer-function work): "
+          f"{(plain_c - tf_plain_c) / max(fast_c - tf_fast_c, 1e-12):.0f}x")
+
+    # -- 2. evolution ------------------------------------------------------------------
     spent = [0.0, 0, 0.0]
 
     def timed_map(X):
@@ -81,39 +123,21 @@ def main(argv=None):
     t, c0 = time.perf_counter(), time.process_time()
     res = dg.disperse(s.space, timed_map, n=256, method="evolution", trials=a.trials, batch=a.batch, seed=a.seed)
     t_evo, c_evo = time.perf_counter() - t, time.process_time() - c0
-    fast_per_eval = spent[0] / spent[1]
-    fast_cpu = spent[2] / spent[1]
     bookkeeping = t_evo - spent[0]
-    X = s.space.sample(a.baseline_evals, rng=a.seed + 1)
-    t, c0 = time.perf_counter(), time.process_time()
-    for i in range(0, len(X), a.batch):
-        s.map_plain(X[i:i + a.batch])
-    plain_per_eval = (time.perf_counter() - t) / len(X)
-    plain_cpu = (time.process_time() - c0) / len(X)
-    t_evo_plain = bookkeeping + plain_per_eval * spent[1]
-    # where the fast evaluation's time goes: the same kernel with no rays builds the tables only
-    no_rays = (np.zeros(9, np.int64),) + tuple(c["samples"][1:])
-    p = c["params"]
-    c0 = time.process_time()
-    for i in range(0, len(X), a.batch):
-        s._fast(X[i:i + a.batch], c["used_bins"], *s._tf_args(), *no_rays, p.t_min, p.background)
-    tf_cpu = (time.process_time() - c0) / len(X)
-    print(f"\n1. evolution, n = 256, t = {a.trials:,} trials, batch {a.batch} "
-          f"(min NN {res.trace['min_nn'][0]:.4f} -> {res.trace['min_nn'][-1]:.4f})")
-    print(f"   fast path:  {t_evo:8.2f} s  (mapping {spent[0]:.2f} s = {fast_per_eval * 1e6:.1f} us/eval, "
-          f"dispersion bookkeeping {bookkeeping:.2f} s)")
-    print(f"   plain rays: {t_evo_plain:8.2f} s  extrapolated ({plain_per_eval * 1e6:.1f} us/eval measured on "
-          f"{a.baseline_evals:,} evals, same bookkeeping)")
-    print(f"   ratio: {t_evo_plain / t_evo:.1f}x for the whole evolution, "
-          f"{plain_per_eval / fast_per_eval:.1f}x for the mapping alone   (goal: <= 30 s, >= 20x)")
-    print(f"   CPU time (this process only, less sensitive to the load): evolution {c_evo:.2f} s; mapping "
-          f"{fast_cpu * 1e6:.2f} us/eval fast vs {plain_cpu * 1e6:.2f} us/eval plain = {plain_cpu / fast_cpu:.1f}x")
-    print(f"   of a fast evaluation's CPU time, {tf_cpu * 1e6:.2f} us build the transfer-function table rows the "
-          f"rays use and {max(fast_cpu - tf_cpu, 1e-9) * 1e6:.2f} us composite;\n   the ray work alone "
-          f"(plain minus the same table build, over the compositing, approximate): "
-          f"{(plain_cpu - tf_cpu) / max(fast_cpu - tf_cpu, 1e-9):.0f}x")
+    bookkeeping_cpu = c_evo - spent[2]
+    t_evo_plain = bookkeeping + plain_w * spent[1]
+    c_evo_plain = bookkeeping_cpu + plain_c * spent[1]
+    print(f"\n2. whole evolution, n = 256, t = {a.trials:,} trials, batch {a.batch} "
+          f"(min NN {res.trace['min_nn'][0]:.4f} -> {res.trace['min_nn'][-1]:.4f}; load {_load()})")
+    print(f"   fast path:  {t_evo:8.2f} s wall, {c_evo:6.2f} s CPU  (mapping {spent[0]:.2f} s wall = "
+          f"{spent[0] / spent[1] * 1e6:.2f} us/eval, {spent[2] / spent[1] * 1e6:.2f} us CPU/eval; the dispersion's "
+          f"own bookkeeping {bookkeeping:.2f} s wall, {bookkeeping_cpu:.2f} s CPU)")
+    print(f"   plain rays: {t_evo_plain:8.2f} s wall, {c_evo_plain:6.2f} s CPU  extrapolated (the same bookkeeping "
+          f"+ {spent[1]:,} evaluations at the plain per-evaluation cost of part 1)")
+    print(f"   WHOLE-EVOLUTION RATIO: {t_evo_plain / t_evo:.1f}x wall, {c_evo_plain / c_evo:.1f}x CPU   "
+          f"(goal: <= 30 s; the bookkeeping, identical for both, bounds this ratio)")
 
-    # -- 2. full-size images -----------------------------------------------------------
+    # -- 3. full-size images -----------------------------------------------------------
     Xi = res.inputs[: a.images] if len(res.inputs) >= a.images else s.space.sample(a.images, rng=a.seed + 2)
     t, c0 = time.perf_counter(), time.process_time()
     s._image_samples()
@@ -130,7 +154,7 @@ def main(argv=None):
     c_plain1 = (time.process_time() - c0) / a.baseline_images
     t_img_plain = t_plain1 * len(Xi)
     n_samp = int(s._image_samples()[0][-1])
-    print(f"\n2. {len(Xi)} full-size {a.size}x{a.size} images")
+    print(f"\n3. {len(Xi)} full-size {a.size}x{a.size} images (load {_load()})")
     print(f"   fast path:  {t_pre + t_img:8.2f} s  (precompute {t_pre:.2f} s once, {n_samp:,} samples = "
           f"{n_samp * 10 / 2**20:.0f} MiB; then {t_img / len(Xi) * 1e3:.1f} ms/image)")
     print(f"   plain cast: {t_img_plain:8.2f} s  extrapolated ({t_plain1 * 1e3:.1f} ms/image measured on "
@@ -140,8 +164,8 @@ def main(argv=None):
     print(f"   CPU time (both threads): fast {c_pre + c_img:.2f} s (precompute {c_pre:.2f} s), plain "
           f"{c_plain1 * len(Xi):.2f} s extrapolated ({c_plain1 * 1e3:.0f} ms/image) = "
           f"{c_plain1 * len(Xi) / (c_pre + c_img):.1f}x")
-    print(f"\nload average {os.getloadavg()[0]:.1f} at the end (the machine is shared: absolute times vary; "
-          "the ratios are measured side by side)")
+    print(f"\nload average {_load()} at the end (on a shared machine absolute times vary with the load; "
+          "each ratio is measured side by side in this run; CPU times are less sensitive than wall times)")
 
 
 if __name__ == "__main__":
