@@ -3,8 +3,11 @@
 Prints, in one run on one data set, each ratio measured side by side and labelled:
 
 1. the MAPPING RATIO: one 8-pixel evaluation with the precomputed samples vs casting the
-   8 rays afresh, per evaluation, on the same ``--baseline-evals`` inputs in the same
-   batches (wall and CPU time), with how much of each is transfer-function work;
+   8 rays afresh, per evaluation, on the same inputs in the same batches (wall and CPU
+   time): on ``--baseline-evals`` of the inputs the evolution of part 2 evaluated (it runs
+   first), and on as many uniform random inputs, with how much of each is
+   transfer-function work. Dispersed transfer functions are more transparent than random
+   ones, so their rays run further: both paths cost more and the ratio differs;
 2. the WHOLE-EVOLUTION times for ``--trials`` (default 500,000) fig. 4 evolution trials
    (paper: t = 500,000 in < 40 min on a MIPS R10000): the fast run is measured, the plain
    one is the same dispersion bookkeeping (measured in the fast run, identical for both)
@@ -75,12 +78,31 @@ def main(argv=None):
     s.map(s.space.sample(2, rng=0))  # compile / load the numba cache
     s.map_plain(s.space.sample(2, rng=0))
 
-    # -- 1. mapping alone, on the same inputs ------------------------------------------
-    X = s.space.sample(a.baseline_evals, rng=a.seed + 1)
     p = c["params"]
     O, D = c["rays"]
 
-    def per_eval(f, reps):
+    # -- the evolution (run first: part 1 measures the mapping on the inputs it evaluated) --
+    spent = [0.0, 0, 0.0]
+    kept = []
+    every = max(1, a.trials // max(a.baseline_evals, 1))  # keep about baseline_evals of its inputs
+
+    def timed_map(X):
+        t0, c0 = time.perf_counter(), time.process_time()
+        Y = s.map(X)
+        spent[0] += time.perf_counter() - t0
+        spent[1] += len(X)
+        spent[2] += time.process_time() - c0
+        if (spent[1] // len(X)) % every == 0:
+            kept.append(np.array(X))
+        return Y
+
+    t, c0 = time.perf_counter(), time.process_time()
+    res = dg.disperse(s.space, timed_map, n=256, method="evolution", trials=a.trials, batch=a.batch, seed=a.seed)
+    t_evo, c_evo = time.perf_counter() - t, time.process_time() - c0
+    load_evo = _load()
+
+    # -- 1. mapping alone, fast and plain on the same inputs ------------------------------
+    def per_eval(f, X, reps):
         """Best of ``reps`` passes over X in batches: (wall s, CPU s) per evaluation."""
         best = (np.inf, np.inf)
         for _ in range(reps):
@@ -91,49 +113,41 @@ def main(argv=None):
             best = (min(best[0], w), min(best[1], cpu))
         return best
 
-    fast_w, fast_c = per_eval(s.map, 3)
-    plain_w, plain_c = per_eval(s.map_plain, 3)
-    # the same kernels on no rays: what is left is the transfer-function work alone
     no_rays = (np.zeros(9, np.int64),) + tuple(c["samples"][1:])
-    tf_fast_w, tf_fast_c = per_eval(lambda x: s._fast(x, *c["used_pos"], *s._tf_args(), *no_rays, p.t_min,
-                                                      p.background), 3)
-    tf_plain_w, tf_plain_c = per_eval(lambda x: s._plain(x, *c["all_pos"], *s._tf_args(), *p.args(), O[:0], D[:0],
-                                                         p.t_min, p.background), 3)
-    print(f"\n1. the mapping alone (one 8-pixel evaluation, {a.baseline_evals:,} inputs in batches of {a.batch}, "
-          f"load {_load()})")
-    print(f"   fast (precomputed samples):  {fast_w * 1e6:6.2f} us wall  {fast_c * 1e6:6.2f} us CPU")
-    print(f"   plain (cast the 8 rays):     {plain_w * 1e6:6.2f} us wall  {plain_c * 1e6:6.2f} us CPU")
-    print(f"   MAPPING RATIO: {plain_w / fast_w:.1f}x wall, {plain_c / fast_c:.1f}x CPU   (goal >= 20x)")
-    print(f"   of which transfer-function work with no rays: fast {tf_fast_c * 1e6:.2f} us CPU (the opacity curve; "
-          f"its rows are built lazily while compositing), plain {tf_plain_c * 1e6:.2f} us CPU (curve and all "
-          f"{p.n_bins} rows);\n   the ray work alone (each minus its own transfer-function work): "
-          f"{(plain_c - tf_plain_c) / max(fast_c - tf_fast_c, 1e-12):.0f}x")
+    print(f"\n1. the mapping alone: one 8-pixel evaluation, fast and plain on the same inputs in batches of "
+          f"{a.batch} (best of 3; load {_load()})")
+    sets = {"inputs the evolution evaluated": np.concatenate(kept)[: a.baseline_evals],
+            "uniform random inputs": s.space.sample(a.baseline_evals, rng=a.seed + 1)}
+    plain_evo = None
+    for label, X in sets.items():
+        fast_w, fast_c = per_eval(s.map, X, 3)
+        plain_w, plain_c = per_eval(s.map_plain, X, 3)
+        if plain_evo is None:
+            plain_evo = (plain_w, plain_c)
+        # the same kernels on no rays: what is left is the transfer-function work alone
+        tf_f = per_eval(lambda x: s._fast(x, *c["used_pos"], *s._tf_args(), *no_rays, p.t_min, p.background), X, 3)[1]
+        tf_p = per_eval(lambda x: s._plain(x, *c["all_pos"], *s._tf_args(), *p.args(), O[:0], D[:0], p.t_min,
+                                           p.background), X, 3)[1]
+        print(f"   {label} ({len(X):,}):")
+        print(f"     fast (precomputed samples): {fast_w * 1e6:6.2f} us wall {fast_c * 1e6:6.2f} us CPU;  "
+              f"plain (cast the 8 rays): {plain_w * 1e6:6.2f} us wall {plain_c * 1e6:6.2f} us CPU")
+        print(f"     MAPPING RATIO: {plain_w / fast_w:.1f}x wall, {plain_c / fast_c:.1f}x CPU   (goal >= 20x)")
+        print(f"     transfer-function work alone (no rays): fast {tf_f * 1e6:.2f} us CPU (the opacity curve; rows "
+              f"are built lazily while compositing), plain {tf_p * 1e6:.2f} us CPU (all {p.n_bins} rows); ray work "
+              f"alone (each minus that): {(plain_c - tf_p) / max(fast_c - tf_f, 1e-12):.0f}x")
 
     # -- 2. evolution ------------------------------------------------------------------
-    spent = [0.0, 0, 0.0]
-
-    def timed_map(X):
-        t0, c0 = time.perf_counter(), time.process_time()
-        Y = s.map(X)
-        spent[0] += time.perf_counter() - t0
-        spent[1] += len(X)
-        spent[2] += time.process_time() - c0
-        return Y
-
-    t, c0 = time.perf_counter(), time.process_time()
-    res = dg.disperse(s.space, timed_map, n=256, method="evolution", trials=a.trials, batch=a.batch, seed=a.seed)
-    t_evo, c_evo = time.perf_counter() - t, time.process_time() - c0
     bookkeeping = t_evo - spent[0]
     bookkeeping_cpu = c_evo - spent[2]
-    t_evo_plain = bookkeeping + plain_w * spent[1]
-    c_evo_plain = bookkeeping_cpu + plain_c * spent[1]
+    t_evo_plain = bookkeeping + plain_evo[0] * spent[1]
+    c_evo_plain = bookkeeping_cpu + plain_evo[1] * spent[1]
     print(f"\n2. whole evolution, n = 256, t = {a.trials:,} trials, batch {a.batch} "
-          f"(min NN {res.trace['min_nn'][0]:.4f} -> {res.trace['min_nn'][-1]:.4f}; load {_load()})")
+          f"(min NN {res.trace['min_nn'][0]:.4f} -> {res.trace['min_nn'][-1]:.4f}; load {load_evo})")
     print(f"   fast path:  {t_evo:8.2f} s wall, {c_evo:6.2f} s CPU  (mapping {spent[0]:.2f} s wall = "
           f"{spent[0] / spent[1] * 1e6:.2f} us/eval, {spent[2] / spent[1] * 1e6:.2f} us CPU/eval; the dispersion's "
           f"own bookkeeping {bookkeeping:.2f} s wall, {bookkeeping_cpu:.2f} s CPU)")
     print(f"   plain rays: {t_evo_plain:8.2f} s wall, {c_evo_plain:6.2f} s CPU  extrapolated (the same bookkeeping "
-          f"+ {spent[1]:,} evaluations at the plain per-evaluation cost of part 1)")
+          f"+ {spent[1]:,} evaluations at the plain cost of part 1 on the evolution's inputs)")
     print(f"   WHOLE-EVOLUTION RATIO: {t_evo_plain / t_evo:.1f}x wall, {c_evo_plain / c_evo:.1f}x CPU   "
           f"(goal: <= 30 s; the bookkeeping, identical for both, bounds this ratio)")
 
