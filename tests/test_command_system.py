@@ -97,3 +97,61 @@ def test_command_system_passes_the_contract(tmp_path):
     s = dg.system("command", command=f"{sys.executable} {STAR} {{input}} {{output}} {{media}}",
                   space=SPACE, outputs=120, workdir=str(tmp_path / "work"))
     check_system(s, n=3)
+
+
+COMMAND_CONFIG = """
+title = "Stars, resumable"
+[system]
+name = "command"
+command = "{python} {star} {{input}} {{output}} {{media}}"
+outputs = 120
+parallel = 2
+timeout = 30
+metric = "manhattan"
+workdir = "{workdir}"
+space = [{{name = "x", low = 0.25, high = 0.75}}, {{name = "y", low = 0.25, high = 0.75}},
+         {{name = "radius", low = 0.2, high = 0.9}}, {{name = "pinch", low = 0.2, high = 0.9}},
+         {{name = "spin", low = 0.0, high = 1.2566}}, {{name = "points", kind = "integer", low = 3, high = 8}},
+         {{name = "hue", low = 0.0, high = 1.0}}]
+[dispersion]
+method = "evolution"
+n = 6
+trials = 30
+batch = 3
+seed = 4
+[evaluation]
+executor = "serial"
+[arrangement]
+kind = "map"
+"""
+
+
+@pytest.mark.slow
+def test_command_run_resumes_after_a_kill(tmp_path):
+    """kill -9 while the external program runs, rerun: the same gallery as an uninterrupted run."""
+    import os
+    import subprocess
+
+    from test_resume import _batches, _gallery, _wait_for
+
+    def config(name):
+        p = tmp_path / f"{name}.toml"
+        p.write_text(COMMAND_CONFIG.format(python=sys.executable, star=STAR, workdir=tmp_path / f"work-{name}"))
+        return p
+
+    from designgallery import run_config
+    run_config(config("reference"), out=tmp_path / "reference", progress=False)
+    want = _gallery(tmp_path / "reference")
+
+    env = dict(os.environ, PYTHONPATH=str(REPO / "src"))
+    cmd = [sys.executable, "-m", "designgallery", "run", str(config("run")), "--out", str(tmp_path / "run"), "--quiet"]
+    p = subprocess.Popen(cmd, env=env, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    _wait_for(tmp_path / "run", 4, p)
+    p.kill()
+    p.wait()
+    assert not (tmp_path / "run" / "gallery.json").exists()
+    p = subprocess.run(cmd, env=env, capture_output=True, text=True, timeout=600)
+    assert p.returncode == 0, p.stderr
+    got = _gallery(tmp_path / "run")
+    assert got[0] == want[0] and got[1] == want[1] and got[2] == want[2]
+    assert got[3]["evaluation"]["replayed"] >= 3 * 4 - 3
