@@ -65,7 +65,7 @@ def main():
     n_par = max(args.workers * 16, 32)
     ev = Evaluator(system.map, executor="processes", workers=args.workers)
     try:
-        ev(X[:args.workers])  # start the workers
+        ev(system.space.sample(n_par, rng=3))  # start every worker: model and compiled code loaded
         t0 = time.perf_counter()
         ev(system.space.sample(n_par, rng=2))
         par = (time.perf_counter() - t0) / n_par
