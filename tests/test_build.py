@@ -7,9 +7,6 @@ import numpy as np
 import pytest
 from PIL import Image
 
-pytest.importorskip("designgallery.dispersion")
-pytest.importorskip("designgallery.arrangement")
-pytest.importorskip("designgallery.gallery")
 
 import designgallery as dg  # noqa: E402
 from toy_systems import Toy  # noqa: E402

@@ -80,14 +80,8 @@ def test_shipped_configs_are_valid(path):
     assert cfg.system
 
 
-def _needs_pipeline():
-    for mod in ("designgallery.dispersion", "designgallery.arrangement", "designgallery.gallery"):
-        pytest.importorskip(mod)
-
-
 @pytest.mark.slow
 def test_custom_system_example_builds_a_gallery(tmp_path):
-    _needs_pipeline()
     from designgallery.gallery import read_gallery
     out = tmp_path / "liss"
     r = subprocess.run([sys.executable, str(REPO / "examples" / "custom_system.py"), str(out), "--n", "10",
@@ -101,8 +95,6 @@ def test_custom_system_example_builds_a_gallery(tmp_path):
 
 @pytest.mark.slow
 def test_demo_blobs_builds_then_serve_prints_the_url_first(tmp_path):
-    _needs_pipeline()
-    pytest.importorskip("designgallery.systems.blobs")
     out = tmp_path / "blobs"
     r = _cli("demo", "blobs", "--no-serve", "--out", str(out), "--quiet", timeout=300)
     assert r.returncode == 0, r.stderr
@@ -110,7 +102,6 @@ def test_demo_blobs_builds_then_serve_prints_the_url_first(tmp_path):
     from designgallery.gallery import read_gallery
     g = read_gallery(out)
     assert len(g.entries) == load_config(DEMOS / "blobs.toml").dispersion["n"]
-    pytest.importorskip("designgallery.viewer.server")
     import urllib.request
     p = subprocess.Popen([sys.executable, "-m", "designgallery", "serve", str(out), "--no-browser"],
                          stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, env=_env())
@@ -138,7 +129,6 @@ def test_dg_build_is_the_function_even_after_the_cli_imported_it():
 
 @pytest.mark.slow
 def test_a_users_system_next_to_its_config_runs_on_processes(tmp_path):
-    _needs_pipeline()
     proj = tmp_path / "proj"
     proj.mkdir()
     (proj / "my_sys.py").write_text("from toy_systems import Toy\n\nclass Mine(Toy):\n    name = 'mine'\n")

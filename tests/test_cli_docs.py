@@ -19,7 +19,7 @@ def _options(parser):
 
 
 def _parsers():
-    cli = pytest.importorskip("designgallery.cli", reason="the CLI (runtime) is not in this version")
+    from designgallery import cli
     from designgallery.export import add_export_parser
     from designgallery.refine import add_refine_parser
     p = cli._parser()

@@ -162,8 +162,7 @@ def test_dask_local_cluster_equals_serial():
 
 
 def _disperse_on(executor, **kw):
-    dg = pytest.importorskip("designgallery")
-    pytest.importorskip("designgallery.dispersion")
+    import designgallery as dg
     from toy_systems import Toy
     sys_ = Toy(invalid_below=0.1)
     with Evaluator(sys_.map, executor=executor, **kw) as ev:

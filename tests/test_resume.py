@@ -17,9 +17,6 @@ from pathlib import Path
 
 import pytest
 
-pytest.importorskip("designgallery.dispersion")
-pytest.importorskip("designgallery.arrangement")
-pytest.importorskip("designgallery.gallery")
 
 REPO = Path(__file__).resolve().parents[1]
 

@@ -11,50 +11,7 @@ import numpy as np
 
 from ..metrics import Metric, OutputScaling
 
-__all__ = ["DispersionResult", "Run", "RowIsolating"]
-
-
-class RowIsolating:
-    """Wrap a batch mapping so that an exception invalidates only the rows that cause it.
-
-    ``RowIsolating(f)(X)`` returns ``f(X)``; if that raises, the batch is split in halves and
-    each half retried, down to single rows, whose failure becomes a NaN row. The first
-    exception is re-raised only when no row of the batch maps (the wrapper cannot know the
-    output width otherwise). Picklable when ``f`` is.
-    """
-
-    def __init__(self, mapping):
-        self.mapping = mapping
-        self.d_out: int | None = None
-        self.first_error: str | None = None
-
-    def __call__(self, X):
-        X = np.atleast_2d(np.asarray(X, float))
-        try:
-            Y = np.asarray(self.mapping(X), float)
-            if Y.ndim == 1:
-                Y = Y[:, None]
-            self.d_out = Y.shape[1]
-            return Y
-        except Exception as e:
-            if self.first_error is None:
-                self.first_error = "".join(traceback.format_exception_only(type(e), e)).strip()
-            if len(X) == 1:
-                if self.d_out is None:
-                    raise
-                return np.full((1, self.d_out), np.nan)
-            h = len(X) // 2
-            parts, err = [], None
-            for part in (X[:h], X[h:]):
-                try:
-                    parts.append(self(part))
-                except Exception as e2:  # this half failed wholly before any width was known
-                    parts.append(None)
-                    err = err or e2
-            if parts[0] is None and parts[1] is None:
-                raise err
-            return np.vstack([p if p is not None else np.full((len(q), self.d_out), np.nan)
-                              for p, q in zip(parts, (X[:h], X[h:]))])
+__all__ = ["DispersionResult", "Run"]
 
 
 @dataclass
@@ -224,9 +181,7 @@ class Run:
         self.n_evaluations += len(X)
         self.n_invalid += int((~ok).sum())
         if self.first_error is None:
-            iso = getattr(self.ev, "mapping", None)
-            self.first_error = (getattr(iso, "first_error", None) if isinstance(iso, RowIsolating) else None) \
-                or getattr(self.ev, "first_error", None)
+            self.first_error = getattr(self.ev, "first_error", None)
         if (~ok).any() and self.first_error is None:
             self.first_error = f"mapping returned a non-finite output for input {X[np.argmax(~ok)].tolist()}"
         if self.reject is not None and ok.any():
