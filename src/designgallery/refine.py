@@ -63,7 +63,7 @@ def refine(gallery_folder, entry_id: str, *, radius: float = 0.2, n: int = 64, o
         The new gallery folder.
     """
     from ._build import build
-    from .gallery import Gallery, read_gallery
+    from .gallery import read_gallery
     from .systems import Restricted
 
     if isinstance(radius, bool) or not isinstance(radius, (int, float)) or not math.isfinite(radius) \
@@ -77,16 +77,12 @@ def refine(gallery_folder, entry_id: str, *, radius: float = 0.2, n: int = 64, o
     out = Path(out) if out is not None else parent.resolve().parent / f"{parent.resolve().name}-{entry_id}-r{radius:g}"
     title = f"{g.title} · around {entry_id} (±{radius:g})"
     build_kw.setdefault("title", title)
-    folder = Path(build(Restricted(system, sub), out=out, n=n, seed=seed, **build_kw))
-    link = {"gallery": Path(os.path.relpath(parent.resolve(), folder.resolve())).as_posix(),
+    link = {"gallery": Path(os.path.relpath(parent.resolve(), out.resolve())).as_posix(),
             "entry": entry_id, "radius": float(radius)}
-    # the wrapped class, for system_of (the build recorded the Restricted wrapper's)
+    # the wrapped class, for system_of (the build would record the Restricted wrapper's)
     cls = f"{type(system).__module__}:{type(system).__qualname__}"
-    child = read_gallery(folder, check_media=False)
-    if child.provenance.get("parent") != link or child.provenance.get("system_class") != cls:
-        Gallery.write(folder, title=child.title, system=child.system, entries=child.entries,
-                      arrangement=child.arrangement, trace=child.trace,
-                      provenance={**child.provenance, "parent": link, "system_class": cls})
+    folder = Path(build(Restricted(system, sub), out=out, n=n, seed=seed,
+                        provenance={"parent": link, "system_class": cls}, **build_kw))
     return folder
 
 
