@@ -259,22 +259,9 @@ def test_same_seed_same_animation_and_media(tmp_path):
 
 
 # -- in the viewer ------------------------------------------------------------------------------
-def _has_viewer():
-    import importlib.util
-    try:
-        return importlib.util.find_spec("designgallery.viewer.server") is not None
-    except ModuleNotFoundError:
-        return False
-
-
 @pytest.mark.browser
-@pytest.mark.skipif(not _has_viewer(), reason="designgallery.viewer has not landed on this branch yet")
 def test_viewer_plays_a_particle_animation_in_a_slot(tmp_path, page, serve_gallery):
-    import base64
-    import io
-
-    from PIL import Image
-
+    from _browser import assert_animation_plays
     from designgallery.gallery import Gallery, make_entries
 
     system = ParticleSystem(duration=2.0, steps=48, size=(64, 48), fps=6, draft={"rate": 4000.0})
@@ -285,43 +272,7 @@ def test_viewer_plays_a_particle_animation_in_a_slot(tmp_path, page, serve_galle
     recs = system.render(X, folder / "media", ids)
     Gallery.write(folder, title="particles", system=system, entries=make_entries(system.space, X, Y, recs, ids),
                   arrangement=dg.arrange(Y, kind="map", seed=0))
-    page.goto(serve_gallery(folder))
-    page.wait_for_selector("body[data-ready]", timeout=30000)
-    assert page.evaluate("document.body.dataset.ready") == "1", page.js_errors
-    eid = page.evaluate("""[...document.querySelectorAll('.dg-thumb')].filter(t => {
-        const r = t.getBoundingClientRect();
-        return document.elementFromPoint(r.x + r.width / 2, r.y + r.height / 2) === t;
-    }).map(t => t.dataset.entry)[0]""")
-
-    def centre(sel):
-        b = page.locator(sel).bounding_box()
-        return b["x"] + b["width"] / 2, b["y"] + b["height"] / 2
-
-    (x0, y0), (x1, y1) = centre(f".dg-thumb[data-entry='{eid}']"), centre(".dg-slot[data-slot='0']")
-    page.mouse.move(x0, y0)
-    page.mouse.down()
-    page.mouse.move(x0 + 8, y0 + 8, steps=2)
-    page.mouse.move(x1, y1, steps=6)
-    page.mouse.up()
-    sel = f"canvas.dg-anim[data-entry='{eid}']"
-    page.wait_for_selector(f"{sel}[data-frame='0']")
-    rec = recs[ids.index(eid)]["animation"]
-    frames = read_animation_frames(folder / rec["path"], rec)
-
-    def shown():
-        url = page.evaluate("""(sel) => { const c = document.querySelector(sel);
-            const o = document.createElement('canvas'); o.width = c.width; o.height = c.height;
-            o.getContext('2d').drawImage(c, 0, 0); return o.toDataURL('image/png'); }""", sel)
-        px = np.asarray(Image.open(io.BytesIO(base64.b64decode(url.split(",", 1)[1]))).convert("RGB"))
-        return [i for i, f in enumerate(frames) if np.array_equal(f, px)]
-
-    assert 0 in shown()
-    page.click(".dg-slot[data-slot='0']")                      # play
-    page.wait_for_function(f"() => Number(document.querySelector(\"{sel}\").dataset.frame) >= 3")
-    page.evaluate("dg.animator.stop()")
-    i = int(page.get_attribute(sel, "data-frame"))
-    assert i >= 3 and i in shown()                             # a later frame of the particles' sheet
-    assert not page.js_errors
+    assert_animation_plays(page, serve_gallery, folder)
 
 
 def test_toml_export_is_a_draft_that_reproduces_the_entry():
