@@ -124,3 +124,16 @@ def test_default_space_is_a_neighbourhood_of_the_basic_motion():
 def test_hopper_passes_the_system_contract():
     from designgallery.testing import check_system
     check_system(dg.system("hopper", duration=8.0, fps=2), n=3)
+
+
+def test_params_export_round_trips_to_the_input_vector():
+    import json
+    s = dg.system("hopper")
+    x = s.space.sample(1, rng=4)[0]
+    suffix, data = s.export(x, "params")
+    sinus = json.loads(data)["desired_sinusoids"]
+    back = np.array([[sinus[q]["min"], sinus[q]["max"], sinus[q]["frequency_hz"]] for q in QUANTITIES]).ravel()
+    np.testing.assert_array_equal(back, x)
+    assert suffix.endswith(".json")
+    with pytest.raises(ValueError, match="json, params"):
+        s.export(x, "gltf")
