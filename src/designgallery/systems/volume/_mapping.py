@@ -22,7 +22,7 @@ import math
 import numpy as np
 from numba import njit
 
-from ._render import _cast_ray
+from ._render import _cast_ray, over
 from ._transfer import _protein_curve_into, ct_rows_into, protein_rows_into
 
 __all__ = ["protein_map_fast", "protein_map_plain", "ct_map_fast", "ct_map_plain"]
@@ -89,13 +89,7 @@ def _pixels_lazy(A, bounds, pv, pj, pf, r, colours, tab, stamp, i, starts, bins,
                 tab[b, 2] = a * colours[k, 2]
                 tab[b, 3] = a
                 stamp[b] = i
-            a = tab[b, 3]
-            df = dif[s]
-            sc = spec[s]
-            red += T * (tab[b, 0] * df + a * sc)
-            g += T * (tab[b, 1] * df + a * sc)
-            bl += T * (tab[b, 2] * df + a * sc)
-            T *= 1.0 - a
+            red, g, bl, T = over(red, g, bl, T, tab, b, dif[s], spec[s])
             if T < t_min:
                 break
         # _px32 then _yuv_into

@@ -233,6 +233,16 @@ def cast_samples(vol, sp, ext, step, lo, inv_w, bmax, shade, O, D):
     return starts, bins, dif, spec
 
 
+@njit(cache=True, inline="always")
+def over(r, g, bl, T, tab, b, df, sc):
+    """One front-to-back compositing step of sample bin ``b`` (premultiplied colour table
+    row, diffuse and specular shading terms): every path composites through this, so the
+    fast and plain paths agree bit for bit."""
+    a = tab[b, 3]
+    return (r + T * (tab[b, 0] * df + a * sc), g + T * (tab[b, 1] * df + a * sc),
+            bl + T * (tab[b, 2] * df + a * sc), T * (1.0 - a))
+
+
 @njit(cache=True)
 def _composite_ray(tab, bins, dif, spec, s0, s1, t_min, bg, out):
     r = 0.0
@@ -241,14 +251,8 @@ def _composite_ray(tab, bins, dif, spec, s0, s1, t_min, bg, out):
     T = 1.0
     for s in range(s0, s1):
         b = bins[s]
-        a = tab[b, 3]
-        if a > 0.0:
-            df = dif[s]
-            sc = spec[s]
-            r += T * (tab[b, 0] * df + a * sc)
-            g += T * (tab[b, 1] * df + a * sc)
-            bl += T * (tab[b, 2] * df + a * sc)
-            T *= 1.0 - a
+        if tab[b, 3] > 0.0:
+            r, g, bl, T = over(r, g, bl, T, tab, b, dif[s], spec[s])
             if T < t_min:
                 break
     out[0] = r + T * bg[0]
@@ -299,12 +303,8 @@ def _cast_ray(tab, vol, sp, ext, step, lo, inv_w, bmax, shade, o, d, t_min, bg, 
     T = 1.0
     for k in range(n):
         b, df, sc = _sample(vol, sp, o, d, t0 + (k + 0.5) * step, lo, inv_w, bmax, shade)
-        a = tab[b, 3]
-        if a > 0.0:
-            r += T * (tab[b, 0] * df + a * sc)
-            g += T * (tab[b, 1] * df + a * sc)
-            bl += T * (tab[b, 2] * df + a * sc)
-            T *= 1.0 - a
+        if tab[b, 3] > 0.0:
+            r, g, bl, T = over(r, g, bl, T, tab, b, df, sc)
             if T < t_min:
                 break
     out[0] = r + T * bg[0]
