@@ -2,7 +2,7 @@
 // transfer functions, detail key/values), the full-size view, and the export of an input vector.
 
 import { refineSection } from "./refine.js";
-import { el, fmt, mediaUrl, picture } from "./util.js";
+import { copyText, el, fmt, mediaUrl, picture } from "./util.js";
 
 /** The entry's input as the native vector in space order (a choice → its option index). */
 export function inputVector(gallery, entry) {
@@ -46,16 +46,7 @@ export function saveJSON(obj, name) {
 
 export async function copy(gallery, id) {
   const text = JSON.stringify(exportRecord(gallery, id));
-  try {
-    await navigator.clipboard.writeText(text);
-  } catch (_) {                                    // no clipboard permission: the old way
-    const ta = el("textarea", {});
-    ta.value = text;
-    document.body.append(ta);
-    ta.select();
-    document.execCommand("copy");
-    ta.remove();
-  }
+  await copyText(text);
   return text;
 }
 

@@ -4,7 +4,7 @@
 // with --allow-runs and the page's URL carries its token, a "run" button starts that run on
 // the server (POST api/refine, X-DG-Token header), polls api/runs/<id> and opens the result.
 
-import { el } from "./util.js";
+import { copyText, el } from "./util.js";
 
 let info = null;                                  // api/info, or null (a plain static host)
 const token = new URLSearchParams(location.search).get("token");
@@ -41,19 +41,6 @@ export function shellQuote(s) {
 export function refineCommand(id, radius = 0.2, n = 64) {
   const folder = info && info.folder ? shellQuote(info.folder) : "GALLERY_FOLDER";
   return `designgallery refine ${folder} ${shellQuote(id)} --radius ${radius} --n ${n}`;
-}
-
-async function copyText(text) {
-  try {
-    await navigator.clipboard.writeText(text);
-  } catch (_) {                                    // no clipboard permission: the old way
-    const ta = el("textarea", {});
-    ta.value = text;
-    document.body.append(ta);
-    ta.select();
-    document.execCommand("copy");
-    ta.remove();
-  }
 }
 
 async function post(body) {

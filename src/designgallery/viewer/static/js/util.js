@@ -138,3 +138,17 @@ export function showError(msg) {
   box.textContent = msg;
   console.error(msg);
 }
+
+/** Copy text to the clipboard, falling back to execCommand where the page has no permission. */
+export async function copyText(text) {
+  try {
+    await navigator.clipboard.writeText(text);
+  } catch (_) {                                    // no clipboard permission: the old way
+    const ta = el("textarea", {});
+    ta.value = text;
+    document.body.append(ta);
+    ta.select();
+    document.execCommand("copy");
+    ta.remove();
+  }
+}
