@@ -7,8 +7,11 @@ and the media of every gallery light. The paper: about 5 h for the full-size ima
 on a MIPS R10000; the goal here is ≤ 120 s.
 
 Baseline measured in the same run: rendering each light *from scratch* — re-tracing the
-primary rays for every light and giving it its own shadow rays — on a sample of the same
-lights at both resolutions, extrapolated to the whole workload. Printed: wall and CPU time
+primary rays for every light and giving it its own shadow rays (the same shadow algorithm,
+so the same image) — on a sample of the same lights at both resolutions, against the shared
+path as the product runs it (the mapping's batches; the media's chunks of 8), extrapolated
+to the whole workload. Also printed: the shadow lattice's rays and image error against
+tracing every pixel. Printed: wall and CPU time
 per phase (the machine is shared: CPU time is the steadier figure), rays per second, and
 the ratio baseline / shared.
 
@@ -54,7 +57,8 @@ def main(argv=None):
     a = ap.parse_args(argv)
 
     from designgallery.systems.lighting import LightingSystem
-    from designgallery.systems.lighting._render import light_arrays, render_from_scratch, render_lights
+    from designgallery.systems.lighting._render import (_take, auto_stride, light_arrays, render_chunked,
+                                                        render_from_scratch)
 
     clock = Clock()
     print(f"machine: {os.cpu_count()} cores, load average {os.getloadavg()[0]:.1f} "
@@ -92,18 +96,26 @@ def main(argv=None):
     G_f = s.gbuffer(512, 400)
     Lt, Lf = light_arrays(C[smp_t], s.types), light_arrays(chosen[smp_f], s.types, full=True)
     t = time.perf_counter(); c = time.process_time()
-    render_lights(tr, G_t, Lt, s.r0)
+    render_chunked(tr, G_t, Lt, s.r0)                       # as the mapping does
     shared_t = (time.perf_counter() - t, time.process_time() - c)
     t = time.perf_counter(); c = time.process_time()
     render_from_scratch(tr, s.scene, s.camera, 64, 50, Lt, s.r0)
     scratch_t = (time.perf_counter() - t, time.process_time() - c)
+    chunks = [_take(Lf, np.arange(k, min(k + 8, Lf.m))) for k in range(0, Lf.m, 8)]   # the media's chunks
     t = time.perf_counter(); c = time.process_time(); rr = tr.rays
-    render_lights(tr, G_f, Lf, s.r0)
+    for L in chunks:
+        render_chunked(tr, G_f, L, s.r0)
     shared_f = (time.perf_counter() - t, time.process_time() - c)
     rays_f_sample = tr.rays - rr
     t = time.perf_counter(); c = time.process_time()
     render_from_scratch(tr, s.scene, s.camera, 512, 400, Lf, s.r0)
     scratch_f = (time.perf_counter() - t, time.process_time() - c)
+    rr, err = tr.rays, []
+    for L in chunks:                                         # the lattice's error: against every pixel traced
+        lat, every = render_chunked(tr, G_f, L, s.r0), render_chunked(tr, G_f, L, s.r0, stride=1)
+        err.extend(np.abs(lat - every).sum(axis=(1, 2, 3)) / np.maximum(every.sum(axis=(1, 2, 3)), 1e-30))
+    rays_exact = tr.rays - rr - rays_f_sample
+    err = np.array(err)
 
     total_w = sum(r[1] for r in clock.rows[1:])
     total_c = sum(r[2] for r in clock.rows[1:])
@@ -121,6 +133,9 @@ def main(argv=None):
     print(f"full-size rendering alone, on the sample: {Lf.m * 512 * 400 / 1e3:.0f} k pixels, "
           f"{rays_f_sample / 1e6:.1f} M shadow rays in {sw:.2f} s wall ({rays_f_sample / sw / 1e6:.2f} M rays/s "
           f"incl. shading)")
+    print(f"shadow lattice every {auto_stride(512)} pixels at 512x400: {rays_f_sample / 1e6:.1f} M rays where tracing "
+          f"every pixel takes {rays_exact / 1e6:.1f} M; image difference |lattice - every pixel| / |every pixel|: "
+          f"median {np.median(err):.4f}, max {err.max():.4f} over the {Lf.m} sampled lights")
     for label, sh, sc in (("thumbnail (64x50 rays)", shared_t, scratch_t), ("full size (512x400)", shared_f, scratch_f)):
         print(f"per light, {label}: from scratch {sc[0] / a.sample * 1e3:.1f} ms wall / {sc[1] / a.sample * 1e3:.1f} "
               f"ms cpu; shared {sh[0] / a.sample * 1e3:.1f} / {sh[1] / a.sample * 1e3:.1f} -> ratio "

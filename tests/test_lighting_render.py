@@ -10,8 +10,8 @@ pytest.importorskip("trimesh")
 
 from designgallery.systems.lighting._camera import Camera  # noqa: E402
 from designgallery.systems.lighting._lights import LightType  # noqa: E402
-from designgallery.systems.lighting._render import (Tracer, gbuffer, light_arrays, render_from_scratch,  # noqa: E402
-                                                    render_lights)
+from designgallery.systems.lighting._render import (Tracer, auto_stride, gbuffer, light_arrays,  # noqa: E402
+                                                    render_from_scratch, render_lights)
 from designgallery.systems.lighting._scene import Part, Scene  # noqa: E402
 
 W, H = 80, 64
@@ -53,12 +53,13 @@ def setup(extra=None):
     return scene, cam, tr, gbuffer(tr, scene, cam, W, H)
 
 
+@pytest.mark.parametrize("stride", [1, 4])
 @pytest.mark.parametrize("falloff,power", [("none", 0), ("linear", 1), ("quadratic", 2)])
-def test_point_light_over_plane_gives_cos_over_r_power(falloff, power):
+def test_point_light_over_plane_gives_cos_over_r_power(falloff, power, stride):
     scene, cam, tr, G = setup()
     t = [LightType("p", "point", True, falloff, intensity=1.7)]
     pos = np.array([0.6, 1.5, -0.4])
-    img = render_lights(tr, G, lights(t, [[*pos, 0, 0, 0, 0]]), r0=1.0)[0].reshape(-1, 3)
+    img = render_lights(tr, G, lights(t, [[*pos, 0, 0, 0, 0]]), r0=1.0, stride=stride)[0].reshape(-1, 3)
     P = plane_hits(cam)
     w = pos - P
     r = np.linalg.norm(w, axis=1)
@@ -98,14 +99,15 @@ def test_spot_cone_edge_lands_where_geometry_says(beam, penumbra):
         assert np.all((img[edge] > 0) & (img[edge] < unshadowed[edge]))
 
 
-def test_box_casts_the_shadow_geometry_predicts():
+@pytest.mark.parametrize("stride", [1, 4])
+def test_box_casts_the_shadow_geometry_predicts(stride):
     import trimesh
     box = trimesh.creation.box(extents=(0.5, 0.2, 0.5))
     box.apply_translation((0, 0.9, 0))               # top face at y = 1
     scene, cam, tr, G = setup(box)
     h = 2.0
     t = [LightType("p", "point", True, "none")]
-    img = render_lights(tr, G, lights(t, [[0, h, 0, 0, 0, 0, 0]]), r0=1.0)[0, :, :, 0].ravel()
+    img = render_lights(tr, G, lights(t, [[0, h, 0, 0, 0, 0, 0]]), r0=1.0, stride=stride)[0, :, :, 0].ravel()
     on_plane = G.hit & (np.abs(G.P[:, 1]) < 1e-4)
     P = plane_hits(cam)
     half = 0.25 * h / (h - 1.0)                      # similar triangles: the top face's silhouette
@@ -121,7 +123,7 @@ def test_box_casts_the_shadow_geometry_predicts():
     assert np.all(img2[inside] > 0)
 
 
-def _penumbra_fraction(size):
+def _penumbra_fraction(size, stride=1):
     import trimesh
     box = trimesh.creation.box(extents=(0.6, 0.1, 0.6))
     box.apply_translation((0, 0.95, 0))
@@ -129,32 +131,35 @@ def _penumbra_fraction(size):
     shadowed = [LightType("a", "area", True, "none", size=size, samples=64)]
     free = [LightType("a", "area", False, "none", size=size, samples=64)]
     row = [[0, 2.0, 0, 0, 0, 0, 0]]
-    a = render_lights(tr, G, lights(shadowed, row), r0=1.0)[0, :, :, 0].ravel()
-    b = render_lights(tr, G, lights(free, row), r0=1.0)[0, :, :, 0].ravel()
+    a = render_lights(tr, G, lights(shadowed, row), r0=1.0, stride=stride)[0, :, :, 0].ravel()
+    b = render_lights(tr, G, lights(free, row), r0=1.0, stride=stride)[0, :, :, 0].ravel()
     on_plane = G.hit & (np.abs(G.P[:, 1]) < 1e-4) & (b > 0)
     frac = a[on_plane] / b[on_plane]
     return np.mean((frac > 0.05) & (frac < 0.95)), np.mean(frac < 0.05)
 
 
-def test_area_light_penumbra_widens_with_size():
-    p_small, umbra_small = _penumbra_fraction(0.1)
-    p_large, umbra_large = _penumbra_fraction(0.4)
+@pytest.mark.parametrize("stride", [1, 4])
+def test_area_light_penumbra_widens_with_size(stride):
+    p_small, umbra_small = _penumbra_fraction(0.1, stride)
+    p_large, umbra_large = _penumbra_fraction(0.4, stride)
     assert p_small > 0
     # Penumbra width ≈ size × (occluder-to-plane) / (light-to-occluder) = size here.
     assert p_large > 2.5 * p_small
     assert umbra_large < umbra_small
 
 
-def test_shared_shading_equals_rendering_each_light_from_scratch():
+@pytest.mark.parametrize("stride", [1, 4])
+def test_shared_shading_equals_rendering_each_light_from_scratch(stride):
     from designgallery.systems.lighting import LightingSystem
     s = LightingSystem(positions=4)
     X = s.candidates()                                # 4 positions × 8 types, all classes
     w, h = 40, 30
     G = s.gbuffer(w, h)
     L = light_arrays(X, s.types)
-    shared = render_lights(s.tracer, G, L, s.r0)
+    s.tracer.rays = 0
+    shared = render_lights(s.tracer, G, L, s.r0, stride=stride)
     rays_shared = s.tracer.rays
-    scratch = render_from_scratch(s.tracer, s.scene, s.camera, w, h, L, s.r0)
+    scratch = render_from_scratch(s.tracer, s.scene, s.camera, w, h, L, s.r0, stride=stride)
     assert shared.shape == (len(X), h, w, 3) and shared.max() > 0
     assert np.allclose(shared, scratch, rtol=1e-5, atol=1e-7)
     assert s.tracer.rays - rays_shared > rays_shared  # from scratch really traced more
@@ -176,3 +181,61 @@ def test_adaptive_area_sampling_matches_tracing_every_sample():
     same = np.isclose(fast, full, rtol=1e-6, atol=1e-9).all(axis=-1)
     assert same.mean() > 0.98
     assert abs(fast.sum() - full.sum()) < 0.01 * full.sum()
+
+
+def test_the_stride_is_one_below_256_pixels_so_output_vectors_trace_every_pixel():
+    assert [auto_stride(w) for w in (32, 64, 128, 255)] == [1, 1, 1, 1]
+    assert auto_stride(512) == 4 and auto_stride(4096) == 4
+
+
+def test_the_shadow_lattice_gives_hard_shadows_as_tracing_every_pixel_with_far_fewer_rays():
+    """On the demo room at 256 × 200, lattice every 4 pixels: point and spot lights come out
+    as tracing every pixel does (a shadow thinner than a cell could differ), for a
+    fraction of the rays."""
+    from designgallery.systems.lighting import LightingSystem
+    s = LightingSystem(positions=6)
+    X = s.candidates()
+    X = X[np.array([s.types[int(t)].kind != "area" for t in X[:, 6]])]
+    G = s.gbuffer(256, 200)
+    L = light_arrays(X, s.types, full=True)
+    s.tracer.rays = 0
+    every = render_lights(s.tracer, G, L, s.r0, stride=1)
+    rays_every = s.tracer.rays
+    s.tracer.rays = 0
+    lattice = render_lights(s.tracer, G, L, s.r0, stride=4)
+    assert s.tracer.rays < 0.35 * rays_every
+    diff = np.abs(lattice - every).sum(axis=-1)
+    assert every.sum(axis=(1, 2, 3)).min() > 0
+    same = (diff <= 1e-6 * every.max()).mean(axis=(1, 2))
+    assert np.all(same > 0.995), same
+    rel = diff.sum(axis=(1, 2)) / every.sum(axis=(1, 2, 3))
+    assert np.all(rel < 0.005), rel
+
+
+def test_the_shadow_lattice_renders_area_lights_as_well_as_tracing_every_pixel():
+    """Area lights: the lattice blends the visible fraction across penumbrae, so its image
+    differs from tracing every pixel by that image's own sampling noise. Against a
+    converged reference (144 samples per pixel, every one traced) its error is no worse
+    than tracing every pixel with the same 16 samples, and it keeps the energy."""
+    import dataclasses
+
+    from designgallery.systems.lighting import LightingSystem
+    s = LightingSystem(positions=3)
+    X = s.candidates()
+    X = X[np.array([s.types[int(t)].kind == "area" for t in X[:, 6]])]
+    G = s.gbuffer(160, 120)
+    L = light_arrays(X, s.types, full=True)
+    assert np.all(L.samples == 16)
+    ref = render_lights(s.tracer, G, dataclasses.replace(L, samples=np.full(L.m, 144)), s.r0, stride=1,
+                        adaptive=False)
+    s.tracer.rays = 0
+    every = render_lights(s.tracer, G, L, s.r0, stride=1)
+    rays_every = s.tracer.rays
+    s.tracer.rays = 0
+    lattice = render_lights(s.tracer, G, L, s.r0, stride=4)
+    assert s.tracer.rays < 0.6 * rays_every
+    total = ref.sum(axis=(1, 2, 3))
+    err = lambda im: np.abs(im - ref).sum(axis=(1, 2, 3)) / total           # noqa: E731
+    assert np.all(err(lattice) <= 1.25 * err(every) + 0.01), (err(lattice), err(every))
+    bias = lambda im: np.abs(im.sum(axis=(1, 2, 3)) - total) / total        # noqa: E731
+    assert np.all(bias(lattice) <= bias(every) + 0.02), (bias(lattice), bias(every))

@@ -1,34 +1,85 @@
 """Numba kernels of the lighting renderer (see :mod:`._render` for the algorithm).
 
 All are ``nogil`` so that tiles run in parallel on the renderer's thread pool, and use
-numpy's error model (no Python zero-division checks in the inner loops). Pass 1 is written
-with the per-light constants hoisted out of the loop over area-light samples: the inner
-loop is what the renderer spends its arithmetic on.
+numpy's error model (no Python zero-division checks in the inner loops). Per-light
+constants (the area grid's axes scaled to a stratum, the spot's penumbra range, the gain)
+come precomputed from :func:`._render._constants`, so the inner loop over a light's
+samples is only the arithmetic of one sample.
+
+Embree's ``OCCLUDED`` answer is 0 for a blocked ray; the kernels keep that convention.
 """
 from __future__ import annotations
 
 import numba as nb
 import numpy as np
 
-@nb.njit(cache=True, nogil=True, error_model="numpy", inline="always")
-def _emitter(j, k, px, pos, cls, size, samples, bu, bv, jitter):
-    """Position (x, y, z) of sample k of light j as seen from pixel px: the centre of a point
-    or spot light; for an area light, stratum (k mod q, k div q) of the q × q grid on the
-    square, shifted within its stratum by the pixel's fixed jitter."""
-    if cls[j] != 2:
-        return pos[j, 0], pos[j, 1], pos[j, 2]
-    q = samples[j]
-    if q > 1:
-        q = int(np.sqrt(q) + 0.5)
-    row = k // q
-    col = k - row * q
-    a = ((col + jitter[px, 0]) / q - 0.5) * size[j]
-    b = ((row + jitter[px, 1]) / q - 0.5) * size[j]
-    return (pos[j, 0] + a * bu[j, 0] + b * bv[j, 0], pos[j, 1] + a * bu[j, 1] + b * bv[j, 1],
-            pos[j, 2] + a * bu[j, 2] + b * bv[j, 2])
+# Reassociation lets LLVM vectorise the sums over a light's samples (about 2.7× on the area-light
+# loop); no-NaN/no-inf flags stay off, so a degenerate sample still compares as it should.
+_FAST = dict(cache=True, nogil=True, error_model="numpy", fastmath={"reassoc", "contract", "arcp", "afn", "nsz"})
 
 
-@nb.njit(cache=True, nogil=True, error_model="numpy", inline="always")
+@nb.njit(inline="always", **_FAST)
+def _first(j, px, P, jitter, pos, cls, q, U, Vq):
+    """Vector from pixel px's surface point to sample 0 of light j: the centre of a point
+    or spot light; for an area light the first stratum of its q × q grid, shifted within
+    the stratum by the pixel's fixed jitter. Sample (row, col) lies row·Vq[j] + col·U[j]
+    further on."""
+    bx, by, bz = pos[j, 0] - P[px, 0], pos[j, 1] - P[px, 1], pos[j, 2] - P[px, 2]
+    if cls[j] == 2:
+        half = 0.5 * q[j]
+        sa, sb = jitter[px, 0] - half, jitter[px, 1] - half
+        bx += sa * U[j, 0] + sb * Vq[j, 0]
+        by += sa * U[j, 1] + sb * Vq[j, 1]
+        bz += sa * U[j, 2] + sb * Vq[j, 2]
+    return bx, by, bz
+
+
+@nb.njit(inline="always", **_FAST)
+def _irradiance(wx, wy, wz, Nx, Ny, Nz, c, dx, dy, dz, cos_outer, inv_rng, fo, gain, r0):
+    """Unshadowed irradiance ``e`` from one light sample at the end of the (unnormalised)
+    vector w from a surface point with normal N, and 1/|w|. ``e`` is 0 where the sample
+    does not contribute: behind the surface, outside a spot's cone (c = 1, aim d), behind
+    an area emitter (c = 2). Scalars only, so that callers hoist the per-light values."""
+    r2 = wx * wx + wy * wy + wz * wz
+    if r2 <= 0:
+        return 0.0, 0.0
+    ir = 1.0 / np.sqrt(r2)
+    cos_s = (Nx * wx + Ny * wy + Nz * wz) * ir
+    if cos_s <= 0:
+        return 0.0, ir
+    f = 1.0
+    if c != 0:
+        cd = -(wx * dx + wy * dy + wz * dz) * ir
+        if c == 1:
+            if inv_rng > 0:
+                t = min(max((cd - cos_outer) * inv_rng, 0.0), 1.0)
+                f = t * t
+            else:
+                f = 1.0 if cd >= cos_outer else 0.0
+        else:
+            f = cd
+        if f <= 0:
+            return 0.0, ir
+    if fo == 1:
+        f *= r0 * ir
+    elif fo == 2:
+        f *= r0 * r0 * ir * ir
+    return gain * f * cos_s, ir
+
+
+@nb.njit(inline="always", **_FAST)
+def _sample_e(j, row, col, px, bx, by, bz, N, dirs, cls, falloff, cos_outer, inv_rng, U, Vq, gain, r0):
+    """:func:`_irradiance` of sample (row, col) of light j at pixel px (b from :func:`_first`);
+    also returns the vector to the sample."""
+    wx = bx + row * Vq[j, 0] + col * U[j, 0]
+    wy = by + row * Vq[j, 1] + col * U[j, 1]
+    wz = bz + row * Vq[j, 2] + col * U[j, 2]
+    e, ir = _irradiance(wx, wy, wz, N[px, 0], N[px, 1], N[px, 2], cls[j], dirs[j, 0], dirs[j, 1], dirs[j, 2],
+                        cos_outer[j], inv_rng[j], falloff[j], gain[j], r0)
+    return e, wx, wy, wz
+
+
+@nb.njit(inline="always", **_FAST)
 def _spec(px, N, V, sh, wx, wy, wz, e):
     hx, hy, hz = wx + V[px, 0], wy + V[px, 1], wz + V[px, 2]
     hn = np.sqrt(hx * hx + hy * hy + hz * hz)
@@ -38,192 +89,507 @@ def _spec(px, N, V, sh, wx, wy, wz, e):
     return e * (sh[px] + 8.0) / (8.0 * np.pi) * nh ** sh[px]
 
 
-@nb.njit(cache=True, nogil=True, error_model="numpy", inline="always")
-def _emit(px, ex, ey, ez, P, N, eps, origin, O, D, T, nr):
-    ox, oy, oz = P[px, 0] + eps * N[px, 0], P[px, 1] + eps * N[px, 1], P[px, 2] + eps * N[px, 2]
-    wx, wy, wz = ex - ox, ey - oy, ez - oz
+@nb.njit(inline="always", **_FAST)
+def _emit(px, wx, wy, wz, P, N, eps, origin, O, D, T, nr):
+    """Shadow ray nr from pixel px (offset along its normal) to the point P[px] + w."""
+    wx, wy, wz = wx - eps * N[px, 0], wy - eps * N[px, 1], wz - eps * N[px, 2]
     r = np.sqrt(wx * wx + wy * wy + wz * wz)
-    O[nr, 0], O[nr, 1], O[nr, 2] = ox - origin[0], oy - origin[1], oz - origin[2]
+    O[nr, 0] = P[px, 0] + eps * N[px, 0] - origin[0]
+    O[nr, 1] = P[px, 1] + eps * N[px, 1] - origin[1]
+    O[nr, 2] = P[px, 2] + eps * N[px, 2] - origin[2]
     D[nr, 0], D[nr, 1], D[nr, 2] = wx / r, wy / r, wz / r
     T[nr] = max(r - eps, 0.0)
 
 
-@nb.njit(cache=True, nogil=True, error_model="numpy")
-def _tile_pass1(a, b, P, N, Ks, sh, V, hit, jitter, pos, dirs, cls, falloff, cos_outer, cos_inner, size, intensity,
-                samples, r0, bu, bv, ls0, ls_unit, deferred, n_units, eps, origin):
-    """Pixels a..b: unshadowed E and S per (pixel, light-sample), and the shadow rays of
-    pass 1 (one per needed (pixel, unit); deferred area samples wait for pass 2).
+# -- coarse lattice: probe visibility every `stride` pixels ---------------------------------------
 
-    ``ray_of[p, ls]``: ≥ 0 index of the ray deciding visibility, −1 visible (unshadowed or
-    no contribution), −3 deferred to pass 2.
+@nb.njit(**_FAST)
+def _probe(cpx, P, N, hit, jitter, pos, dirs, cls, falloff, cos_outer, inv_rng, q, U, Vq, gain, r0,
+           group_light, eps, origin):
+    """Probe rays of every (coarse pixel, visibility group).
+
+    A point/spot group gets one ray wherever the surface faces its position — whether a
+    particular light of the group lights the pixel (its cone) does not enter, so a group's
+    probe is the same however lights are grouped. An area light gets its four corner
+    samples where they contribute. ``ray[c, g, s]``: ray index, −1 none; ``W`` each
+    ray's unshadowed irradiance (the weight of its sample in the visible fraction).
     """
-    nt = b - a
-    m = pos.shape[0]
-    n_ls = ls_unit.shape[0]
-    E = np.zeros((nt, n_ls), np.float32)
-    S = np.zeros((nt, n_ls), np.float32)
-    ray_of = np.full((nt, n_ls), -1, np.int32)
-    cap = nt * max(n_units, 1)
+    nc, ng = cpx.shape[0], group_light.shape[0]
+    ray = np.full((nc, ng, 4), -1, np.int32)
+    cap = nc * ng * 4
     O = np.empty((cap, 3), np.float32)
     D = np.empty((cap, 3), np.float32)
     T = np.empty(cap, np.float32)
-    unit_ray = np.full(max(n_units, 1), -1, np.int64)
+    Wt = np.empty(cap)
     nr = 0
-    inv_outer_range = np.zeros(m)
-    for j in range(m):
-        if cos_inner[j] - cos_outer[j] > 1e-12:
-            inv_outer_range[j] = 1.0 / (cos_inner[j] - cos_outer[j])
+    for c in range(nc):
+        px = cpx[c]
+        if not hit[px]:
+            continue
+        for g in range(ng):
+            j = group_light[g]
+            bx, by, bz = _first(j, px, P, jitter, pos, cls, q, U, Vq)
+            if cls[j] != 2:
+                if N[px, 0] * bx + N[px, 1] * by + N[px, 2] * bz > 0:
+                    _emit(px, bx, by, bz, P, N, eps, origin, O, D, T, nr)
+                    ray[c, g, 0] = nr
+                    Wt[nr] = 1.0
+                    nr += 1
+                continue
+            last = q[j] - 1
+            for s in range(4 if last > 0 else 1):
+                row = last if s >= 2 else 0
+                col = last if s % 2 == 1 else 0
+                e, wx, wy, wz = _sample_e(j, row, col, px, bx, by, bz, N, dirs, cls, falloff, cos_outer, inv_rng,
+                                          U, Vq, gain, r0)
+                if e > 0:
+                    _emit(px, wx, wy, wz, P, N, eps, origin, O, D, T, nr)
+                    ray[c, g, s] = nr
+                    Wt[nr] = e
+                    nr += 1
+    return ray, O[:nr], D[:nr], T[:nr], Wt[:nr]
+
+
+@nb.njit(**_FAST)
+def _probe_more(cpx, P, N, jitter, pos, dirs, cls, falloff, cos_outer, inv_rng, q, U, Vq, gain, r0,
+                group_light, ray, occ, Wt, eps, origin):
+    """Visible fraction of every (coarse pixel, group) from the probes: ``state`` 1 or 0
+    where the probes agree, −1 where nothing contributes. Where an area light's corners
+    disagree (or not all contribute) its other contributing samples get rays ``[start,
+    end)`` (weights ``W2``); :func:`_probe_finish` then makes the fraction — of the
+    unshadowed irradiance, Σ visible E / Σ E, which is what a pixel's unshadowed sum
+    is multiplied by."""
+    nc, ng = cpx.shape[0], group_light.shape[0]
+    state = np.full((nc, ng), -1.0, np.float32)
+    start = np.zeros((nc, ng), np.int64)
+    end = np.zeros((nc, ng), np.int64)
+    wvis = np.zeros((nc, ng))
+    wall = np.zeros((nc, ng))
+    cap = 0
+    for c in range(nc):
+        for g in range(ng):
+            j = group_light[g]
+            if cls[j] == 2 and q[j] > 1 and ray[c, g, 0] + ray[c, g, 1] + ray[c, g, 2] + ray[c, g, 3] > -4:
+                cap += q[j] * q[j] - 4
+    O = np.empty((cap, 3), np.float32)
+    D = np.empty((cap, 3), np.float32)
+    T = np.empty(cap, np.float32)
+    W2 = np.empty(cap)
+    nr = 0
+    for c in range(nc):
+        px = cpx[c]
+        for g in range(ng):
+            j = group_light[g]
+            n, v, wv, wa = 0, 0, 0.0, 0.0
+            for s in range(4):
+                r = ray[c, g, s]
+                if r >= 0:
+                    n += 1
+                    wa += Wt[r]
+                    if occ[r] != 0:
+                        v += 1
+                        wv += Wt[r]
+            if n == 0:
+                continue
+            if cls[j] != 2 or q[j] == 1 or (n == 4 and (v == 0 or v == 4)):
+                state[c, g] = wv / wa
+                continue
+            start[c, g] = nr
+            last = q[j] - 1
+            bx, by, bz = _first(j, px, P, jitter, pos, cls, q, U, Vq)
+            for row in range(q[j]):
+                for col in range(q[j]):
+                    if (row == 0 or row == last) and (col == 0 or col == last):
+                        continue
+                    e, wx, wy, wz = _sample_e(j, row, col, px, bx, by, bz, N, dirs, cls, falloff, cos_outer,
+                                              inv_rng, U, Vq, gain, r0)
+                    if e > 0:
+                        _emit(px, wx, wy, wz, P, N, eps, origin, O, D, T, nr)
+                        W2[nr] = e
+                        nr += 1
+            end[c, g] = nr
+            wvis[c, g] = wv
+            wall[c, g] = wa
+    return state, start, end, wvis, wall, O[:nr], D[:nr], T[:nr], W2[:nr]
+
+
+@nb.njit(**_FAST)
+def _probe_finish(state, start, end, wvis, wall, W2, occ):
+    for c in range(state.shape[0]):
+        for g in range(state.shape[1]):
+            if end[c, g] == start[c, g] and wall[c, g] == 0:
+                continue
+            wv, wa = wvis[c, g], wall[c, g]
+            for r in range(start[c, g], end[c, g]):
+                wa += W2[r]
+                if occ[r] != 0:
+                    wv += W2[r]
+            if wa > 0:
+                state[c, g] = wv / wa
+
+
+@nb.njit(inline="always", **_FAST)
+def _coherent(px, cp, P, N, part, normal_cos, plane_tol):
+    """Does coarse pixel cp see the same surface as px (same scene part, normals close, cp
+    near px's tangent plane)? Interpolating visibility across a silhouette or a crease is
+    not safe."""
+    if part[cp] != part[px]:
+        return False
+    if N[px, 0] * N[cp, 0] + N[px, 1] * N[cp, 1] + N[px, 2] * N[cp, 2] < normal_cos:
+        return False
+    dx, dy, dz = P[cp, 0] - P[px, 0], P[cp, 1] - P[px, 1], P[cp, 2] - P[px, 2]
+    off = abs(dx * N[px, 0] + dy * N[px, 1] + dz * N[px, 2])
+    return off <= plane_tol * np.sqrt(dx * dx + dy * dy + dz * dz)
+
+
+@nb.njit(**_FAST)
+def _cells(W, P, N, part, xs, ys, normal_cos, plane_tol):
+    """Where each pixel sits on the coarse lattice (columns ``xs``, rows ``ys``): ``kind``
+    1 a lattice pixel (``idx`` its cell); otherwise ``idx`` the top-left corner of its
+    cell, bilinear weights (tx, ty), and ``kind`` the bit mask (``<< 1``, so ≥ 2) of the
+    corners that see the pixel's surface, set only where at least two do; 0 else.
+    Depends on the G-buffer only, so it is computed once per resolution and stride."""
+    n = P.shape[0]
+    kind = np.zeros(n, np.int8)
+    idx = np.zeros(n, np.int64)
+    tx = np.zeros(n, np.float32)
+    ty = np.zeros(n, np.float32)
+    cw, ch = xs.shape[0], ys.shape[0]
+    if cw < 2 or ch < 2:
+        return kind, idx, tx, ty
+    s = xs[1] - xs[0]
+    for px in range(n):
+        if part[px] < 0:
+            continue
+        y = px // W
+        x = px - y * W
+        i = min(x // s, cw - 2)
+        k = min(y // s, ch - 2)
+        cx = i if x == xs[i] else (i + 1 if x == xs[i + 1] else -1)
+        cy = k if y == ys[k] else (k + 1 if y == ys[k + 1] else -1)
+        if cx >= 0 and cy >= 0:
+            kind[px] = 1
+            idx[px] = cy * cw + cx
+            continue
+        mask, count = 0, 0
+        for dk in range(2):
+            for di in range(2):
+                if _coherent(px, ys[k + dk] * W + xs[i + di], P, N, part, normal_cos, plane_tol):
+                    mask |= 1 << (2 * dk + di)
+                    count += 1
+        if count >= 2:
+            kind[px] = mask << 1
+            idx[px] = k * cw + i
+            tx[px] = (x - xs[i]) / (xs[i + 1] - xs[i])
+            ty[px] = (y - ys[k]) / (ys[k + 1] - ys[k])
+    return kind, idx, tx, ty
+
+
+@nb.njit(**_FAST)
+def _classify(a, b, cw, kind, idx, tx, ty, state, group_area, max_spread):
+    """Visibility ``(b − a, groups)`` of pixels a..b taken from the coarse lattice, −1 where
+    it must be traced. A lattice pixel keeps its probe's answer. Another pixel looks at
+    the corners of its cell that see its own surface (:func:`_cells`): a point/spot group
+    needs all four and takes their answer when they agree; an area light needs two and
+    takes the blend of their fractions, bilinear weights renormalised over those corners,
+    when they differ by at most ``max_spread`` (a penumbra wide compared with a cell; an
+    area light's visible fraction varies continuously, so half a cell next to a
+    silhouette is enough, where a hard shadow's edge could hide). Where the
+    light reached none of them (the surface faces away, or lies behind an emitter) the
+    pixel is shaded unblocked: its contribution is then zero but at a curved surface's
+    terminator."""
+    nt = b - a
+    ng = state.shape[1]
+    vis = np.full((nt, ng), -1.0, np.float32)
+    if state.shape[0] == 0:
+        return vis
+    for p in range(nt):
+        px = a + p
+        kd = kind[px]
+        if kd == 0:
+            continue
+        c0 = idx[px]
+        if kd == 1:
+            for g in range(ng):
+                vis[p, g] = state[c0, g] if state[c0, g] >= 0 else 1.0
+            continue
+        mask = kd >> 1
+        wx, wy = tx[px], ty[px]
+        w0 = (1 - wx) * (1 - wy) if mask & 1 else 0.0
+        w1 = wx * (1 - wy) if mask & 2 else 0.0
+        w2 = (1 - wx) * wy if mask & 4 else 0.0
+        w3 = wx * wy if mask & 8 else 0.0
+        wsum = w0 + w1 + w2 + w3
+        for g in range(ng):
+            lo, hi, blend = 2.0, -2.0, 0.0
+            for cc, w, bit in ((c0, w0, 1), (c0 + 1, w1, 2), (c0 + cw, w2, 4), (c0 + cw + 1, w3, 8)):
+                if mask & bit:
+                    sv = state[cc, g]
+                    lo = min(lo, sv)
+                    hi = max(hi, sv)
+                    blend += w * sv
+            if not group_area[g] and mask != 15:
+                # a hard shadow often starts right at a silhouette: half a cell is not enough
+                continue
+            if lo == hi:
+                # the corners agree; where nothing reached them (−1) the light is taken as
+                # unblocked, so the shading finds the (normally zero) contribution without rays
+                vis[p, g] = lo if lo >= 0 else 1.0
+            elif lo >= 0 and group_area[g] and wsum > 0 and (
+                    hi - lo <= (max_spread if lo > 0 and hi < 1 else 0.5 * max_spread)):
+                # inside a penumbra; half the spread where the cell holds its edge (a corner
+                # fully lit or in umbra), where the fraction has a kink
+                vis[p, g] = blend / wsum
+    return vis
+
+
+# -- per tile: shade, and trace what the lattice could not decide ----------------------------------
+
+@nb.njit(**_FAST)
+def _tile_direct(a, vis, soa, soa32, P, N, Ks, sh, V, hit, jitter, pos, dirs, cls, falloff, cos_outer, inv_rng, q, U, Vq,
+                 gain, colour, r0, group_of, img):
+    """Pixels a..a + len(vis): shade every (pixel, light) whose visibility ``vis`` knows
+    (unshadowed lights: 1) straight into ``img``. This is the bulk of the arithmetic, so
+    it runs light by light and sample by sample over the tile's pixels, branch-free, on
+    the G-buffer's structure-of-arrays copy ``soa`` (rows Px Py Pz Nx Ny Nz jx jy Ar Ag Ab
+    hit; ``soa32`` the normals in float32), where it vectorises; pairs left to tracing get 0 here. The specular term, on the
+    few glossy pixels, is added by a second, scalar loop."""
+    nt = vis.shape[0]
+    b = a + nt
+    Px, Py, Pz, Nx, Ny, Nz = soa[0, a:b], soa[1, a:b], soa[2, a:b], soa[3, a:b], soa[4, a:b], soa[5, a:b]
+    jx, jy, Ar, Ag, Ab, H = soa[6, a:b], soa[7, a:b], soa[8, a:b], soa[9, a:b], soa[10, a:b], soa[11, a:b]
+    acc = np.empty(nt)
+    wgt = np.empty(nt)
+    fx, fy, fz = np.empty(nt, np.float32), np.empty(nt, np.float32), np.empty(nt, np.float32)
+    acc32 = np.empty(nt, np.float32)
+    Nx32, Ny32, Nz32 = soa32[0, a:b], soa32[1, a:b], soa32[2, a:b]
+    inv_pi = 1.0 / np.pi
+    for j in range(pos.shape[0]):
+        g = group_of[j]
+        c, qq, fo, gj = cls[j], q[j], falloff[j], gain[j]
+        cx, cy, cz = pos[j, 0], pos[j, 1], pos[j, 2]
+        dx, dy, dz = dirs[j, 0], dirs[j, 1], dirs[j, 2]
+        ux, uy, uz = U[j, 0], U[j, 1], U[j, 2]
+        vx, vy, vz = Vq[j, 0], Vq[j, 1], Vq[j, 2]
+        co, irng = cos_outer[j], inv_rng[j]
+        la = 1.0 if fo >= 1 else 0.0          # falloff (r0/r)^0, ^1 or ^2 as two optional factors
+        lb = 1.0 if fo == 2 else 0.0
+        spot = 1.0 if c == 1 else 0.0
+        hard = 1.0 if irng <= 0 else 0.0
+        for p in range(nt):
+            wgt[p] = max(vis[p, g], 0.0) * H[p] if g >= 0 else H[p]
+        if c != 2:
+            for p in range(nt):
+                wx, wy, wz = cx - Px[p], cy - Py[p], cz - Pz[p]
+                ir = 1.0 / np.sqrt(max(wx * wx + wy * wy + wz * wz, 1e-300))
+                cos_s = (Nx[p] * wx + Ny[p] * wy + Nz[p] * wz) * ir
+                cd = -(wx * dx + wy * dy + wz * dz) * ir
+                t = min(max((cd - co) * irng, 0.0), 1.0)
+                cone = hard * (1.0 if cd >= co else 0.0) + (1.0 - hard) * t * t
+                kk = r0 * ir - 1.0
+                acc[p] = max(cos_s, 0.0) * (1.0 + spot * (cone - 1.0)) * (1.0 + la * kk) * (1.0 + lb * kk)
+        else:
+            half = 0.5 * qq
+            for p in range(nt):              # vector to the first sample, per pixel (its jitter)
+                sa, sb = jx[p] - half, jy[p] - half
+                fx[p] = cx + sa * ux + sb * vx - Px[p]
+                fy[p] = cy + sa * uy + sb * vy - Py[p]
+                fz[p] = cz + sa * uz + sb * vz - Pz[p]
+            # float32 here: twice the lanes for the loop that dominates an area light's cost
+            zero, one, tiny = np.float32(0.0), np.float32(1.0), np.float32(1e-30)
+            r0f, laf, lbf = np.float32(r0), np.float32(la), np.float32(lb)
+            dxf, dyf, dzf = np.float32(dx), np.float32(dy), np.float32(dz)
+            for p in range(nt):
+                acc32[p] = zero
+            for row in range(qq):
+                for col in range(qq):
+                    ox = np.float32(row * vx + col * ux)
+                    oy = np.float32(row * vy + col * uy)
+                    oz = np.float32(row * vz + col * uz)
+                    for p in range(nt):
+                        wx, wy, wz = fx[p] + ox, fy[p] + oy, fz[p] + oz
+                        ir2 = one / max(wx * wx + wy * wy + wz * wz, tiny)
+                        kk = r0f * np.sqrt(ir2) - one
+                        acc32[p] += (max(Nx32[p] * wx + Ny32[p] * wy + Nz32[p] * wz, zero)
+                                     * max(-(wx * dxf + wy * dyf + wz * dzf), zero)
+                                     * ir2 * (one + laf * kk) * (one + lbf * kk))
+            for p in range(nt):
+                acc[p] = acc32[p]
+        k0, k1, k2 = colour[j, 0] * inv_pi * gj, colour[j, 1] * inv_pi * gj, colour[j, 2] * inv_pi * gj
+        for p in range(nt):
+            e = acc[p] * wgt[p]
+            img[j, a + p, 0] = k0 * e * Ar[p]
+            img[j, a + p, 1] = k1 * e * Ag[p]
+            img[j, a + p, 2] = k2 * e * Ab[p]
+        # the specular term where the material has one
+        for p in range(nt):
+            px = a + p
+            if wgt[p] <= 0 or not (sh[px] > 0 and (Ks[px, 0] > 0 or Ks[px, 1] > 0 or Ks[px, 2] > 0)):
+                continue
+            bx, by, bz = _first(j, px, P, jitter, pos, cls, q, U, Vq)
+            sacc = 0.0
+            for row in range(qq):
+                for col in range(qq):
+                    e, wx, wy, wz = _sample_e(j, row, col, px, bx, by, bz, N, dirs, cls, falloff, cos_outer, inv_rng,
+                                              U, Vq, gain, r0)
+                    if e > 0:
+                        ir = 1.0 / np.sqrt(wx * wx + wy * wy + wz * wz)
+                        sacc += _spec(px, N, V, sh, wx * ir, wy * ir, wz * ir, e)
+            for ch in range(3):
+                img[j, px, ch] += colour[j, ch] * wgt[p] * sacc * Ks[px, ch]
+
+
+@nb.njit(**_FAST)
+def _tile_pass1(a, vis, P, N, Ks, sh, V, hit, jitter, pos, dirs, cls, falloff, cos_outer, inv_rng, q, U, Vq, gain,
+                samples, r0, group_of, ls_unit, deferred, n_units, eps, origin):
+    """Pixels a..a + len(vis), the (pixel, light) *pairs* the lattice left undecided: each
+    keeps the unshadowed E and S of its light's samples (entries ``off[i]..off[i + 1]``),
+    and pass 1's shadow rays are made, one per needed (pixel, visibility unit); deferred
+    area samples wait for pass 2.
+
+    ``ray_of[entry]``: ≥ 0 the ray deciding visibility, −1 visible (or no contribution),
+    −3 deferred to pass 2. ``ls_unit`` and ``deferred`` are indexed by light-sample, whose
+    first index per light is ``ls0`` (here recomputed as the prefix sum of ``samples``).
+    """
+    nt = vis.shape[0]
+    m = pos.shape[0]
+    n_pairs, n_entries = 0, 0
+    for p in range(nt):
+        if not hit[a + p]:
+            continue
+        for j in range(m):
+            g = group_of[j]
+            if g >= 0 and vis[p, g] < 0:
+                n_pairs += 1
+                n_entries += samples[j]
+    ls0 = np.zeros(m, np.int64)
+    for j in range(1, m):
+        ls0[j] = ls0[j - 1] + samples[j - 1]
+    pair_px = np.empty(n_pairs, np.int64)
+    pair_light = np.empty(n_pairs, np.int64)
+    off = np.empty(n_pairs + 1, np.int64)
+    E = np.zeros(n_entries, np.float32)
+    S = np.zeros(n_entries, np.float32)
+    ray_of = np.full(n_entries, -1, np.int32)
+    O = np.empty((n_entries, 3), np.float32)
+    D = np.empty((n_entries, 3), np.float32)
+    T = np.empty(n_entries, np.float32)
+    unit_ray = np.full(max(n_units, 1), -1, np.int64)
+    nr, i, en = 0, 0, 0
     for p in range(nt):
         px = a + p
         if not hit[px]:
             continue
+        fresh = True
         spec = sh[px] > 0 and (Ks[px, 0] > 0 or Ks[px, 1] > 0 or Ks[px, 2] > 0)
-        for u in range(n_units):
-            unit_ray[u] = -1
-        Px, Py, Pz = P[px, 0], P[px, 1], P[px, 2]
         Nx, Ny, Nz = N[px, 0], N[px, 1], N[px, 2]
-        jx, jy = jitter[px, 0], jitter[px, 1]
         for j in range(m):
-            # per-light constants, hoisted (the inner loop runs over area samples)
-            c = cls[j]
+            g = group_of[j]
+            if g < 0 or vis[p, g] >= 0:
+                continue
+            if fresh:                        # a new pixel: its units have no ray yet
+                for u in range(n_units):
+                    unit_ray[u] = -1
+                fresh = False
+            pair_px[i], pair_light[i], off[i] = px, j, en
+            i += 1
+            # per-light values hoisted out of the loop over the q × q samples
+            c, qq, fo, gj = cls[j], q[j], falloff[j], gain[j]
             dx, dy, dz = dirs[j, 0], dirs[j, 1], dirs[j, 2]
-            cx, cy, cz = pos[j, 0], pos[j, 1], pos[j, 2]
-            ns = samples[j]
-            q = 1
-            if c == 2:
-                q = int(np.sqrt(ns) + 0.5)
-            hs = size[j] / q
-            ux, uy, uz = bu[j, 0] * hs, bu[j, 1] * hs, bu[j, 2] * hs
-            vx, vy, vz = bv[j, 0] * hs, bv[j, 1] * hs, bv[j, 2] * hs
-            half = 0.5 * q
-            fo = falloff[j]
-            gain = intensity[j] / ns if c == 2 else intensity[j]
-            for k in range(ns):
-                ex, ey, ez = cx, cy, cz
-                if c == 2:
-                    row = k // q
-                    col = k - row * q
-                    sa = col + jx - half
-                    sb = row + jy - half
-                    ex += sa * ux + sb * vx
-                    ey += sa * uy + sb * vy
-                    ez += sa * uz + sb * vz
-                wx, wy, wz = ex - Px, ey - Py, ez - Pz
-                r2 = wx * wx + wy * wy + wz * wz
-                if r2 <= 0:
-                    continue
-                ir = 1.0 / np.sqrt(r2)
-                wx, wy, wz = wx * ir, wy * ir, wz * ir
-                cos_s = Nx * wx + Ny * wy + Nz * wz
-                if cos_s <= 0:
-                    continue
-                f = 1.0
-                if c != 0:
-                    cd = -(wx * dx + wy * dy + wz * dz)
-                    if c == 1:
-                        if inv_outer_range[j] > 0:
-                            t = (cd - cos_outer[j]) * inv_outer_range[j]
-                            t = min(max(t, 0.0), 1.0)
-                            f = t * t
-                        else:
-                            f = 1.0 if cd >= cos_outer[j] else 0.0
-                    else:
-                        f = cd
-                    if f <= 0:
+            ux, uy, uz = U[j, 0], U[j, 1], U[j, 2]
+            vx, vy, vz = Vq[j, 0], Vq[j, 1], Vq[j, 2]
+            co, irng = cos_outer[j], inv_rng[j]
+            bx, by, bz = _first(j, px, P, jitter, pos, cls, q, U, Vq)
+            for row in range(qq):
+                rx, ry, rz = bx + row * vx, by + row * vy, bz + row * vz
+                for col in range(qq):
+                    k = row * qq + col
+                    wx, wy, wz = rx + col * ux, ry + col * uy, rz + col * uz
+                    e, ir = _irradiance(wx, wy, wz, Nx, Ny, Nz, c, dx, dy, dz, co, irng, fo, gj, r0)
+                    if e <= 0:
                         continue
-                if fo == 1:
-                    f *= r0 * ir
-                elif fo == 2:
-                    f *= r0 * r0 * ir * ir
-                e = gain * f * cos_s
-                ls = ls0[j] + k
-                E[p, ls] = e
-                if spec:
-                    S[p, ls] = _spec(px, N, V, sh, wx, wy, wz, e)
-                u = ls_unit[ls]
-                if u < 0:
-                    continue
-                if deferred[ls]:
-                    ray_of[p, ls] = -3
-                    continue
-                if unit_ray[u] < 0:
-                    _emit(px, ex, ey, ez, P, N, eps, origin, O, D, T, nr)
-                    unit_ray[u] = nr
-                    nr += 1
-                ray_of[p, ls] = unit_ray[u]
-    return E, S, ray_of, O[:nr], D[:nr], T[:nr]
+                    E[en + k] = e
+                    if spec:
+                        S[en + k] = _spec(px, N, V, sh, wx * ir, wy * ir, wz * ir, e)
+                    ls = ls0[j] + k
+                    if deferred[ls]:
+                        ray_of[en + k] = -3
+                        continue
+                    u = ls_unit[ls]
+                    if unit_ray[u] < 0:
+                        _emit(px, wx, wy, wz, P, N, eps, origin, O, D, T, nr)
+                        unit_ray[u] = nr
+                        nr += 1
+                    ray_of[en + k] = unit_ray[u]
+            en += samples[j]
+    off[n_pairs] = en
+    return pair_px, pair_light, off, E, S, ray_of, O[:nr], D[:nr], T[:nr]
 
 
-@nb.njit(cache=True, nogil=True, error_model="numpy")
-def _tile_pass2(a, b, P, N, jitter, pos, cls, size, samples, bu, bv, ls0, deferred, ray_of, occ, n0, eps, origin):
-    """Adaptive area shadows: where an area light's (≥ 2) probe samples agree at a pixel,
+@nb.njit(**_FAST)
+def _tile_pass2(pair_px, pair_light, off, P, N, jitter, pos, cls, q, U, Vq, ray_of, occ, n0, eps, origin):
+    """Adaptive area shadows: where an area light's (≥ 2) corner samples agree at a pixel,
     its deferred samples take their visibility (−1 visible, −2 occluded); elsewhere they
     get rays (indices from n0 on)."""
-    nt = b - a
-    m = pos.shape[0]
     cap = 0
-    for p in range(nt):
-        for ls in range(ray_of.shape[1]):
-            if ray_of[p, ls] == -3:
-                cap += 1
+    for e in range(ray_of.shape[0]):
+        if ray_of[e] == -3:
+            cap += 1
     O = np.empty((cap, 3), np.float32)
     D = np.empty((cap, 3), np.float32)
     T = np.empty(cap, np.float32)
     nr = 0
-    for p in range(nt):
-        px = a + p
-        for j in range(m):
-            if cls[j] != 2:
-                continue
-            pending = False
-            n_vis, n_occ = 0, 0
-            for k in range(samples[j]):
-                ls = ls0[j] + k
-                r = ray_of[p, ls]
-                if r == -3:
-                    pending = True
-                elif r >= 0 and not deferred[ls]:
-                    if occ[r] == 0:
-                        n_occ += 1
-                    else:
-                        n_vis += 1
-            if not pending:
-                continue
-            agree = (n_vis + n_occ >= 2) and (n_vis == 0 or n_occ == 0)
-            for k in range(samples[j]):
-                ls = ls0[j] + k
-                if ray_of[p, ls] != -3:
-                    continue
-                if agree:
-                    ray_of[p, ls] = -1 if n_vis > 0 else -2
+    for i in range(pair_px.shape[0]):
+        j = pair_light[i]
+        if cls[j] != 2:
+            continue
+        px = pair_px[i]
+        pending = False
+        n_vis, n_occ = 0, 0
+        for e in range(off[i], off[i + 1]):
+            r = ray_of[e]
+            if r == -3:
+                pending = True
+            elif r >= 0:
+                if occ[r] == 0:
+                    n_occ += 1
                 else:
-                    ex, ey, ez = _emitter(j, k, px, pos, cls, size, samples, bu, bv, jitter)
-                    _emit(px, ex, ey, ez, P, N, eps, origin, O, D, T, nr)
-                    ray_of[p, ls] = n0 + nr
-                    nr += 1
+                    n_vis += 1
+        if not pending:
+            continue
+        agree = (n_vis + n_occ >= 2) and (n_vis == 0 or n_occ == 0)
+        bx, by, bz = _first(j, px, P, jitter, pos, cls, q, U, Vq)
+        for e in range(off[i], off[i + 1]):
+            if ray_of[e] != -3:
+                continue
+            if agree:
+                ray_of[e] = -1 if n_vis > 0 else -2
+            else:
+                k = e - off[i]
+                row = k // q[j]
+                col = k - row * q[j]
+                _emit(px, bx + row * Vq[j, 0] + col * U[j, 0], by + row * Vq[j, 1] + col * U[j, 1],
+                      bz + row * Vq[j, 2] + col * U[j, 2], P, N, eps, origin, O, D, T, nr)
+                ray_of[e] = n0 + nr
+                nr += 1
     return O[:nr], D[:nr], T[:nr]
 
 
-@nb.njit(cache=True, nogil=True, error_model="numpy")
-def _tile_combine(a, E, S, A, Ks, colour, samples, ls0, ray_of, occ, img):
-    """img[j, px] = colour · Σ_visible samples (E · A/π + S · Ks)   (Embree: occ 0 = hit)."""
-    nt = E.shape[0]
-    m = colour.shape[0]
+@nb.njit(**_FAST)
+def _tile_combine(pair_px, pair_light, off, E, S, A, Ks, colour, ray_of, occ, img):
+    """img[j, px] = colour · Σ_visible samples (E · A/π + S · Ks) for the traced pairs."""
     inv_pi = 1.0 / np.pi
-    for p in range(nt):
-        px = a + p
-        for j in range(m):
-            acc = 0.0
-            sacc = 0.0
-            for k in range(samples[j]):
-                ls = ls0[j] + k
-                if E[p, ls] <= 0:
-                    continue
-                r = ray_of[p, ls]
-                if r == -2 or (r >= 0 and occ[r] == 0):
-                    continue
-                acc += E[p, ls]
-                sacc += S[p, ls]
-            if acc > 0:
-                for c in range(3):
-                    img[j, px, c] = colour[j, c] * (acc * A[px, c] * inv_pi + sacc * Ks[px, c])
+    for i in range(pair_px.shape[0]):
+        px, j = pair_px[i], pair_light[i]
+        acc = 0.0
+        sacc = 0.0
+        for e in range(off[i], off[i + 1]):
+            if E[e] <= 0:
+                continue
+            r = ray_of[e]
+            if r == -2 or (r >= 0 and occ[r] == 0):
+                continue
+            acc += E[e]
+            sacc += S[e]
+        for c in range(3):
+            img[j, px, c] = colour[j, c] * (acc * A[px, c] * inv_pi + sacc * Ks[px, c])

@@ -28,11 +28,12 @@ from __future__ import annotations
 
 import os
 from concurrent.futures import ThreadPoolExecutor
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 
-from ._kernels import _tile_combine, _tile_pass1, _tile_pass2
+from ._kernels import (_cells, _classify, _probe, _probe_finish, _probe_more, _tile_combine, _tile_direct,
+                       _tile_pass1, _tile_pass2)
 
 __all__ = ["Tracer", "GBuffer", "gbuffer", "LightArrays", "render_lights", "render_from_scratch",
            "downsample"]
@@ -94,18 +95,22 @@ class Tracer:
 
     def occluded(self, origins, dirs, dists) -> np.ndarray:
         """Boolean ``(n,)``: is anything hit between each origin and origin + dist·dir?"""
-        n = len(origins)
-        out = np.zeros(n, bool)
+        o = (np.asarray(origins) - self.origin).astype(np.float32)
+        return self.run_occluded(o, np.asarray(dirs, np.float32), np.asarray(dists, np.float32)) == 0
+
+    def run_occluded(self, o, d, t) -> np.ndarray:
+        """Embree's raw ``OCCLUDED`` answers ``(n,)`` int32 (0 = blocked) for float32 rays
+        already in the tracer's shifted frame, in chunks over the thread pool. Not to be
+        called from the pool's own threads."""
+        n = len(o)
+        out = np.zeros(n, np.int32)
         if n == 0:
             return out
-        o = (np.asarray(origins) - self.origin).astype(np.float32)
-        d = np.asarray(dirs, np.float32)
-        t = np.asarray(dists, np.float32)
         scene = self.scene
 
         def job(ab):
             a, b = ab
-            out[a:b] = scene.run(o[a:b], d[a:b], dists=t[a:b], query="OCCLUDED") == 0
+            out[a:b] = scene.run(o[a:b], d[a:b], dists=t[a:b], query="OCCLUDED")
 
         list(_pool().map(job, self._chunks(n)))
         self.rays += n
@@ -151,10 +156,30 @@ class GBuffer:
     hit: np.ndarray
     jitter: np.ndarray
     eps: float
+    #: scene part seen by each pixel (−1 = miss): the shadow lattice interpolates only within a part
+    part: np.ndarray | None = None
+    #: per shadow-lattice stride, where each pixel sits on the lattice (see ``_lattice``)
+    lattice: dict = field(default_factory=dict, repr=False)
 
     @property
     def n(self) -> int:
         return self.width * self.height
+
+    @property
+    def soa(self) -> np.ndarray:
+        """``(12, n)`` structure-of-arrays copy — P, N, jitter, A, hit — for the shading
+        loops that vectorise over pixels (made once)."""
+        if "soa" not in self.lattice:
+            self.lattice["soa"] = np.ascontiguousarray(np.vstack([self.P.T, self.N.T, self.jitter.T, self.A.T,
+                                                                  self.hit[None].astype(float)]))
+        return self.lattice["soa"]
+
+    @property
+    def soa32(self) -> np.ndarray:
+        """``(3, n)`` float32 normals for the area-light loop."""
+        if "soa32" not in self.lattice:
+            self.lattice["soa32"] = np.ascontiguousarray(self.N.T, np.float32)
+        return self.lattice["soa32"]
 
 
 def gbuffer(tracer: Tracer, scene, camera, width: int, height: int, albedo_image=None,
@@ -177,7 +202,8 @@ def gbuffer(tracer: Tracer, scene, camera, width: int, height: int, albedo_image
         A = np.asarray(albedo_image, float).reshape(-1, 3)
     A = np.where(hit[:, None], A, 0.0)
     return GBuffer(width, height, P, N, A, scene.face_specular()[f], scene.face_shininess()[f], -d, hit,
-                   pixel_jitter(width * height), bias * scene.diagonal)
+                   pixel_jitter(width * height), bias * scene.diagonal,
+                   np.where(hit, scene.face_part[f], -1).astype(np.int32))
 
 
 def pixel_jitter(n: int) -> np.ndarray:
@@ -234,30 +260,48 @@ def _bases(dirs):
 
 # -- drivers -----------------------------------------------------------------------------------
 
-def _units(L: LightArrays, share: bool = True):
-    """Assign visibility units.
+def _constants(L: LightArrays):
+    """Per-light constants of the kernels: grid side q, the area grid's axes scaled to one
+    stratum (U, V), the gain (intensity, shared among an area light's samples) and the
+    inverse of a spot's penumbra range in cos (0 for a hard edge)."""
+    q = np.where(L.cls == 2, np.rint(np.sqrt(L.samples)), 1).astype(np.int64)
+    bu, bv = _bases(L.dir)
+    step = (L.size / q)[:, None]
+    gain = np.where(L.cls == 2, L.intensity / L.samples, L.intensity)
+    rng = L.cos_inner - L.cos_outer
+    inv_rng = np.where(rng > 1e-12, 1.0 / np.where(rng > 1e-12, rng, 1.0), 0.0)
+    return (L.pos, L.dir, L.cls, L.falloff, L.cos_outer, inv_rng, q, bu * step, bv * step, gain)
 
-    Returns ``ls0 (m,)`` (first light-sample of each light), ``ls_unit (n_ls,)`` (unit of
-    each light-sample, −1 = unshadowed) and per unit its light and sample index. Point and
-    spot lights at one position share a unit when ``share``; area lights have a unit per
-    sample.
+
+def _units(L: LightArrays, share: bool = True):
+    """Visibility units and groups.
+
+    A *unit* is one shadow ray per pixel: point and spot lights at one position share one
+    (when ``share``), an area light has one per sample. A *group* is what the coarse
+    lattice probes: a shared point/spot position, or one area light. Returns ``ls0 (m,)``
+    (first light-sample of each light), ``ls_unit (n_ls,)`` (−1 unshadowed), the number of
+    units, ``group_of (m,)`` (−1 unshadowed), and per group its first light and whether it
+    is an area light.
     """
     ls0 = np.concatenate([[0], np.cumsum(L.samples)[:-1]]).astype(np.int64)
     ls_unit = np.full(int(L.samples.sum()), -1, np.int64)
-    unit_light, unit_sample, by_pos = [], [], {}
+    group_of = np.full(L.m, -1, np.int64)
+    group_light, n_units, by_pos = [], 0, {}
     for j in np.flatnonzero(L.shadows):
         if L.cls[j] == 2:
-            ls_unit[ls0[j]:ls0[j] + L.samples[j]] = np.arange(L.samples[j]) + len(unit_light)
-            unit_light.extend([j] * int(L.samples[j]))
-            unit_sample.extend(range(int(L.samples[j])))
-        else:
-            key = L.pos[j].tobytes() if share else j
-            if key not in by_pos:
-                by_pos[key] = len(unit_light)
-                unit_light.append(j)
-                unit_sample.append(-1)
-            ls_unit[ls0[j]] = by_pos[key]
-    return ls0, ls_unit, np.array(unit_light, np.int64), np.array(unit_sample, np.int64)
+            ls_unit[ls0[j]:ls0[j] + L.samples[j]] = np.arange(L.samples[j]) + n_units
+            n_units += int(L.samples[j])
+            group_of[j] = len(group_light)
+            group_light.append(j)
+            continue
+        key = L.pos[j].tobytes() if share else j
+        if key not in by_pos:
+            by_pos[key] = (n_units, len(group_light))
+            n_units += 1
+            group_light.append(j)
+        ls_unit[ls0[j]], group_of[j] = by_pos[key]
+    group_light = np.array(group_light, np.int64)
+    return ls0, ls_unit, n_units, group_of, group_light, L.cls[group_light] == 2
 
 
 def _deferred(L: LightArrays, ls0, adaptive: bool) -> np.ndarray:
@@ -273,46 +317,107 @@ def _deferred(L: LightArrays, ls0, adaptive: bool) -> np.ndarray:
     return d
 
 
-TILE = 2048
+TILE = 4096
+#: lattice cells interpolate visibility only across one surface: corners on the pixel's scene
+#: part, normals within ~18° of its normal (a tessellated curve's facets pass, a box's edge
+#: does not), and within 25 % of their distance off its tangent plane (a part seen in front of
+#: itself does not pass)
+COHERENT_COS = 0.95
+COHERENT_PLANE = 0.25
+#: an area light's visible fraction is blended across a cell only where the corners differ by
+#: at most this much (a penumbra at least ~2 cells wide); sharper ones are traced per pixel
+MAX_SPREAD = 0.5
+
+
+def auto_stride(width: int) -> int:
+    """Lattice spacing of the coarse shadow pass: 1 (every pixel traced) below 256 pixels
+    wide — thumbnails and output vectors stay exact — then one probe every width/128 pixels
+    (4 at 512 × 400)."""
+    return max(1, min(4, width // 128))
+
+
+def _run(scene, O, D, T):
+    return scene.run(O, D, dists=T, query="OCCLUDED") if len(O) else np.zeros(0, np.int32)
+
+
+def _lattice(tracer: Tracer, G: GBuffer, K, r0, group_light, stride: int, eps, origin):
+    """Probe the coarse lattice: its geometry (cached on the G-buffer) and state ``(cells, groups)``."""
+    if stride not in G.lattice:
+        W, H = G.width, G.height
+        xs = np.unique(np.r_[np.arange(0, W, stride), W - 1]).astype(np.int64)
+        ys = np.unique(np.r_[np.arange(0, H, stride), H - 1]).astype(np.int64)
+        cpx = (ys[:, None] * W + xs[None, :]).ravel()
+        part = G.part if G.part is not None else np.where(G.hit, 0, -1).astype(np.int32)
+        G.lattice[stride] = (len(xs), cpx, *_cells(W, G.P, G.N, part, xs, ys, COHERENT_COS, COHERENT_PLANE))
+    cw, cpx, kind, idx, tx, ty = G.lattice[stride]
+    scene = tracer.scene
+    counts = []
+
+    def probe(ab):                       # one band of lattice rows, on the thread pool
+        c = cpx[ab[0]:ab[1]]
+        ray, O, D, T, Wt = _probe(c, G.P, G.N, G.hit, G.jitter, *K, r0, group_light, eps, origin)
+        occ = _run(scene, O, D, T)
+        state, start, end, wvis, wall, O2, D2, T2, W2 = _probe_more(c, G.P, G.N, G.jitter, *K, r0, group_light, ray,
+                                                                     occ, Wt, eps, origin)
+        _probe_finish(state, start, end, wvis, wall, W2, _run(scene, O2, D2, T2))
+        counts.append(len(O) + len(O2))
+        return state
+
+    rows = np.linspace(0, len(cpx) // cw, 2 * _threads() + 1).astype(int) * cw
+    state = np.concatenate(list(_pool().map(probe, zip(rows[:-1], rows[1:]))))
+    tracer.rays += int(sum(counts))
+    return cw, kind, idx, tx, ty, state
 
 
 def render_lights(tracer: Tracer, G: GBuffer, L: LightArrays, r0: float, share: bool = True,
-                  adaptive: bool = True) -> np.ndarray:
+                  adaptive: bool = True, stride: int | None = None) -> np.ndarray:
     """Linear radiance images ``(m, height, width, 3)`` float32 of a batch of lights.
 
-    Pixels are processed in tiles over the thread pool (numba kernels and Embree both
-    release the GIL); per tile: pass 1 computes the unshadowed terms and traces one
-    shadow ray per needed (pixel, visibility unit); pass 2 (``adaptive``) traces an area
-    light's remaining samples only where its four corner samples disagree (the penumbra);
-    then the visible terms are summed. ``share=False`` gives every light its own shadow
-    rays: the same images, more rays.
+    With ``stride`` > 1 (default :func:`auto_stride`) shadows are first probed on a coarse
+    lattice and taken from it wherever it decides them (see the module docstring). Pixels
+    are then processed in tiles over the thread pool (numba kernels and Embree both
+    release the GIL); per tile: pass 1 shades what the lattice decided and traces one
+    shadow ray per remaining (pixel, visibility unit); pass 2 (``adaptive``) traces an
+    area light's other samples only where its four corner samples disagree (the
+    penumbra); then the traced terms are summed. ``share=False`` gives every light its
+    own shadow rays: the same images, more rays.
     """
-    ls0, ls_unit, unit_light, unit_sample = _units(L, share)
-    bu, bv = _bases(L.dir)
+    ls0, ls_unit, n_units, group_of, group_light, group_area = _units(L, share)
+    K = _constants(L)
     deferred = _deferred(L, ls0, adaptive)
-    n_units = len(unit_light)
-    img = np.zeros((L.m, G.n, 3), np.float32)
-    scene = tracer.scene
     origin = tracer.origin.astype(np.float64)
+    stride = auto_stride(G.width) if stride is None else int(stride)
+    cw, kind, idx, tx, ty = 0, np.zeros(0, np.int8), np.zeros(0, np.int64), np.zeros(0, np.float32), \
+        np.zeros(0, np.float32)                                   # no lattice: every pixel traced
+    state = np.zeros((0, len(group_light)), np.float32)
+    if stride > 1 and len(group_light):
+        cw, kind, idx, tx, ty, state = _lattice(tracer, G, K, float(r0), group_light, stride, G.eps, origin)
+    img = np.empty((L.m, G.n, 3), np.float32)          # every value is written by _tile_direct
+    scene = tracer.scene
+    soa, soa32 = G.soa, G.soa32
     counts = []
 
     def tile(ab):
         a, b = ab
-        E, S, ray_of, O, D, T = _tile_pass1(a, b, G.P, G.N, G.Ks, G.sh, G.V, G.hit, G.jitter, L.pos, L.dir, L.cls,
-                                            L.falloff, L.cos_outer, L.cos_inner, L.size, L.intensity, L.samples,
-                                            float(r0), bu, bv, ls0, ls_unit, deferred, n_units, G.eps, origin)
-        occ = scene.run(O, D, dists=T, query="OCCLUDED") if len(O) else np.zeros(0, np.int32)
+        vis = _classify(a, b, cw, kind, idx, tx, ty, state, group_area, MAX_SPREAD)
+        _tile_direct(a, vis, soa, soa32, G.P, G.N, G.Ks, G.sh, G.V, G.hit, G.jitter, *K, L.colour, float(r0), group_of, img)
+        pair_px, pair_light, off, E, S, ray_of, O, D, T = _tile_pass1(
+            a, vis, G.P, G.N, G.Ks, G.sh, G.V, G.hit, G.jitter, *K, L.samples, float(r0), group_of, ls_unit, deferred,
+            n_units, G.eps, origin)
+        occ = _run(scene, O, D, T)
         n = len(O)
-        if deferred.any():
-            O2, D2, T2 = _tile_pass2(a, b, G.P, G.N, G.jitter, L.pos, L.cls, L.size, L.samples, bu, bv, ls0,
-                                     deferred, ray_of, occ, len(occ), G.eps, origin)
+        if deferred.any() and len(pair_px):
+            O2, D2, T2 = _tile_pass2(pair_px, pair_light, off, G.P, G.N, G.jitter, L.pos, L.cls, K[6], K[7], K[8],
+                                     ray_of, occ, len(occ), G.eps, origin)
             if len(O2):
-                occ = np.concatenate([occ, scene.run(O2, D2, dists=T2, query="OCCLUDED")])
+                occ = np.concatenate([occ, _run(scene, O2, D2, T2)])
                 n += len(O2)
-        _tile_combine(a, E, S, G.A, G.Ks, L.colour, L.samples, ls0, ray_of, np.asarray(occ, np.int32), img)
+        if len(pair_px):
+            _tile_combine(pair_px, pair_light, off, E, S, G.A, G.Ks, L.colour, ray_of, np.asarray(occ, np.int32), img)
         counts.append(n)
 
-    bounds = list(range(0, G.n, TILE)) + [G.n]
+    # at least two tiles per thread, so that small images (thumbnails) use every core too
+    bounds = np.linspace(0, G.n, max(2 * _threads(), -(-G.n // TILE)) + 1).astype(int)
     list(_pool().map(tile, zip(bounds[:-1], bounds[1:])))
     tracer.rays += int(sum(counts))
     return img.reshape(L.m, G.height, G.width, 3)
@@ -322,26 +427,29 @@ def _take(L: LightArrays, idx) -> LightArrays:
     return LightArrays(*(getattr(L, f)[idx] for f in L.__dataclass_fields__))
 
 
-def render_chunked(tracer, G, L: LightArrays, r0, max_samples: int = 128, share: bool = True):
+def render_chunked(tracer, G, L: LightArrays, r0, max_samples: int = 128, share: bool = True,
+                   stride: int | None = None):
     """:func:`render_lights` in chunks of lights of at most ``max_samples`` light-samples
     (bounds the per-tile buffers)."""
     cost = L.samples
     out, start, acc = [], 0, 0
     for j in range(L.m):
         if acc + cost[j] > max_samples and j > start:
-            out.append(render_lights(tracer, G, _take(L, np.arange(start, j)), r0, share))
+            out.append(render_lights(tracer, G, _take(L, np.arange(start, j)), r0, share, stride=stride))
             start, acc = j, 0
         acc += cost[j]
-    out.append(render_lights(tracer, G, _take(L, np.arange(start, L.m)), r0, share))
-    return np.concatenate(out)
+    out.append(render_lights(tracer, G, _take(L, np.arange(start, L.m)), r0, share, stride=stride))
+    return out[0] if len(out) == 1 else np.concatenate(out)
 
 
-def render_from_scratch(tracer, scene, camera, width, height, L: LightArrays, r0, albedo_image=None, bias=1e-4):
-    """Baseline: re-trace the primary rays for each light, then shade it alone."""
+def render_from_scratch(tracer, scene, camera, width, height, L: LightArrays, r0, albedo_image=None, bias=1e-4,
+                        stride: int | None = None):
+    """Baseline: re-trace the primary rays for each light, then shade it alone (the same
+    shadow algorithm, so the same image)."""
     out = []
     for j in range(L.m):
         G = gbuffer(tracer, scene, camera, width, height, albedo_image, bias)
-        out.append(render_lights(tracer, G, _take(L, [j]), r0, share=False))
+        out.append(render_lights(tracer, G, _take(L, [j]), r0, share=False, stride=stride))
     return np.concatenate(out)
 
 

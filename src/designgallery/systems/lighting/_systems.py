@@ -202,8 +202,11 @@ class LightingSystem(System):
         """Linear radiance images ``(b, height, width, 3)`` of the lights ``X``."""
         X = self._check(X)
         G = self.gbuffer(width * supersample, height * supersample)
-        out = np.zeros((len(X), height, width, 3), np.float32)
         ok = self.space.contains(X)
+        if ok.all():
+            return downsample(render_chunked(self.tracer, G, light_arrays(X, self.types, full=full_samples), self.r0),
+                              supersample)
+        out = np.zeros((len(X), height, width, 3), np.float32)
         if ok.any():
             L = light_arrays(X[ok], self.types, full=full_samples)
             out[ok] = downsample(render_chunked(self.tracer, G, L, self.r0), supersample)
