@@ -105,12 +105,12 @@ class Camera:
 
         Returns ``origins (h*w, 3)`` and ``directions (h*w, 3)``.
         """
-        x = (np.arange(width) + 0.5) / width
-        y = (np.arange(height) + 0.5) / height
-        X, Y = np.meshgrid(x, y)
-        d = np.stack([(X - self.cx) / self.fx, (Y - self.cy) / self.fy, np.ones_like(X)], -1).reshape(-1, 3)
-        d = d @ self.rotation.T
-        d /= np.linalg.norm(d, axis=1, keepdims=True)
+        R = self.rotation
+        u = ((np.arange(width) + 0.5) / width - self.cx) / self.fx          # camera-space x per column
+        v = ((np.arange(height) + 0.5) / height - self.cy) / self.fy        # camera-space y per row
+        d = (v[:, None, None] * R[:, 1] + R[:, 2])[:, None, :] + u[None, :, None] * R[:, 0]
+        d = d.reshape(-1, 3)
+        d /= np.sqrt(np.einsum("ij,ij->i", d, d))[:, None]
         return np.broadcast_to(self.position, d.shape).copy(), d
 
     def project(self, points) -> np.ndarray:

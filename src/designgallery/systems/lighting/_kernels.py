@@ -18,6 +18,26 @@ import numpy as np
 _FAST = dict(cache=True, nogil=True, error_model="numpy", fastmath={"reassoc", "contract", "arcp", "afn", "nsz"})
 
 
+@nb.njit(**_FAST)
+def _hits(o, d, prim, t, face_normal, face_albedo, face_specular, face_shininess, face_part, P, N, A, Ks, sh, part):
+    """The G-buffer from the primary hits (triangle ``prim``, −1 miss, at distance ``t``):
+    position, normal turned to face the camera, material, scene part (−1 miss)."""
+    for i in range(prim.shape[0]):
+        f = prim[i]
+        if f < 0:
+            for c in range(3):
+                P[i, c], N[i, c], A[i, c], Ks[i, c] = o[i, c], face_normal[0, c], 0.0, face_specular[0, c]
+            sh[i], part[i] = face_shininess[0], -1
+            continue
+        flip = face_normal[f, 0] * d[i, 0] + face_normal[f, 1] * d[i, 1] + face_normal[f, 2] * d[i, 2] > 0
+        for c in range(3):
+            P[i, c] = o[i, c] + t[i] * d[i, c]
+            N[i, c] = -face_normal[f, c] if flip else face_normal[f, c]
+            A[i, c] = face_albedo[f, c]
+            Ks[i, c] = face_specular[f, c]
+        sh[i], part[i] = face_shininess[f], face_part[f]
+
+
 @nb.njit(inline="always", **_FAST)
 def _first(j, px, P, jitter, pos, cls, q, U, Vq):
     """Vector from pixel px's surface point to sample 0 of light j: the centre of a point
@@ -226,6 +246,52 @@ def _probe_finish(state, start, end, wvis, wall, W2, occ):
                     wv += W2[r]
             if wa > 0:
                 state[c, g] = wv / wa
+
+
+@nb.njit(**_FAST)
+def _smooth(state, cpx, cw, part, N, group_area, normal_cos, max_step):
+    """Denoised copy of an area light's lattice fractions inside penumbrae.
+
+    Each lattice fraction comes from one pixel's 16 jittered samples, and blending noisy
+    corners would show as 4-pixel blotches; so inside a penumbra (0 < fraction < 1) it is
+    replaced by the [1 2 1] ⊗ [1 2 1] average of the lattice neighbours on the same
+    surface (same part, normals close) that are inside the penumbra too, with a fraction
+    within ``max_step`` of it. The average keeps a linear ramp as it is and leaves the
+    penumbra's edges (fully lit, umbra) and steeper steps alone."""
+    out = state.copy()
+    nc, ng = state.shape
+    ch = nc // cw
+    for g in range(ng):
+        if not group_area[g]:
+            continue
+        for c in range(nc):
+            sc = state[c, g]
+            if not (sc > 0 and sc < 1):
+                continue
+            y, x = c // cw, c % cw
+            pc = cpx[c]
+            acc, wsum = 0.0, 0.0
+            for dy in range(-1, 2):
+                yy = y + dy
+                if yy < 0 or yy >= ch:
+                    continue
+                for dx in range(-1, 2):
+                    xx = x + dx
+                    if xx < 0 or xx >= cw:
+                        continue
+                    n = yy * cw + xx
+                    sn = state[n, g]
+                    if not (sn > 0 and sn < 1) or abs(sn - sc) > max_step:
+                        continue
+                    pn = cpx[n]
+                    if part[pn] != part[pc] or (N[pn, 0] * N[pc, 0] + N[pn, 1] * N[pc, 1]
+                                                + N[pn, 2] * N[pc, 2]) < normal_cos:
+                        continue
+                    w = (2.0 - abs(dx)) * (2.0 - abs(dy))
+                    acc += w * sn
+                    wsum += w
+            out[c, g] = acc / wsum
+    return out
 
 
 @nb.njit(inline="always", **_FAST)

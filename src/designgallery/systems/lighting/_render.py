@@ -11,28 +11,48 @@ is then only shadow rays and shading (:func:`render_lights`):
    position arrive together.) An area light of S samples has S units; its sample points
    are a stratified √S × √S grid on the square emitter, jittered within the strata by a
    fixed per-pixel offset, which turns banding into fine noise (soft shadows).
-2. Pixels are processed in tiles over a thread pool (the numba kernels are ``nogil`` and
-   Embree releases the GIL). Pass 1 computes the unshadowed terms of every (pixel,
-   light-sample) and makes a shadow ray only where the contribution is positive (the
-   surface faces the emitter, inside a spot's cone), one per (pixel, unit); Embree
-   answers ``OCCLUDED`` queries. Pass 2 (adaptive area shadows) traces an area light's
-   other samples only where its four corner samples disagree — the penumbra.
-3. The visible terms are summed: radiance = colour · Σ E · (albedo/π + Ks (s+8)/(8π)
+2. *Shadow lattice* (full-size images; ``stride`` > 1, see :func:`auto_stride`). Even after
+   sharing the primary hits, shadow rays were most of a light's cost (at 512 × 400 about
+   460 k per light against 205 k primary rays), so shadows are first probed every
+   ``stride`` pixels: one ray per point/spot position, an area light's four corner
+   samples, and all its samples where those disagree. A pixel inside a lattice cell then
+   takes its shadows from the cell's corners when they see the pixel's own surface (same
+   scene part, normal and tangent plane close; cached per G-buffer) and agree — for an
+   area light, the blend of their visible fractions (Σ visible E / Σ E) where they differ
+   little (a penumbra wide compared with a cell; half as much where the cell holds the
+   penumbra's edge). Everything else is traced per pixel as without the lattice. Hard
+   shadows come out as tracing every pixel does, except a shadow thinner than a cell,
+   which can fall between probes; area lights trade the per-pixel sampling noise for a
+   smoother, slightly blotchy one of the same size (``tests/test_lighting_render.py``
+   checks both against tracing every pixel and a 144-sample reference). Thumbnails and
+   output vectors use stride 1: every pixel traced.
+3. Pixels are processed in tiles over a thread pool (the numba kernels are ``nogil`` and
+   Embree releases the GIL). The pairs the lattice decided are shaded straight into the
+   image, light by light over the tile's pixels, branch-free on a structure-of-arrays copy
+   of the G-buffer (the loop vectorises; an area light's in float32). For the others,
+   pass 1 keeps the unshadowed terms per (pixel, light) pair and makes a shadow ray only
+   where the contribution is positive (the surface faces the emitter, inside a spot's
+   cone), one per (pixel, unit); Embree answers ``OCCLUDED`` queries. Pass 2 (adaptive
+   area shadows) traces an area light's other samples only where its four corner samples
+   disagree — the penumbra.
+4. The visible terms are summed: radiance = colour · Σ E · (albedo/π + Ks (s+8)/(8π)
    (N·H)^s), with irradiance E = I · falloff(r) · cos θ · cone weight (· emitter cosine / S
    for area lights). Radiance is linear.
 
-:func:`render_from_scratch` re-traces the primary rays for one light — the baseline the
-benchmark compares against, and the second method the tests check the sharing with.
+:func:`render_from_scratch` re-traces the primary rays for one light, then renders it with
+the same algorithm — the baseline the benchmark compares against, and the second method the
+tests check the sharing with.
 """
 from __future__ import annotations
 
+import functools
 import os
 from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass, field
 
 import numpy as np
 
-from ._kernels import (_cells, _classify, _probe, _probe_finish, _probe_more, _tile_combine, _tile_direct,
+from ._kernels import (_cells, _classify, _hits, _probe, _probe_finish, _probe_more, _smooth, _tile_combine, _tile_direct,
                        _tile_pass1, _tile_pass2)
 
 __all__ = ["Tracer", "GBuffer", "gbuffer", "LightArrays", "render_lights", "render_from_scratch",
@@ -192,23 +212,23 @@ def gbuffer(tracer: Tracer, scene, camera, width: int, height: int, albedo_image
     """
     o, d = camera.rays(width, height)
     prim, t = tracer.intersect(o, d)
+    n = width * height
+    P, N, A = np.empty((n, 3)), np.empty((n, 3)), np.empty((n, 3))
+    Ks, sh, part = np.empty((n, 3)), np.empty(n), np.empty(n, np.int32)
+    _hits(o, d, prim, t, scene.face_normals, scene.face_albedo(), scene.face_specular(), scene.face_shininess(),
+          scene.face_part, P, N, A, Ks, sh, part)
     hit = prim >= 0
-    f = np.where(hit, prim, 0)
-    P = o + np.where(hit, t, 0)[:, None] * d
-    N = scene.face_normals[f]
-    N = np.where((np.einsum("ij,ij->i", N, d) > 0)[:, None], -N, N)
-    A = scene.face_albedo()[f]
     if albedo_image is not None:
-        A = np.asarray(albedo_image, float).reshape(-1, 3)
-    A = np.where(hit[:, None], A, 0.0)
-    return GBuffer(width, height, P, N, A, scene.face_specular()[f], scene.face_shininess()[f], -d, hit,
-                   pixel_jitter(width * height), bias * scene.diagonal,
-                   np.where(hit, scene.face_part[f], -1).astype(np.int32))
+        A = np.where(hit[:, None], np.asarray(albedo_image, float).reshape(-1, 3), 0.0)
+    return GBuffer(width, height, P, N, A, Ks, sh, -d, hit, pixel_jitter(n), bias * scene.diagonal, part)
 
 
+@functools.lru_cache(maxsize=8)
 def pixel_jitter(n: int) -> np.ndarray:
     """Fixed per-pixel rotations in [0, 1)² (the same for every light and every run)."""
-    return np.random.default_rng(0x5EED).random((n, 2))
+    j = np.random.default_rng(0x5EED).random((n, 2))
+    j.flags.writeable = False
+    return j
 
 
 @dataclass
@@ -340,14 +360,14 @@ def _run(scene, O, D, T):
     return scene.run(O, D, dists=T, query="OCCLUDED") if len(O) else np.zeros(0, np.int32)
 
 
-def _lattice(tracer: Tracer, G: GBuffer, K, r0, group_light, stride: int, eps, origin):
+def _lattice(tracer: Tracer, G: GBuffer, K, r0, group_light, group_area, stride: int, eps, origin):
     """Probe the coarse lattice: its geometry (cached on the G-buffer) and state ``(cells, groups)``."""
+    part = G.part if G.part is not None else np.where(G.hit, 0, -1).astype(np.int32)
     if stride not in G.lattice:
         W, H = G.width, G.height
         xs = np.unique(np.r_[np.arange(0, W, stride), W - 1]).astype(np.int64)
         ys = np.unique(np.r_[np.arange(0, H, stride), H - 1]).astype(np.int64)
         cpx = (ys[:, None] * W + xs[None, :]).ravel()
-        part = G.part if G.part is not None else np.where(G.hit, 0, -1).astype(np.int32)
         G.lattice[stride] = (len(xs), cpx, *_cells(W, G.P, G.N, part, xs, ys, COHERENT_COS, COHERENT_PLANE))
     cw, cpx, kind, idx, tx, ty = G.lattice[stride]
     scene = tracer.scene
@@ -366,6 +386,8 @@ def _lattice(tracer: Tracer, G: GBuffer, K, r0, group_light, stride: int, eps, o
     rows = np.linspace(0, len(cpx) // cw, 2 * _threads() + 1).astype(int) * cw
     state = np.concatenate(list(_pool().map(probe, zip(rows[:-1], rows[1:]))))
     tracer.rays += int(sum(counts))
+    if group_area.any():
+        state = _smooth(state, cpx, cw, part, G.N, group_area, COHERENT_COS, MAX_SPREAD)
     return cw, kind, idx, tx, ty, state
 
 
@@ -391,7 +413,7 @@ def render_lights(tracer: Tracer, G: GBuffer, L: LightArrays, r0: float, share: 
         np.zeros(0, np.float32)                                   # no lattice: every pixel traced
     state = np.zeros((0, len(group_light)), np.float32)
     if stride > 1 and len(group_light):
-        cw, kind, idx, tx, ty, state = _lattice(tracer, G, K, float(r0), group_light, stride, G.eps, origin)
+        cw, kind, idx, tx, ty, state = _lattice(tracer, G, K, float(r0), group_light, group_area, stride, G.eps, origin)
     img = np.empty((L.m, G.n, 3), np.float32)          # every value is written by _tile_direct
     scene = tracer.scene
     soa, soa32 = G.soa, G.soa32

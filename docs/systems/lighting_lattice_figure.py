@@ -1,0 +1,43 @@
+"""Make docs/systems/lighting/lattice.png: where the shadow lattice sends rays.
+
+For a shadowed point light and an area light of the demo room at 512 × 400: the image, and
+the same image dimmed with the lattice's probe pixels (blue, every 4th pixel) and the pixels
+it left to per-pixel tracing (red: silhouettes, creases, shadow edges, sharp penumbrae).
+
+Run: PYTHONPATH=src python docs/systems/lighting_lattice_figure.py
+"""
+from pathlib import Path
+
+import numpy as np
+from PIL import Image
+
+from designgallery.media import tonemap
+from designgallery.systems.lighting import LightingSystem
+from designgallery.systems.lighting import _render as R
+from designgallery.systems.lighting._kernels import _classify
+
+system = LightingSystem(positions=60)
+C = system.candidates()
+G = system.gbuffer(512, 400)
+panels = []
+for kind in ("point", "area-large"):
+    X = C[C[:, 6] == [t.name for t in system.types].index(kind)]
+    L = R.light_arrays(X, system.types, full=True)
+    Y = R.render_lights(system.tracer, G, L, system.r0)
+    x = X[int(np.argmax(Y.mean(axis=(1, 2, 3))))][None]      # the brightest of its type
+    L = R.light_arrays(x, system.types, full=True)
+    img = R.render_lights(system.tracer, G, L, system.r0)[0]
+    _, _, _, group_of, group_light, group_area = R._units(L)
+    cw, kind_, idx, tx, ty, state = R._lattice(system.tracer, G, R._constants(L), float(system.r0), group_light, group_area, 4,
+                                               G.eps, system.tracer.origin.astype(float))
+    traced = (_classify(0, G.n, cw, kind_, idx, tx, ty, state, group_area, R.MAX_SPREAD)[:, 0] < 0) & G.hit
+    rgb = tonemap(img, system.exposure)
+    over = (rgb * 0.45).astype(np.uint8).reshape(-1, 3)
+    over[traced] = (230, 40, 40)
+    over[kind_ == 1] = (60, 120, 255)
+    panels.append(np.concatenate([rgb, over.reshape(rgb.shape)], 1))
+    print(f"{kind}: {traced.mean():.1%} of pixels traced per pixel")
+gap = np.full((6, panels[0].shape[1], 3), 255, np.uint8)
+out = Path(__file__).parent / "lighting" / "lattice.png"
+Image.fromarray(np.concatenate([panels[0], gap, panels[1]], 0)).save(out, optimize=True)
+print(out)
