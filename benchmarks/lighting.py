@@ -90,7 +90,10 @@ def main(argv=None):
 
     # Baseline on a sample of the same lights, from scratch.
     rng = np.random.default_rng(0)
-    smp_t = np.sort(rng.choice(len(C), a.sample, replace=False))
+    # thumbnails: whole hook positions (all T types), as the mapping's position-major batches see them
+    T = len(s.types)
+    pos_t = np.sort(rng.choice(len(C) // T, max(1, a.sample // T), replace=False))
+    smp_t = (pos_t[:, None] * T + np.arange(T)).ravel()
     smp_f = np.sort(rng.choice(n, min(a.sample, n), replace=False))
     G_t = s.gbuffer(64, 50)
     G_f = s.gbuffer(512, 400)
@@ -136,14 +139,15 @@ def main(argv=None):
     print(f"shadow lattice every {auto_stride(512)} pixels at 512x400: {rays_f_sample / 1e6:.1f} M rays where tracing "
           f"every pixel takes {rays_exact / 1e6:.1f} M; image difference |lattice - every pixel| / |every pixel|: "
           f"median {np.median(err):.4f}, max {err.max():.4f} over the {Lf.m} sampled lights")
-    for label, sh, sc in (("thumbnail (64x50 rays)", shared_t, scratch_t), ("full size (512x400)", shared_f, scratch_f)):
-        print(f"per light, {label}: from scratch {sc[0] / a.sample * 1e3:.1f} ms wall / {sc[1] / a.sample * 1e3:.1f} "
-              f"ms cpu; shared {sh[0] / a.sample * 1e3:.1f} / {sh[1] / a.sample * 1e3:.1f} -> ratio "
+    for label, sh, sc, m in (("thumbnail (64x50 rays)", shared_t, scratch_t, len(smp_t)),
+                             ("full size (512x400)", shared_f, scratch_f, len(smp_f))):
+        print(f"per light, {label}: from scratch {sc[0] / m * 1e3:.1f} ms wall / {sc[1] / m * 1e3:.1f} "
+              f"ms cpu; shared {sh[0] / m * 1e3:.1f} / {sh[1] / m * 1e3:.1f} -> ratio "
               f"{sc[0] / sh[0]:.1f}x wall, {sc[1] / max(sh[1], 1e-9):.1f}x cpu")
     nt, nf = len(C), n
     for k, label in ((0, "wall"), (1, "cpu")):
-        base = scratch_t[k] / a.sample * nt + scratch_f[k] / len(smp_f) * nf
-        ours = shared_t[k] / a.sample * nt + shared_f[k] / len(smp_f) * nf
+        base = scratch_t[k] / len(smp_t) * nt + scratch_f[k] / len(smp_f) * nf
+        ours = shared_t[k] / len(smp_t) * nt + shared_f[k] / len(smp_f) * nf
         print(f"rendering the whole workload ({nt} thumbnails + {nf} full size), extrapolated from the samples: "
               f"re-tracing primary rays per light {base:.1f} s {label}, shared {ours:.1f} s -> ratio "
               f"{base / ours:.1f}x (goal >= 10x)")

@@ -106,7 +106,19 @@ def _spec(px, N, V, sh, wx, wy, wz, e):
     if hn <= 0:
         return 0.0
     nh = max((N[px, 0] * hx + N[px, 1] * hy + N[px, 2] * hz) / hn, 0.0)
-    return e * (sh[px] + 8.0) / (8.0 * np.pi) * nh ** sh[px]
+    s = sh[px]
+    k = int(s)
+    if k == s and k <= 1024:
+        # whole shininess (the usual case): power by squaring, much cheaper than pow()
+        p, b = 1.0, nh
+        while k:
+            if k & 1:
+                p *= b
+            b *= b
+            k >>= 1
+    else:
+        p = nh ** s
+    return e * (s + 8.0) / (8.0 * np.pi) * p
 
 
 @nb.njit(inline="always", **_FAST)
@@ -123,6 +135,20 @@ def _emit(px, wx, wy, wz, P, N, eps, origin, O, D, T, nr):
 
 # -- coarse lattice: probe visibility every `stride` pixels ---------------------------------------
 
+@nb.njit(inline="always", **_FAST)
+def _lattice_sample(px, j, row, col, P, N, jitter, pos, dirs, cls, falloff, cos_outer, inv_rng, q, U, Vq, gain, r0):
+    """Unshadowed irradiance of sample (row, col) of area light j at lattice pixel px, and
+    the vector to it (scalars throughout, so that the loops over pixels stay cheap)."""
+    half = 0.5 * q[j]
+    sa, sb = jitter[px, 0] - half + col, jitter[px, 1] - half + row
+    wx = pos[j, 0] + sa * U[j, 0] + sb * Vq[j, 0] - P[px, 0]
+    wy = pos[j, 1] + sa * U[j, 1] + sb * Vq[j, 1] - P[px, 1]
+    wz = pos[j, 2] + sa * U[j, 2] + sb * Vq[j, 2] - P[px, 2]
+    e, ir = _irradiance(wx, wy, wz, N[px, 0], N[px, 1], N[px, 2], 2, dirs[j, 0], dirs[j, 1], dirs[j, 2],
+                        cos_outer[j], inv_rng[j], falloff[j], gain[j], r0)
+    return e, wx, wy, wz
+
+
 @nb.njit(**_FAST)
 def _probe(cpx, P, N, hit, jitter, pos, dirs, cls, falloff, cos_outer, inv_rng, q, U, Vq, gain, r0,
            group_light, eps, origin):
@@ -131,7 +157,7 @@ def _probe(cpx, P, N, hit, jitter, pos, dirs, cls, falloff, cos_outer, inv_rng, 
     A point/spot group gets one ray wherever the surface faces its position — whether a
     particular light of the group lights the pixel (its cone) does not enter, so a group's
     probe is the same however lights are grouped. An area light gets its four corner
-    samples where they contribute. ``ray[c, g, s]``: ray index, −1 none; ``W`` each
+    samples where they contribute. ``ray[c, g, s]``: ray index, −1 none; ``Wt`` each
     ray's unshadowed irradiance (the weight of its sample in the visible fraction).
     """
     nc, ng = cpx.shape[0], group_light.shape[0]
@@ -142,26 +168,27 @@ def _probe(cpx, P, N, hit, jitter, pos, dirs, cls, falloff, cos_outer, inv_rng, 
     T = np.empty(cap, np.float32)
     Wt = np.empty(cap)
     nr = 0
-    for c in range(nc):
-        px = cpx[c]
-        if not hit[px]:
-            continue
-        for g in range(ng):
-            j = group_light[g]
-            bx, by, bz = _first(j, px, P, jitter, pos, cls, q, U, Vq)
+    for g in range(ng):
+        j = group_light[g]
+        cx, cy, cz = pos[j, 0], pos[j, 1], pos[j, 2]
+        last = q[j] - 1
+        for c in range(nc):
+            px = cpx[c]
+            if not hit[px]:
+                continue
             if cls[j] != 2:
-                if N[px, 0] * bx + N[px, 1] * by + N[px, 2] * bz > 0:
-                    _emit(px, bx, by, bz, P, N, eps, origin, O, D, T, nr)
+                wx, wy, wz = cx - P[px, 0], cy - P[px, 1], cz - P[px, 2]
+                if N[px, 0] * wx + N[px, 1] * wy + N[px, 2] * wz > 0:
+                    _emit(px, wx, wy, wz, P, N, eps, origin, O, D, T, nr)
                     ray[c, g, 0] = nr
                     Wt[nr] = 1.0
                     nr += 1
                 continue
-            last = q[j] - 1
             for s in range(4 if last > 0 else 1):
                 row = last if s >= 2 else 0
                 col = last if s % 2 == 1 else 0
-                e, wx, wy, wz = _sample_e(j, row, col, px, bx, by, bz, N, dirs, cls, falloff, cos_outer, inv_rng,
-                                          U, Vq, gain, r0)
+                e, wx, wy, wz = _lattice_sample(px, j, row, col, P, N, jitter, pos, dirs, cls, falloff, cos_outer,
+                                                inv_rng, q, U, Vq, gain, r0)
                 if e > 0:
                     _emit(px, wx, wy, wz, P, N, eps, origin, O, D, T, nr)
                     ray[c, g, s] = nr
@@ -216,13 +243,12 @@ def _probe_more(cpx, P, N, jitter, pos, dirs, cls, falloff, cos_outer, inv_rng, 
                 continue
             start[c, g] = nr
             last = q[j] - 1
-            bx, by, bz = _first(j, px, P, jitter, pos, cls, q, U, Vq)
             for row in range(q[j]):
                 for col in range(q[j]):
                     if (row == 0 or row == last) and (col == 0 or col == last):
                         continue
-                    e, wx, wy, wz = _sample_e(j, row, col, px, bx, by, bz, N, dirs, cls, falloff, cos_outer,
-                                              inv_rng, U, Vq, gain, r0)
+                    e, wx, wy, wz = _lattice_sample(px, j, row, col, P, N, jitter, pos, dirs, cls, falloff,
+                                                    cos_outer, inv_rng, q, U, Vq, gain, r0)
                     if e > 0:
                         _emit(px, wx, wy, wz, P, N, eps, origin, O, D, T, nr)
                         W2[nr] = e
@@ -386,17 +412,15 @@ def _classify(a, b, cw, kind, idx, tx, ty, state, group_area, max_spread):
         w2 = (1 - wx) * wy if mask & 4 else 0.0
         w3 = wx * wy if mask & 8 else 0.0
         wsum = w0 + w1 + w2 + w3
+        m0, m1, m2, m3 = mask & 1 != 0, mask & 2 != 0, mask & 4 != 0, mask & 8 != 0
         for g in range(ng):
-            lo, hi, blend = 2.0, -2.0, 0.0
-            for cc, w, bit in ((c0, w0, 1), (c0 + 1, w1, 2), (c0 + cw, w2, 4), (c0 + cw + 1, w3, 8)):
-                if mask & bit:
-                    sv = state[cc, g]
-                    lo = min(lo, sv)
-                    hi = max(hi, sv)
-                    blend += w * sv
             if not group_area[g] and mask != 15:
                 # a hard shadow often starts right at a silhouette: half a cell is not enough
                 continue
+            s0, s1, s2, s3 = state[c0, g], state[c0 + 1, g], state[c0 + cw, g], state[c0 + cw + 1, g]
+            lo = min(min(s0 if m0 else 2.0, s1 if m1 else 2.0), min(s2 if m2 else 2.0, s3 if m3 else 2.0))
+            hi = max(max(s0 if m0 else -2.0, s1 if m1 else -2.0), max(s2 if m2 else -2.0, s3 if m3 else -2.0))
+            blend = w0 * s0 + w1 * s1 + w2 * s2 + w3 * s3
             if lo == hi:
                 # the corners agree; where nothing reached them (−1) the light is taken as
                 # unblocked, so the shading finds the (normally zero) contribution without rays
@@ -426,7 +450,14 @@ def _tile_direct(a, vis, soa, soa32, P, N, Ks, sh, V, hit, jitter, pos, dirs, cl
     jx, jy, Ar, Ag, Ab, H = soa[6, a:b], soa[7, a:b], soa[8, a:b], soa[9, a:b], soa[10, a:b], soa[11, a:b]
     acc = np.empty(nt)
     wgt = np.empty(nt)
-    fx, fy, fz = np.empty(nt, np.float32), np.empty(nt, np.float32), np.empty(nt, np.float32)
+    fx32, fy32, fz32 = np.empty(nt, np.float32), np.empty(nt, np.float32), np.empty(nt, np.float32)
+    sp = np.empty(nt, np.int64)          # the glossy pixels
+    n_sp = 0
+    for p in range(nt):
+        px = a + p
+        if hit[px] and sh[px] > 0 and (Ks[px, 0] > 0 or Ks[px, 1] > 0 or Ks[px, 2] > 0):
+            sp[n_sp] = p
+            n_sp += 1
     acc32 = np.empty(nt, np.float32)
     Nx32, Ny32, Nz32 = soa32[0, a:b], soa32[1, a:b], soa32[2, a:b]
     inv_pi = 1.0 / np.pi
@@ -458,9 +489,9 @@ def _tile_direct(a, vis, soa, soa32, P, N, Ks, sh, V, hit, jitter, pos, dirs, cl
             half = 0.5 * qq
             for p in range(nt):              # vector to the first sample, per pixel (its jitter)
                 sa, sb = jx[p] - half, jy[p] - half
-                fx[p] = cx + sa * ux + sb * vx - Px[p]
-                fy[p] = cy + sa * uy + sb * vy - Py[p]
-                fz[p] = cz + sa * uz + sb * vz - Pz[p]
+                fx32[p] = cx + sa * ux + sb * vx - Px[p]
+                fy32[p] = cy + sa * uy + sb * vy - Py[p]
+                fz32[p] = cz + sa * uz + sb * vz - Pz[p]
             # float32 here: twice the lanes for the loop that dominates an area light's cost
             zero, one, tiny = np.float32(0.0), np.float32(1.0), np.float32(1e-30)
             r0f, laf, lbf = np.float32(r0), np.float32(la), np.float32(lb)
@@ -473,9 +504,10 @@ def _tile_direct(a, vis, soa, soa32, P, N, Ks, sh, V, hit, jitter, pos, dirs, cl
                     oy = np.float32(row * vy + col * uy)
                     oz = np.float32(row * vz + col * uz)
                     for p in range(nt):
-                        wx, wy, wz = fx[p] + ox, fy[p] + oy, fz[p] + oz
-                        ir2 = one / max(wx * wx + wy * wy + wz * wz, tiny)
-                        kk = r0f * np.sqrt(ir2) - one
+                        wx, wy, wz = fx32[p] + ox, fy32[p] + oy, fz32[p] + oz
+                        ir = one / np.sqrt(max(wx * wx + wy * wy + wz * wz, tiny))
+                        ir2 = ir * ir
+                        kk = r0f * ir - one
                         acc32[p] += (max(Nx32[p] * wx + Ny32[p] * wy + Nz32[p] * wz, zero)
                                      * max(-(wx * dxf + wy * dyf + wz * dzf), zero)
                                      * ir2 * (one + laf * kk) * (one + lbf * kk))
@@ -487,22 +519,24 @@ def _tile_direct(a, vis, soa, soa32, P, N, Ks, sh, V, hit, jitter, pos, dirs, cl
             img[j, a + p, 0] = k0 * e * Ar[p]
             img[j, a + p, 1] = k1 * e * Ag[p]
             img[j, a + p, 2] = k2 * e * Ab[p]
-        # the specular term where the material has one
-        for p in range(nt):
+        # the specular term where the material has one (few pixels; scalar)
+        for i in range(n_sp):
+            p = sp[i]
             px = a + p
-            if wgt[p] <= 0 or not (sh[px] > 0 and (Ks[px, 0] > 0 or Ks[px, 1] > 0 or Ks[px, 2] > 0)):
+            if wgt[p] <= 0:
                 continue
             bx, by, bz = _first(j, px, P, jitter, pos, cls, q, U, Vq)
-            sacc = 0.0
+            sv = 0.0
             for row in range(qq):
                 for col in range(qq):
-                    e, wx, wy, wz = _sample_e(j, row, col, px, bx, by, bz, N, dirs, cls, falloff, cos_outer, inv_rng,
-                                              U, Vq, gain, r0)
+                    wx = bx + row * vx + col * ux
+                    wy = by + row * vy + col * uy
+                    wz = bz + row * vz + col * uz
+                    e, ir = _irradiance(wx, wy, wz, Nx[p], Ny[p], Nz[p], c, dx, dy, dz, co, irng, fo, gj, r0)
                     if e > 0:
-                        ir = 1.0 / np.sqrt(wx * wx + wy * wy + wz * wz)
-                        sacc += _spec(px, N, V, sh, wx * ir, wy * ir, wz * ir, e)
+                        sv += _spec(px, N, V, sh, wx * ir, wy * ir, wz * ir, e)
             for ch in range(3):
-                img[j, px, ch] += colour[j, ch] * wgt[p] * sacc * Ks[px, ch]
+                img[j, px, ch] += colour[j, ch] * wgt[p] * sv * Ks[px, ch]
 
 
 @nb.njit(**_FAST)

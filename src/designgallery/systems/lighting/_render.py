@@ -337,7 +337,7 @@ def _deferred(L: LightArrays, ls0, adaptive: bool) -> np.ndarray:
     return d
 
 
-TILE = 4096
+TILE = 8192
 #: lattice cells interpolate visibility only across one surface: corners on the pixel's scene
 #: part, normals within ~18° of its normal (a tessellated curve's facets pass, a box's edge
 #: does not), and within 25 % of their distance off its tangent plane (a part seen in front of
