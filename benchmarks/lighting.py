@@ -151,6 +151,23 @@ def main(argv=None):
         print(f"rendering the whole workload ({nt} thumbnails + {nf} full size), extrapolated from the samples: "
               f"re-tracing primary rays per light {base:.1f} s {label}, shared {ours:.1f} s -> ratio "
               f"{base / ours:.1f}x (goal >= 10x)")
+    # By class: an area light's soft shadows (16 samples) cost more than its primary rays.
+    area = Lf.cls == 2
+    for label, mask in (("point/spot", ~area), ("area", area)):
+        idx = np.flatnonzero(mask)
+        if len(idx) == 0:
+            continue
+        Lc = _take(Lf, idx)
+        t = time.perf_counter(); c = time.process_time()
+        for k in range(0, Lc.m, 8):
+            render_chunked(tr, G_f, _take(Lc, np.arange(k, min(k + 8, Lc.m))), s.r0)
+        sh = (time.perf_counter() - t, time.process_time() - c)
+        t = time.perf_counter(); c = time.process_time()
+        render_from_scratch(tr, s.scene, s.camera, 512, 400, Lc, s.r0)
+        sc = (time.perf_counter() - t, time.process_time() - c)
+        print(f"full size, {label} lights ({Lc.m} of the sample): from scratch {sc[0] / Lc.m * 1e3:.1f} ms wall / "
+              f"{sc[1] / Lc.m * 1e3:.1f} cpu, shared {sh[0] / Lc.m * 1e3:.1f} / {sh[1] / Lc.m * 1e3:.1f} -> "
+              f"{sc[0] / sh[0]:.1f}x wall, {sc[1] / max(sh[1], 1e-9):.1f}x cpu")
     print(f"load average at the end: {os.getloadavg()[0]:.1f}; media in {out}")
 
 

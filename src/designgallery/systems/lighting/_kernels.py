@@ -38,6 +38,22 @@ def _hits(o, d, prim, t, face_normal, face_albedo, face_specular, face_shininess
         sh[i], part[i] = face_shininess[f], face_part[f]
 
 
+@nb.njit(**_FAST)
+def _soa(P, N, jitter, A, hit):
+    """``(12, n)`` rows Px Py Pz Nx Ny Nz jx jy Ar Ag Ab hit: the G-buffer as structure of
+    arrays, for the shading loops that vectorise over pixels."""
+    n = P.shape[0]
+    out = np.empty((12, n))
+    for i in range(n):
+        for c in range(3):
+            out[c, i] = P[i, c]
+            out[3 + c, i] = N[i, c]
+            out[8 + c, i] = A[i, c]
+        out[6, i], out[7, i] = jitter[i, 0], jitter[i, 1]
+        out[11, i] = 1.0 if hit[i] else 0.0
+    return out
+
+
 @nb.njit(inline="always", **_FAST)
 def _first(j, px, P, jitter, pos, cls, q, U, Vq):
     """Vector from pixel px's surface point to sample 0 of light j: the centre of a point

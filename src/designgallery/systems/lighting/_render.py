@@ -52,7 +52,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from ._kernels import (_cells, _classify, _hits, _probe, _probe_finish, _probe_more, _smooth, _tile_combine, _tile_direct,
+from ._kernels import (_cells, _classify, _hits, _soa, _probe, _probe_finish, _probe_more, _smooth, _tile_combine, _tile_direct,
                        _tile_pass1, _tile_pass2)
 
 __all__ = ["Tracer", "GBuffer", "gbuffer", "LightArrays", "render_lights", "render_from_scratch",
@@ -190,8 +190,7 @@ class GBuffer:
         """``(12, n)`` structure-of-arrays copy — P, N, jitter, A, hit — for the shading
         loops that vectorise over pixels (made once)."""
         if "soa" not in self.lattice:
-            self.lattice["soa"] = np.ascontiguousarray(np.vstack([self.P.T, self.N.T, self.jitter.T, self.A.T,
-                                                                  self.hit[None].astype(float)]))
+            self.lattice["soa"] = _soa(self.P, self.N, self.jitter, self.A, self.hit)
         return self.lattice["soa"]
 
     @property
