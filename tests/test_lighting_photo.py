@@ -74,3 +74,26 @@ def test_motorcycle_demo_needs_no_network(monkeypatch):
     assert s.palette is True and s.name == "photo"
     Y = s.map(s.candidates())
     assert Y.shape == (16, s.d_out) and np.all(np.isfinite(Y)) and Y.sum() > 0
+
+
+def test_the_shadow_lattice_on_the_motorcycle_proxy_matches_tracing_every_pixel():
+    """A depth map's proxy is rough: lights at grazing angles reach few of its lattice
+    pixels, and bumps shadow each other. Where the lattice's corners see nothing of a
+    light, a pixel between them must be traced, not taken as unlit or unblocked: hard
+    shadows come out as tracing every pixel does, and a light that reaches nothing stays
+    black."""
+    from designgallery.systems.lighting._render import light_arrays, render_lights
+    s = PhotoLightingSystem(positions=40)
+    C = s.candidates()
+    X = C[np.random.default_rng(1).choice(len(C), 16, replace=False)]
+    X = X[[s.types[int(t)].kind != "area" for t in X[:, 6]]]
+    G = s.gbuffer(512, 400)
+    L = light_arrays(X, s.types, full=True)
+    every = render_lights(s.tracer, G, L, s.r0, stride=1)
+    lattice = render_lights(s.tracer, G, L, s.r0, stride=4)
+    lit_every, lit_lattice = every.sum(-1) > 0, lattice.sum(-1) > 0
+    assert np.all((lit_every != lit_lattice).mean(axis=(1, 2)) < 0.002)
+    dark = every.sum(axis=(1, 2, 3)) == 0
+    assert np.all(lattice[dark] == 0)
+    rel = np.abs(lattice - every).sum(axis=(1, 2, 3)) / np.maximum(every.sum(axis=(1, 2, 3)), 1e-30)
+    assert np.all(rel[~dark] < 0.005), rel

@@ -239,3 +239,5 @@ def test_the_shadow_lattice_renders_area_lights_as_well_as_tracing_every_pixel()
     assert np.all(err(lattice) <= 1.25 * err(every) + 0.01), (err(lattice), err(every))
     bias = lambda im: np.abs(im.sum(axis=(1, 2, 3)) - total) / total        # noqa: E731
     assert np.all(bias(lattice) <= bias(every) + 0.02), (bias(lattice), bias(every))
+
+

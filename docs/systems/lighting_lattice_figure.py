@@ -30,7 +30,8 @@ for kind in ("point", "area-large"):
     _, _, _, group_of, group_light, group_area = R._units(L)
     cw, kind_, idx, tx, ty, state = R._lattice(system.tracer, G, R._constants(L), float(system.r0), group_light, group_area, 4,
                                                G.eps, system.tracer.origin.astype(float))
-    traced = (_classify(0, G.n, cw, kind_, idx, tx, ty, state, group_area, R.MAX_SPREAD)[:, 0] < 0) & G.hit
+    traced = (_classify(0, G.n, cw, kind_, idx, tx, ty, state, group_area, R.MAX_SPREAD, G.P, G.N, L.pos, L.dir,
+                        L.size, group_light)[:, 0] < 0) & G.hit
     rgb = tonemap(img, system.exposure)
     over = (rgb * 0.45).astype(np.uint8).reshape(-1, 3)
     over[traced] = (230, 40, 40)

@@ -393,8 +393,23 @@ def _cells(W, P, N, part, xs, ys, normal_cos, plane_tol):
     return kind, idx, tx, ty
 
 
+@nb.njit(inline="always", **_FAST)
+def _unreached(px, j, P, N, pos, dirs, size, area):
+    """Visibility for a pixel whose lattice corners the light did not reach (they face
+    away from it, or lie behind an area emitter): 0 — nothing to shade — when the pixel
+    cannot receive light either; −1 (trace it) when it might, as at a curved or noisy
+    surface's terminator. For an area light: in front of the emitter's plane and facing
+    some point within the emitter's half-diagonal of its centre."""
+    wx, wy, wz = pos[j, 0] - P[px, 0], pos[j, 1] - P[px, 1], pos[j, 2] - P[px, 2]
+    facing = N[px, 0] * wx + N[px, 1] * wy + N[px, 2] * wz
+    if not area:
+        return -1.0 if facing > 0 else 0.0
+    front = -(wx * dirs[j, 0] + wy * dirs[j, 1] + wz * dirs[j, 2])
+    return -1.0 if front > 0 and facing > -0.7072 * size[j] else 0.0
+
+
 @nb.njit(**_FAST)
-def _classify(a, b, cw, kind, idx, tx, ty, state, group_area, max_spread):
+def _classify(a, b, cw, kind, idx, tx, ty, state, group_area, max_spread, P, N, pos, dirs, size, group_light):
     """Visibility ``(b − a, groups)`` of pixels a..b taken from the coarse lattice, −1 where
     it must be traced. A lattice pixel keeps its probe's answer. Another pixel looks at
     the corners of its cell that see its own surface (:func:`_cells`): a point/spot group
@@ -402,10 +417,8 @@ def _classify(a, b, cw, kind, idx, tx, ty, state, group_area, max_spread):
     takes the blend of their fractions, bilinear weights renormalised over those corners,
     when they differ by at most ``max_spread`` (a penumbra wide compared with a cell; an
     area light's visible fraction varies continuously, so half a cell next to a
-    silhouette is enough, where a hard shadow's edge could hide). Where the
-    light reached none of them (the surface faces away, or lies behind an emitter) the
-    pixel is shaded unblocked: its contribution is then zero but at a curved surface's
-    terminator."""
+    silhouette is enough, where a hard shadow's edge could hide). Where the light reached
+    none of them, :func:`_unreached` decides."""
     nt = b - a
     ng = state.shape[1]
     vis = np.full((nt, ng), -1.0, np.float32)
@@ -419,7 +432,8 @@ def _classify(a, b, cw, kind, idx, tx, ty, state, group_area, max_spread):
         c0 = idx[px]
         if kd == 1:
             for g in range(ng):
-                vis[p, g] = state[c0, g] if state[c0, g] >= 0 else 1.0
+                vis[p, g] = state[c0, g] if state[c0, g] >= 0 else _unreached(px, group_light[g], P, N, pos, dirs,
+                                                                                size, group_area[g])
             continue
         mask = kd >> 1
         wx, wy = tx[px], ty[px]
@@ -438,9 +452,8 @@ def _classify(a, b, cw, kind, idx, tx, ty, state, group_area, max_spread):
             hi = max(max(s0 if m0 else -2.0, s1 if m1 else -2.0), max(s2 if m2 else -2.0, s3 if m3 else -2.0))
             blend = w0 * s0 + w1 * s1 + w2 * s2 + w3 * s3
             if lo == hi:
-                # the corners agree; where nothing reached them (−1) the light is taken as
-                # unblocked, so the shading finds the (normally zero) contribution without rays
-                vis[p, g] = lo if lo >= 0 else 1.0
+                # the corners agree; where the light reached none of them (−1), see _unreached
+                vis[p, g] = lo if lo >= 0 else _unreached(px, group_light[g], P, N, pos, dirs, size, group_area[g])
             elif lo >= 0 and group_area[g] and wsum > 0 and (
                     hi - lo <= (max_spread if lo > 0 and hi < 1 else 0.5 * max_spread)):
                 # inside a penumbra; half the spread where the cell holds its edge (a corner

@@ -420,7 +420,8 @@ def render_lights(tracer: Tracer, G: GBuffer, L: LightArrays, r0: float, share: 
 
     def tile(ab):
         a, b = ab
-        vis = _classify(a, b, cw, kind, idx, tx, ty, state, group_area, MAX_SPREAD)
+        vis = _classify(a, b, cw, kind, idx, tx, ty, state, group_area, MAX_SPREAD, G.P, G.N, L.pos, L.dir, L.size,
+                        group_light)
         _tile_direct(a, vis, soa, soa32, G.P, G.N, G.Ks, G.sh, G.V, G.hit, G.jitter, *K, L.colour, float(r0), group_of, img)
         pair_px, pair_light, off, E, S, ray_of, O, D, T = _tile_pass1(
             a, vis, G.P, G.N, G.Ks, G.sh, G.V, G.hit, G.jitter, *K, L.samples, float(r0), group_of, ls_unit, deferred,
