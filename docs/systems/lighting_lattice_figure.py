@@ -14,7 +14,7 @@ from PIL import Image
 from designgallery.media import tonemap
 from designgallery.systems.lighting import LightingSystem
 from designgallery.systems.lighting import _render as R
-from designgallery.systems.lighting._kernels import _classify
+from designgallery.systems.lighting._lattice import MAX_SPREAD, _classify, lattice_state
 
 system = LightingSystem(positions=60)
 C = system.candidates()
@@ -28,9 +28,9 @@ for kind in ("point", "area-large"):
     L = R.light_arrays(x, system.types, full=True)
     img = R.render_lights(system.tracer, G, L, system.r0)[0]
     _, _, _, group_of, group_light, group_area = R._units(L)
-    cw, kind_, idx, tx, ty, state = R._lattice(system.tracer, G, R._constants(L), float(system.r0), group_light, group_area, 4,
-                                               G.eps, system.tracer.origin.astype(float))
-    traced = (_classify(0, G.n, cw, kind_, idx, tx, ty, state, group_area, R.MAX_SPREAD, G.P, G.N, L.pos, L.dir,
+    cw, kind_, idx, tx, ty, state = lattice_state(system.tracer, G, R._constants(L), float(system.r0), group_light,
+                                                  group_area, 4, G.eps, system.tracer.origin.astype(float))
+    traced = (_classify(0, G.n, cw, kind_, idx, tx, ty, state, group_area, MAX_SPREAD, G.P, G.N, L.pos, L.dir,
                         L.size, group_light)[:, 0] < 0) & G.hit
     rgb = tonemap(img, system.exposure)
     over = (rgb * 0.45).astype(np.uint8).reshape(-1, 3)

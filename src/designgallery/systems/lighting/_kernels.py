@@ -104,18 +104,6 @@ def _irradiance(wx, wy, wz, Nx, Ny, Nz, c, dx, dy, dz, cos_outer, inv_rng, fo, g
 
 
 @nb.njit(inline="always", **_FAST)
-def _sample_e(j, row, col, px, bx, by, bz, N, dirs, cls, falloff, cos_outer, inv_rng, U, Vq, gain, r0):
-    """:func:`_irradiance` of sample (row, col) of light j at pixel px (b from :func:`_first`);
-    also returns the vector to the sample."""
-    wx = bx + row * Vq[j, 0] + col * U[j, 0]
-    wy = by + row * Vq[j, 1] + col * U[j, 1]
-    wz = bz + row * Vq[j, 2] + col * U[j, 2]
-    e, ir = _irradiance(wx, wy, wz, N[px, 0], N[px, 1], N[px, 2], cls[j], dirs[j, 0], dirs[j, 1], dirs[j, 2],
-                        cos_outer[j], inv_rng[j], falloff[j], gain[j], r0)
-    return e, wx, wy, wz
-
-
-@nb.njit(inline="always", **_FAST)
 def _spec(px, N, V, sh, wx, wy, wz, e):
     hx, hy, hz = wx + V[px, 0], wy + V[px, 1], wz + V[px, 2]
     hn = np.sqrt(hx * hx + hy * hy + hz * hz)
@@ -149,319 +137,6 @@ def _emit(px, wx, wy, wz, P, N, eps, origin, O, D, T, nr):
     T[nr] = max(r - eps, 0.0)
 
 
-# -- coarse lattice: probe visibility every `stride` pixels ---------------------------------------
-
-@nb.njit(inline="always", **_FAST)
-def _lattice_sample(px, j, row, col, P, N, jitter, pos, dirs, cls, falloff, cos_outer, inv_rng, q, U, Vq, gain, r0):
-    """Unshadowed irradiance of sample (row, col) of area light j at lattice pixel px, and
-    the vector to it (scalars throughout, so that the loops over pixels stay cheap)."""
-    half = 0.5 * q[j]
-    sa, sb = jitter[px, 0] - half + col, jitter[px, 1] - half + row
-    wx = pos[j, 0] + sa * U[j, 0] + sb * Vq[j, 0] - P[px, 0]
-    wy = pos[j, 1] + sa * U[j, 1] + sb * Vq[j, 1] - P[px, 1]
-    wz = pos[j, 2] + sa * U[j, 2] + sb * Vq[j, 2] - P[px, 2]
-    e, ir = _irradiance(wx, wy, wz, N[px, 0], N[px, 1], N[px, 2], 2, dirs[j, 0], dirs[j, 1], dirs[j, 2],
-                        cos_outer[j], inv_rng[j], falloff[j], gain[j], r0)
-    return e, wx, wy, wz
-
-
-@nb.njit(**_FAST)
-def _probe(cpx, P, N, hit, jitter, pos, dirs, cls, falloff, cos_outer, inv_rng, q, U, Vq, gain, r0,
-           group_light, eps, origin):
-    """Probe rays of every (coarse pixel, visibility group).
-
-    A point/spot group gets one ray wherever the surface faces its position — whether a
-    particular light of the group lights the pixel (its cone) does not enter, so a group's
-    probe is the same however lights are grouped. An area light gets its four corner
-    samples where they contribute. ``ray[c, g, s]``: ray index, −1 none; ``Wt`` each
-    ray's unshadowed irradiance (the weight of its sample in the visible fraction).
-    """
-    nc, ng = cpx.shape[0], group_light.shape[0]
-    ray = np.full((nc, ng, 4), -1, np.int32)
-    cap = nc * ng * 4
-    O = np.empty((cap, 3), np.float32)
-    D = np.empty((cap, 3), np.float32)
-    T = np.empty(cap, np.float32)
-    Wt = np.empty(cap)
-    nr = 0
-    for g in range(ng):
-        j = group_light[g]
-        cx, cy, cz = pos[j, 0], pos[j, 1], pos[j, 2]
-        last = q[j] - 1
-        for c in range(nc):
-            px = cpx[c]
-            if not hit[px]:
-                continue
-            if cls[j] != 2:
-                wx, wy, wz = cx - P[px, 0], cy - P[px, 1], cz - P[px, 2]
-                if N[px, 0] * wx + N[px, 1] * wy + N[px, 2] * wz > 0:
-                    _emit(px, wx, wy, wz, P, N, eps, origin, O, D, T, nr)
-                    ray[c, g, 0] = nr
-                    Wt[nr] = 1.0
-                    nr += 1
-                continue
-            for s in range(4 if last > 0 else 1):
-                row = last if s >= 2 else 0
-                col = last if s % 2 == 1 else 0
-                e, wx, wy, wz = _lattice_sample(px, j, row, col, P, N, jitter, pos, dirs, cls, falloff, cos_outer,
-                                                inv_rng, q, U, Vq, gain, r0)
-                if e > 0:
-                    _emit(px, wx, wy, wz, P, N, eps, origin, O, D, T, nr)
-                    ray[c, g, s] = nr
-                    Wt[nr] = e
-                    nr += 1
-    return ray, O[:nr], D[:nr], T[:nr], Wt[:nr]
-
-
-@nb.njit(**_FAST)
-def _probe_more(cpx, P, N, jitter, pos, dirs, cls, falloff, cos_outer, inv_rng, q, U, Vq, gain, r0,
-                group_light, ray, occ, Wt, eps, origin):
-    """Visible fraction of every (coarse pixel, group) from the probes: ``state`` 1 or 0
-    where the probes agree, −1 where nothing contributes. Where an area light's corners
-    disagree (or not all contribute) its other contributing samples get rays ``[start,
-    end)`` (weights ``W2``); :func:`_probe_finish` then makes the fraction — of the
-    unshadowed irradiance, Σ visible E / Σ E, which is what a pixel's unshadowed sum
-    is multiplied by."""
-    nc, ng = cpx.shape[0], group_light.shape[0]
-    state = np.full((nc, ng), -1.0, np.float32)
-    start = np.zeros((nc, ng), np.int64)
-    end = np.zeros((nc, ng), np.int64)
-    wvis = np.zeros((nc, ng))
-    wall = np.zeros((nc, ng))
-    cap = 0
-    for c in range(nc):
-        for g in range(ng):
-            j = group_light[g]
-            if cls[j] == 2 and q[j] > 1 and ray[c, g, 0] + ray[c, g, 1] + ray[c, g, 2] + ray[c, g, 3] > -4:
-                cap += q[j] * q[j] - 4
-    O = np.empty((cap, 3), np.float32)
-    D = np.empty((cap, 3), np.float32)
-    T = np.empty(cap, np.float32)
-    W2 = np.empty(cap)
-    nr = 0
-    for c in range(nc):
-        px = cpx[c]
-        for g in range(ng):
-            j = group_light[g]
-            n, v, wv, wa = 0, 0, 0.0, 0.0
-            for s in range(4):
-                r = ray[c, g, s]
-                if r >= 0:
-                    n += 1
-                    wa += Wt[r]
-                    if occ[r] != 0:
-                        v += 1
-                        wv += Wt[r]
-            if n == 0:
-                continue
-            if cls[j] != 2 or q[j] == 1 or (n == 4 and (v == 0 or v == 4)):
-                state[c, g] = wv / wa
-                continue
-            start[c, g] = nr
-            last = q[j] - 1
-            for row in range(q[j]):
-                for col in range(q[j]):
-                    if (row == 0 or row == last) and (col == 0 or col == last):
-                        continue
-                    e, wx, wy, wz = _lattice_sample(px, j, row, col, P, N, jitter, pos, dirs, cls, falloff,
-                                                    cos_outer, inv_rng, q, U, Vq, gain, r0)
-                    if e > 0:
-                        _emit(px, wx, wy, wz, P, N, eps, origin, O, D, T, nr)
-                        W2[nr] = e
-                        nr += 1
-            end[c, g] = nr
-            wvis[c, g] = wv
-            wall[c, g] = wa
-    return state, start, end, wvis, wall, O[:nr], D[:nr], T[:nr], W2[:nr]
-
-
-@nb.njit(**_FAST)
-def _probe_finish(state, start, end, wvis, wall, W2, occ):
-    for c in range(state.shape[0]):
-        for g in range(state.shape[1]):
-            if end[c, g] == start[c, g] and wall[c, g] == 0:
-                continue
-            wv, wa = wvis[c, g], wall[c, g]
-            for r in range(start[c, g], end[c, g]):
-                wa += W2[r]
-                if occ[r] != 0:
-                    wv += W2[r]
-            if wa > 0:
-                state[c, g] = wv / wa
-
-
-@nb.njit(**_FAST)
-def _smooth(state, cpx, cw, part, N, group_area, normal_cos, max_step):
-    """Denoised copy of an area light's lattice fractions inside penumbrae.
-
-    Each lattice fraction comes from one pixel's 16 jittered samples, and blending noisy
-    corners would show as 4-pixel blotches; so inside a penumbra (0 < fraction < 1) it is
-    replaced by the [1 2 1] ⊗ [1 2 1] average of the lattice neighbours on the same
-    surface (same part, normals close) that are inside the penumbra too, with a fraction
-    within ``max_step`` of it. The average keeps a linear ramp as it is and leaves the
-    penumbra's edges (fully lit, umbra) and steeper steps alone."""
-    out = state.copy()
-    nc, ng = state.shape
-    ch = nc // cw
-    for g in range(ng):
-        if not group_area[g]:
-            continue
-        for c in range(nc):
-            sc = state[c, g]
-            if not (sc > 0 and sc < 1):
-                continue
-            y, x = c // cw, c % cw
-            pc = cpx[c]
-            acc, wsum = 0.0, 0.0
-            for dy in range(-1, 2):
-                yy = y + dy
-                if yy < 0 or yy >= ch:
-                    continue
-                for dx in range(-1, 2):
-                    xx = x + dx
-                    if xx < 0 or xx >= cw:
-                        continue
-                    n = yy * cw + xx
-                    sn = state[n, g]
-                    if not (sn > 0 and sn < 1) or abs(sn - sc) > max_step:
-                        continue
-                    pn = cpx[n]
-                    if part[pn] != part[pc] or (N[pn, 0] * N[pc, 0] + N[pn, 1] * N[pc, 1]
-                                                + N[pn, 2] * N[pc, 2]) < normal_cos:
-                        continue
-                    w = (2.0 - abs(dx)) * (2.0 - abs(dy))
-                    acc += w * sn
-                    wsum += w
-            out[c, g] = acc / wsum
-    return out
-
-
-@nb.njit(inline="always", **_FAST)
-def _coherent(px, cp, P, N, part, normal_cos, plane_tol):
-    """Does coarse pixel cp see the same surface as px (same scene part, normals close, cp
-    near px's tangent plane)? Interpolating visibility across a silhouette or a crease is
-    not safe."""
-    if part[cp] != part[px]:
-        return False
-    if N[px, 0] * N[cp, 0] + N[px, 1] * N[cp, 1] + N[px, 2] * N[cp, 2] < normal_cos:
-        return False
-    dx, dy, dz = P[cp, 0] - P[px, 0], P[cp, 1] - P[px, 1], P[cp, 2] - P[px, 2]
-    off = abs(dx * N[px, 0] + dy * N[px, 1] + dz * N[px, 2])
-    return off <= plane_tol * np.sqrt(dx * dx + dy * dy + dz * dz)
-
-
-@nb.njit(**_FAST)
-def _cells(W, P, N, part, xs, ys, normal_cos, plane_tol):
-    """Where each pixel sits on the coarse lattice (columns ``xs``, rows ``ys``): ``kind``
-    1 a lattice pixel (``idx`` its cell); otherwise ``idx`` the top-left corner of its
-    cell, bilinear weights (tx, ty), and ``kind`` the bit mask (``<< 1``, so ≥ 2) of the
-    corners that see the pixel's surface, set only where at least two do; 0 else.
-    Depends on the G-buffer only, so it is computed once per resolution and stride."""
-    n = P.shape[0]
-    kind = np.zeros(n, np.int8)
-    idx = np.zeros(n, np.int64)
-    tx = np.zeros(n, np.float32)
-    ty = np.zeros(n, np.float32)
-    cw, ch = xs.shape[0], ys.shape[0]
-    if cw < 2 or ch < 2:
-        return kind, idx, tx, ty
-    s = xs[1] - xs[0]
-    for px in range(n):
-        if part[px] < 0:
-            continue
-        y = px // W
-        x = px - y * W
-        i = min(x // s, cw - 2)
-        k = min(y // s, ch - 2)
-        cx = i if x == xs[i] else (i + 1 if x == xs[i + 1] else -1)
-        cy = k if y == ys[k] else (k + 1 if y == ys[k + 1] else -1)
-        if cx >= 0 and cy >= 0:
-            kind[px] = 1
-            idx[px] = cy * cw + cx
-            continue
-        mask, count = 0, 0
-        for dk in range(2):
-            for di in range(2):
-                if _coherent(px, ys[k + dk] * W + xs[i + di], P, N, part, normal_cos, plane_tol):
-                    mask |= 1 << (2 * dk + di)
-                    count += 1
-        if count >= 2:
-            kind[px] = mask << 1
-            idx[px] = k * cw + i
-            tx[px] = (x - xs[i]) / (xs[i + 1] - xs[i])
-            ty[px] = (y - ys[k]) / (ys[k + 1] - ys[k])
-    return kind, idx, tx, ty
-
-
-@nb.njit(inline="always", **_FAST)
-def _unreached(px, j, P, N, pos, dirs, size, area):
-    """Visibility for a pixel whose lattice corners the light did not reach (they face
-    away from it, or lie behind an area emitter): 0 — nothing to shade — when the pixel
-    cannot receive light either; −1 (trace it) when it might, as at a curved or noisy
-    surface's terminator. For an area light: in front of the emitter's plane and facing
-    some point within the emitter's half-diagonal of its centre."""
-    wx, wy, wz = pos[j, 0] - P[px, 0], pos[j, 1] - P[px, 1], pos[j, 2] - P[px, 2]
-    facing = N[px, 0] * wx + N[px, 1] * wy + N[px, 2] * wz
-    if not area:
-        return -1.0 if facing > 0 else 0.0
-    front = -(wx * dirs[j, 0] + wy * dirs[j, 1] + wz * dirs[j, 2])
-    return -1.0 if front > 0 and facing > -0.7072 * size[j] else 0.0
-
-
-@nb.njit(**_FAST)
-def _classify(a, b, cw, kind, idx, tx, ty, state, group_area, max_spread, P, N, pos, dirs, size, group_light):
-    """Visibility ``(b − a, groups)`` of pixels a..b taken from the coarse lattice, −1 where
-    it must be traced. A lattice pixel keeps its probe's answer. Another pixel looks at
-    the corners of its cell that see its own surface (:func:`_cells`): a point/spot group
-    needs all four and takes their answer when they agree; an area light needs two and
-    takes the blend of their fractions, bilinear weights renormalised over those corners,
-    when they differ by at most ``max_spread`` (a penumbra wide compared with a cell; an
-    area light's visible fraction varies continuously, so half a cell next to a
-    silhouette is enough, where a hard shadow's edge could hide). Where the light reached
-    none of them, :func:`_unreached` decides."""
-    nt = b - a
-    ng = state.shape[1]
-    vis = np.full((nt, ng), -1.0, np.float32)
-    if state.shape[0] == 0:
-        return vis
-    for p in range(nt):
-        px = a + p
-        kd = kind[px]
-        if kd == 0:
-            continue
-        c0 = idx[px]
-        if kd == 1:
-            for g in range(ng):
-                vis[p, g] = state[c0, g] if state[c0, g] >= 0 else _unreached(px, group_light[g], P, N, pos, dirs,
-                                                                                size, group_area[g])
-            continue
-        mask = kd >> 1
-        wx, wy = tx[px], ty[px]
-        w0 = (1 - wx) * (1 - wy) if mask & 1 else 0.0
-        w1 = wx * (1 - wy) if mask & 2 else 0.0
-        w2 = (1 - wx) * wy if mask & 4 else 0.0
-        w3 = wx * wy if mask & 8 else 0.0
-        wsum = w0 + w1 + w2 + w3
-        m0, m1, m2, m3 = mask & 1 != 0, mask & 2 != 0, mask & 4 != 0, mask & 8 != 0
-        for g in range(ng):
-            if not group_area[g] and mask != 15:
-                # a hard shadow often starts right at a silhouette: half a cell is not enough
-                continue
-            s0, s1, s2, s3 = state[c0, g], state[c0 + 1, g], state[c0 + cw, g], state[c0 + cw + 1, g]
-            lo = min(min(s0 if m0 else 2.0, s1 if m1 else 2.0), min(s2 if m2 else 2.0, s3 if m3 else 2.0))
-            hi = max(max(s0 if m0 else -2.0, s1 if m1 else -2.0), max(s2 if m2 else -2.0, s3 if m3 else -2.0))
-            blend = w0 * s0 + w1 * s1 + w2 * s2 + w3 * s3
-            if lo == hi:
-                # the corners agree; where the light reached none of them (−1), see _unreached
-                vis[p, g] = lo if lo >= 0 else _unreached(px, group_light[g], P, N, pos, dirs, size, group_area[g])
-            elif lo >= 0 and group_area[g] and wsum > 0 and (
-                    hi - lo <= (max_spread if lo > 0 and hi < 1 else 0.5 * max_spread)):
-                # inside a penumbra; half the spread where the cell holds its edge (a corner
-                # fully lit or in umbra), where the fraction has a kink
-                vis[p, g] = blend / wsum
-    return vis
-
-
 # -- per tile: shade, and trace what the lattice could not decide ----------------------------------
 
 @nb.njit(**_FAST)
@@ -487,6 +162,24 @@ def _tile_direct(a, vis, soa, soa32, P, N, Ks, sh, V, hit, jitter, pos, dirs, cl
         if hit[px] and sh[px] > 0 and (Ks[px, 0] > 0 or Ks[px, 1] > 0 or Ks[px, 2] > 0):
             sp[n_sp] = p
             n_sp += 1
+    # glossy pixels with a whole shininess, grouped by it: an area light's 16 specular
+    # samples then run as vector loops with a loop-invariant power (the rest: scalar)
+    gk = np.empty(n_sp, np.int64)
+    for i in range(n_sp):
+        s_ = sh[a + sp[i]]
+        gk[i] = int(s_) if s_ == int(s_) and s_ < 4096 else -1
+    order = np.argsort(gk, kind="mergesort")
+    gp, gk = sp[:n_sp][order], gk[order]
+    gPx, gPy, gPz = np.empty(n_sp), np.empty(n_sp), np.empty(n_sp)
+    gNx, gNy, gNz = np.empty(n_sp), np.empty(n_sp), np.empty(n_sp)
+    gVx, gVy, gVz = np.empty(n_sp), np.empty(n_sp), np.empty(n_sp)
+    for i in range(n_sp):
+        px = a + gp[i]
+        gPx[i], gPy[i], gPz[i] = P[px, 0], P[px, 1], P[px, 2]
+        gNx[i], gNy[i], gNz[i] = N[px, 0], N[px, 1], N[px, 2]
+        gVx[i], gVy[i], gVz[i] = V[px, 0], V[px, 1], V[px, 2]
+    gbx, gby, gbz = np.empty(n_sp), np.empty(n_sp), np.empty(n_sp)
+    ge, gnh, gpw, gb, gsum = np.empty(n_sp), np.empty(n_sp), np.empty(n_sp), np.empty(n_sp), np.empty(n_sp)
     acc32 = np.empty(nt, np.float32)
     Nx32, Ny32, Nz32 = soa32[0, a:b], soa32[1, a:b], soa32[2, a:b]
     inv_pi = 1.0 / np.pi
@@ -548,9 +241,59 @@ def _tile_direct(a, vis, soa, soa32, P, N, Ks, sh, V, hit, jitter, pos, dirs, cl
             img[j, a + p, 0] = k0 * e * Ar[p]
             img[j, a + p, 1] = k1 * e * Ag[p]
             img[j, a + p, 2] = k2 * e * Ab[p]
-        # the specular term where the material has one (few pixels; scalar)
-        for i in range(n_sp):
-            p = sp[i]
+        # the specular term where the material has one
+        i0 = 0
+        if c == 2:
+            while i0 < n_sp and gk[i0] < 0:
+                i0 += 1
+            half = 0.5 * qq
+            for i in range(i0, n_sp):
+                px = a + gp[i]
+                sa, sb = jitter[px, 0] - half, jitter[px, 1] - half
+                gbx[i] = cx + sa * ux + sb * vx - gPx[i]
+                gby[i] = cy + sa * uy + sb * vy - gPy[i]
+                gbz[i] = cz + sa * uz + sb * vz - gPz[i]
+                gsum[i] = 0.0
+            for row in range(qq):
+                for col in range(qq):
+                    ox, oy, oz = row * vx + col * ux, row * vy + col * uy, row * vz + col * uz
+                    for i in range(i0, n_sp):
+                        wx, wy, wz = gbx[i] + ox, gby[i] + oy, gbz[i] + oz
+                        ir = 1.0 / np.sqrt(max(wx * wx + wy * wy + wz * wz, 1e-300))
+                        kk = r0 * ir - 1.0
+                        ge[i] = (max(gNx[i] * wx + gNy[i] * wy + gNz[i] * wz, 0.0) * max(-(wx * dx + wy * dy + wz * dz),
+                                                                                            0.0)
+                                 * ir * ir * (1.0 + la * kk) * (1.0 + lb * kk))
+                        hx, hy, hz = wx * ir + gVx[i], wy * ir + gVy[i], wz * ir + gVz[i]
+                        gnh[i] = max(gNx[i] * hx + gNy[i] * hy + gNz[i] * hz, 0.0) / np.sqrt(
+                            max(hx * hx + hy * hy + hz * hz, 1e-300))
+                    g0 = i0
+                    while g0 < n_sp:             # one run per shininess: nh ** k by squaring
+                        k = gk[g0]
+                        g1 = g0
+                        while g1 < n_sp and gk[g1] == k:
+                            g1 += 1
+                        for i in range(g0, g1):
+                            gpw[i] = 1.0
+                            gb[i] = gnh[i]
+                        while k:
+                            if k & 1:
+                                for i in range(g0, g1):
+                                    gpw[i] *= gb[i]
+                            for i in range(g0, g1):
+                                gb[i] *= gb[i]
+                            k >>= 1
+                        for i in range(g0, g1):
+                            gsum[i] += ge[i] * gpw[i]
+                        g0 = g1
+            for i in range(i0, n_sp):
+                p = gp[i]
+                px = a + p
+                v = wgt[p] * gj * (sh[px] + 8.0) / (8.0 * np.pi) * gsum[i]
+                for ch in range(3):
+                    img[j, px, ch] += colour[j, ch] * v * Ks[px, ch]
+        for i in range(n_sp if c != 2 else i0):
+            p = gp[i]
             px = a + p
             if wgt[p] <= 0:
                 continue

@@ -11,7 +11,7 @@ is then only shadow rays and shading (:func:`render_lights`):
    position arrive together.) An area light of S samples has S units; its sample points
    are a stratified √S × √S grid on the square emitter, jittered within the strata by a
    fixed per-pixel offset, which turns banding into fine noise (soft shadows).
-2. *Shadow lattice* (full-size images; ``stride`` > 1, see :func:`auto_stride`). Even after
+2. *Shadow lattice* (:mod:`._lattice`; full-size images, ``stride`` > 1, see :func:`auto_stride`). Even after
    sharing the primary hits, shadow rays were most of a light's cost (at 512 × 400 about
    460 k per light against 205 k primary rays), so shadows are first probed every
    ``stride`` pixels: one ray per point/spot position, an area light's four corner
@@ -52,8 +52,8 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from ._kernels import (_cells, _classify, _hits, _soa, _probe, _probe_finish, _probe_more, _smooth, _tile_combine, _tile_direct,
-                       _tile_pass1, _tile_pass2)
+from ._kernels import _hits, _soa, _tile_combine, _tile_direct, _tile_pass1, _tile_pass2
+from ._lattice import MAX_SPREAD, _classify, auto_stride, lattice_state
 
 __all__ = ["Tracer", "GBuffer", "gbuffer", "LightArrays", "render_lights", "render_from_scratch",
            "downsample"]
@@ -337,57 +337,8 @@ def _deferred(L: LightArrays, ls0, adaptive: bool) -> np.ndarray:
 
 
 TILE = 8192
-#: lattice cells interpolate visibility only across one surface: corners on the pixel's scene
-#: part, normals within ~18° of its normal (a tessellated curve's facets pass, a box's edge
-#: does not), and within 25 % of their distance off its tangent plane (a part seen in front of
-#: itself does not pass)
-COHERENT_COS = 0.95
-COHERENT_PLANE = 0.25
-#: an area light's visible fraction is blended across a cell only where the corners differ by
-#: at most this much (a penumbra at least ~2 cells wide); sharper ones are traced per pixel
-MAX_SPREAD = 0.5
-
-
-def auto_stride(width: int) -> int:
-    """Lattice spacing of the coarse shadow pass: 1 (every pixel traced) below 256 pixels
-    wide — thumbnails and output vectors stay exact — then one probe every width/128 pixels
-    (4 at 512 × 400)."""
-    return max(1, min(4, width // 128))
-
-
 def _run(scene, O, D, T):
     return scene.run(O, D, dists=T, query="OCCLUDED") if len(O) else np.zeros(0, np.int32)
-
-
-def _lattice(tracer: Tracer, G: GBuffer, K, r0, group_light, group_area, stride: int, eps, origin):
-    """Probe the coarse lattice: its geometry (cached on the G-buffer) and state ``(cells, groups)``."""
-    part = G.part if G.part is not None else np.where(G.hit, 0, -1).astype(np.int32)
-    if stride not in G.lattice:
-        W, H = G.width, G.height
-        xs = np.unique(np.r_[np.arange(0, W, stride), W - 1]).astype(np.int64)
-        ys = np.unique(np.r_[np.arange(0, H, stride), H - 1]).astype(np.int64)
-        cpx = (ys[:, None] * W + xs[None, :]).ravel()
-        G.lattice[stride] = (len(xs), cpx, *_cells(W, G.P, G.N, part, xs, ys, COHERENT_COS, COHERENT_PLANE))
-    cw, cpx, kind, idx, tx, ty = G.lattice[stride]
-    scene = tracer.scene
-    counts = []
-
-    def probe(ab):                       # one band of lattice rows, on the thread pool
-        c = cpx[ab[0]:ab[1]]
-        ray, O, D, T, Wt = _probe(c, G.P, G.N, G.hit, G.jitter, *K, r0, group_light, eps, origin)
-        occ = _run(scene, O, D, T)
-        state, start, end, wvis, wall, O2, D2, T2, W2 = _probe_more(c, G.P, G.N, G.jitter, *K, r0, group_light, ray,
-                                                                     occ, Wt, eps, origin)
-        _probe_finish(state, start, end, wvis, wall, W2, _run(scene, O2, D2, T2))
-        counts.append(len(O) + len(O2))
-        return state
-
-    rows = np.linspace(0, len(cpx) // cw, 2 * _threads() + 1).astype(int) * cw
-    state = np.concatenate(list(_pool().map(probe, zip(rows[:-1], rows[1:]))))
-    tracer.rays += int(sum(counts))
-    if group_area.any():
-        state = _smooth(state, cpx, cw, part, G.N, group_area, COHERENT_COS, MAX_SPREAD)
-    return cw, kind, idx, tx, ty, state
 
 
 def render_lights(tracer: Tracer, G: GBuffer, L: LightArrays, r0: float, share: bool = True,
@@ -412,7 +363,8 @@ def render_lights(tracer: Tracer, G: GBuffer, L: LightArrays, r0: float, share: 
         np.zeros(0, np.float32)                                   # no lattice: every pixel traced
     state = np.zeros((0, len(group_light)), np.float32)
     if stride > 1 and len(group_light):
-        cw, kind, idx, tx, ty, state = _lattice(tracer, G, K, float(r0), group_light, group_area, stride, G.eps, origin)
+        cw, kind, idx, tx, ty, state = lattice_state(tracer, G, K, float(r0), group_light, group_area, stride,
+                                                     G.eps, origin)
     img = np.empty((L.m, G.n, 3), np.float32)          # every value is written by _tile_direct
     scene = tracer.scene
     soa, soa32 = G.soa, G.soa32
