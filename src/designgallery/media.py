@@ -11,6 +11,7 @@ from __future__ import annotations
 import gzip
 from pathlib import Path
 
+import numba as nb
 import numpy as np
 from PIL import Image
 
@@ -18,16 +19,60 @@ __all__ = ["to_srgb8", "tonemap", "write_png", "write_linear", "read_linear", "w
            "read_animation_frames"]
 
 
-def to_srgb8(linear: np.ndarray) -> np.ndarray:
-    """Linear values in [0, 1] → 8-bit sRGB (the standard piecewise transfer curve)."""
-    x = np.clip(np.asarray(linear, float), 0.0, 1.0)
+def _srgb8_formula(x: np.ndarray) -> np.ndarray:
+    """The sRGB transfer curve, rounded to 8 bits, evaluated directly (the reference)."""
+    x = np.clip(np.asarray(x, float), 0.0, 1.0)
     s = np.where(x <= 0.0031308, 12.92 * x, 1.055 * np.power(x, 1 / 2.4) - 0.055)
     return np.round(s * 255).astype(np.uint8)
 
 
+def _code_thresholds() -> np.ndarray:
+    """``t[k]``: the least linear value whose 8-bit code exceeds k (k = 0..254), exact for
+    :func:`_srgb8_formula` — found from the inverse curve, then nudged by ulps."""
+    s = (np.arange(255) + 0.5) / 255
+    t = np.where(s <= 0.04045, s / 12.92, ((s + 0.055) / 1.055) ** 2.4)
+    for k in range(255):
+        while _srgb8_formula(t[k]) > k:
+            t[k] = np.nextafter(t[k], 0.0)
+        while _srgb8_formula(t[k]) <= k:
+            t[k] = np.nextafter(t[k], 2.0)
+    return t
+
+
+_THRESH = _code_thresholds()
+_LUT_N = 4096
+_LUT = np.searchsorted(_THRESH, np.arange(_LUT_N) / (_LUT_N - 1), side="right").astype(np.int64)
+
+
+@nb.njit(cache=True, nogil=True)
+def _encode(x, exposure, lut, thresh, out):
+    n_1 = lut.shape[0] - 1
+    for i in range(x.shape[0]):
+        v = x[i] * exposure
+        if not v > 0.0:                      # also NaN
+            v = 0.0
+        elif v > 1.0:
+            v = 1.0
+        k = lut[int(v * n_1)]                # the code at the bin's lower edge, then up to the exact one
+        while k < 255 and v >= thresh[k]:
+            k += 1
+        out[i] = k
+
+
+def to_srgb8(linear: np.ndarray, exposure: float = 1.0) -> np.ndarray:
+    """Linear values (× ``exposure``), clipped to [0, 1] → 8-bit sRGB: the standard piecewise
+    transfer curve, rounded. A table of the 255 code thresholds gives the same codes as
+    evaluating the curve, several times faster (tone mapping was most of writing media)."""
+    x = np.asarray(linear)
+    flat = np.ascontiguousarray(x, dtype=float).ravel() if x.dtype != np.float32 else np.ascontiguousarray(x).ravel()
+    out = np.empty(flat.shape[0], np.uint8)
+    _encode(flat, float(exposure), _LUT, _THRESH, out)
+    return out.reshape(x.shape)
+
+
 def tonemap(linear: np.ndarray, exposure: float = 1.0) -> np.ndarray:
     """Linear radiance → 8-bit sRGB with exposure and clipping (what the viewer does too)."""
-    return to_srgb8(np.asarray(linear, float) * exposure)
+    return to_srgb8(linear, exposure)
 
 
 def write_png(path: Path, image: np.ndarray) -> None:
