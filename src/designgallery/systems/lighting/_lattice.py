@@ -332,9 +332,9 @@ def _classify(a, b, cw, kind, idx, tx, ty, state, group_area, max_spread, P, N, 
     the corners of its cell that see its own surface (:func:`_cells`): a point/spot group
     needs all four and takes their answer when they agree; an area light needs two and
     takes the blend of their fractions, bilinear weights renormalised over those corners,
-    when they differ by at most ``max_spread`` (a penumbra wide compared with a cell; an
-    area light's visible fraction varies continuously, so half a cell next to a
-    silhouette is enough, where a hard shadow's edge could hide). Where the light reached
+    when they differ by at most ``max_spread`` and all lie inside the penumbra (a penumbra
+    wide compared with a cell; an area light's visible fraction varies continuously, so
+    half a cell next to a silhouette is enough, where a hard shadow's edge could hide). Where the light reached
     none of them, :func:`_unreached` decides."""
     nt = b - a
     ng = state.shape[1]
@@ -372,8 +372,9 @@ def _classify(a, b, cw, kind, idx, tx, ty, state, group_area, max_spread, P, N, 
                 # the corners agree; where the light reached none of them (−1), see _unreached
                 vis[p, g] = lo if lo >= 0 else _unreached(px, group_light[g], P, N, pos, dirs, size, group_area[g])
             elif lo >= 0 and group_area[g] and wsum > 0 and (
-                    hi - lo <= (max_spread if lo > 0 and hi < 1 else 0.5 * max_spread)):
-                # inside a penumbra; half the spread where the cell holds its edge (a corner
-                # fully lit or in umbra), where the fraction has a kink
+                    hi - lo <= (max_spread if lo > 0 and hi < 1 else 0.0)):
+                # inside a penumbra. A cell holding its edge (a corner fully lit or in umbra,
+                # the others not) is traced: blending there cuts the penumbra's faint tail at
+                # cell borders, a visible 4-pixel staircase
                 vis[p, g] = blend / wsum
     return vis

@@ -19,8 +19,8 @@ is then only shadow rays and shading (:func:`render_lights`):
    takes its shadows from the cell's corners when they see the pixel's own surface (same
    scene part, normal and tangent plane close; cached per G-buffer) and agree — for an
    area light, the blend of their visible fractions (Σ visible E / Σ E) where they differ
-   little (a penumbra wide compared with a cell; half as much where the cell holds the
-   penumbra's edge). Everything else is traced per pixel as without the lattice. Hard
+   little (a penumbra wide compared with a cell; a cell holding the penumbra's edge is
+   traced). Everything else is traced per pixel as without the lattice. Hard
    shadows come out as tracing every pixel does, except a shadow thinner than a cell,
    which can fall between probes; area lights trade the per-pixel sampling noise for a
    smoother, slightly blotchy one of the same size (``tests/test_lighting_render.py``
