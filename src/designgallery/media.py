@@ -8,6 +8,7 @@
 """
 from __future__ import annotations
 
+import functools
 import gzip
 from pathlib import Path
 
@@ -39,9 +40,13 @@ def _code_thresholds() -> np.ndarray:
     return t
 
 
-_THRESH = _code_thresholds()
-_LUT_N = 4096
-_LUT = np.searchsorted(_THRESH, np.arange(_LUT_N) / (_LUT_N - 1), side="right").astype(np.int64)
+@functools.cache
+def _code_table() -> tuple[np.ndarray, np.ndarray]:
+    """The thresholds and a 4096-bin table of the code at each bin's lower edge (made on
+    first use, not at import: every process imports this module)."""
+    thresh = _code_thresholds()
+    lut = np.searchsorted(thresh, np.arange(4096) / 4095, side="right").astype(np.int64)
+    return lut, thresh
 
 
 @nb.njit(cache=True, nogil=True)
@@ -64,9 +69,9 @@ def to_srgb8(linear: np.ndarray, exposure: float = 1.0) -> np.ndarray:
     transfer curve, rounded. A table of the 255 code thresholds gives the same codes as
     evaluating the curve, several times faster (tone mapping was most of writing media)."""
     x = np.asarray(linear)
-    flat = np.ascontiguousarray(x, dtype=float).ravel() if x.dtype != np.float32 else np.ascontiguousarray(x).ravel()
+    flat = np.ascontiguousarray(x, dtype=np.float32 if x.dtype == np.float32 else float).ravel()
     out = np.empty(flat.shape[0], np.uint8)
-    _encode(flat, float(exposure), _LUT, _THRESH, out)
+    _encode(flat, float(exposure), *_code_table(), out)
     return out.reshape(x.shape)
 
 
