@@ -16,6 +16,8 @@ import numpy as np
 # Reassociation lets LLVM vectorise the sums over a light's samples (about 2.7× on the area-light
 # loop); no-NaN/no-inf flags stay off, so a degenerate sample still compares as it should.
 _FAST = dict(cache=True, nogil=True, error_model="numpy", fastmath={"reassoc", "contract", "arcp", "afn", "nsz"})
+#: shininess below this, if whole, is raised by squaring rather than pow()
+_WHOLE = 4096
 
 
 @nb.njit(**_FAST)
@@ -112,7 +114,7 @@ def _spec(px, N, V, sh, wx, wy, wz, e):
     nh = max((N[px, 0] * hx + N[px, 1] * hy + N[px, 2] * hz) / hn, 0.0)
     s = sh[px]
     k = int(s)
-    if k == s and k <= 1024:
+    if k == s and k < _WHOLE:
         # whole shininess (the usual case): power by squaring, much cheaper than pow()
         p, b = 1.0, nh
         while k:
@@ -143,11 +145,14 @@ def _emit(px, wx, wy, wz, P, N, eps, origin, O, D, T, nr):
 def _tile_direct(a, vis, soa, soa32, P, N, Ks, sh, V, hit, jitter, pos, dirs, cls, falloff, cos_outer, inv_rng, q, U, Vq,
                  gain, colour, r0, group_of, img):
     """Pixels a..a + len(vis): shade every (pixel, light) whose visibility ``vis`` knows
-    (unshadowed lights: 1) straight into ``img``. This is the bulk of the arithmetic, so
-    it runs light by light and sample by sample over the tile's pixels, branch-free, on
-    the G-buffer's structure-of-arrays copy ``soa`` (rows Px Py Pz Nx Ny Nz jx jy Ar Ag Ab
-    hit; ``soa32`` the normals in float32), where it vectorises; pairs left to tracing get 0 here. The specular term, on the
-    few glossy pixels, is added by a second, scalar loop."""
+    (unshadowed lights: 1) straight into ``img``; pairs left to tracing get 0 here.
+
+    This is the bulk of the arithmetic, so it runs light by light and sample by sample
+    over the tile's pixels, branch-free, on the G-buffer's structure-of-arrays copy
+    ``soa`` (rows Px Py Pz Nx Ny Nz jx jy Ar Ag Ab hit; ``soa32`` the normals in
+    float32), where it vectorises. The specular term is added over the few glossy
+    pixels: for an area light as vector loops, those pixels grouped by whole shininess
+    so that the power by squaring has a loop-invariant exponent; otherwise one by one."""
     nt = vis.shape[0]
     b = a + nt
     Px, Py, Pz, Nx, Ny, Nz = soa[0, a:b], soa[1, a:b], soa[2, a:b], soa[3, a:b], soa[4, a:b], soa[5, a:b]
@@ -167,15 +172,13 @@ def _tile_direct(a, vis, soa, soa32, P, N, Ks, sh, V, hit, jitter, pos, dirs, cl
     gk = np.empty(n_sp, np.int64)
     for i in range(n_sp):
         s_ = sh[a + sp[i]]
-        gk[i] = int(s_) if s_ == int(s_) and s_ < 4096 else -1
+        gk[i] = int(s_) if s_ == int(s_) and s_ < _WHOLE else -1
     order = np.argsort(gk, kind="mergesort")
     gp, gk = sp[:n_sp][order], gk[order]
-    gPx, gPy, gPz = np.empty(n_sp), np.empty(n_sp), np.empty(n_sp)
     gNx, gNy, gNz = np.empty(n_sp), np.empty(n_sp), np.empty(n_sp)
     gVx, gVy, gVz = np.empty(n_sp), np.empty(n_sp), np.empty(n_sp)
     for i in range(n_sp):
         px = a + gp[i]
-        gPx[i], gPy[i], gPz[i] = P[px, 0], P[px, 1], P[px, 2]
         gNx[i], gNy[i], gNz[i] = N[px, 0], N[px, 1], N[px, 2]
         gVx[i], gVy[i], gVz[i] = V[px, 0], V[px, 1], V[px, 2]
     gbx, gby, gbz = np.empty(n_sp), np.empty(n_sp), np.empty(n_sp)
@@ -246,13 +249,8 @@ def _tile_direct(a, vis, soa, soa32, P, N, Ks, sh, V, hit, jitter, pos, dirs, cl
         if c == 2:
             while i0 < n_sp and gk[i0] < 0:
                 i0 += 1
-            half = 0.5 * qq
             for i in range(i0, n_sp):
-                px = a + gp[i]
-                sa, sb = jitter[px, 0] - half, jitter[px, 1] - half
-                gbx[i] = cx + sa * ux + sb * vx - gPx[i]
-                gby[i] = cy + sa * uy + sb * vy - gPy[i]
-                gbz[i] = cz + sa * uz + sb * vz - gPz[i]
+                gbx[i], gby[i], gbz[i] = _first(j, a + gp[i], P, jitter, pos, cls, q, U, Vq)
                 gsum[i] = 0.0
             for row in range(qq):
                 for col in range(qq):

@@ -14,7 +14,8 @@ from __future__ import annotations
 import numba as nb
 import numpy as np
 
-from ._kernels import _FAST, _emit, _irradiance
+from ._kernels import _FAST, _emit, _first, _irradiance
+from ._pool import occluded, pool, threads
 
 __all__ = ["auto_stride", "lattice_state", "COHERENT_COS", "COHERENT_PLANE", "MAX_SPREAD"]
 
@@ -36,47 +37,52 @@ def auto_stride(width: int) -> int:
     return max(1, min(4, width // 128))
 
 
+_NONE = (0, np.zeros(0, np.int8), np.zeros(0, np.int64), np.zeros(0, np.float32), np.zeros(0, np.float32))
+
+
 def lattice_state(tracer, G, K, r0, group_light, group_area, stride: int, eps, origin):
-    """Probe the coarse lattice: its geometry (cached on the G-buffer) and state ``(cells, groups)``."""
-    part = G.part if G.part is not None else np.where(G.hit, 0, -1).astype(np.int32)
-    if stride not in G.lattice:
+    """Probe the coarse lattice: its geometry (cached on the G-buffer) and its state
+    ``(cells, groups)``; an empty state (every pixel traced) at stride 1 or when no light
+    casts shadows."""
+    if stride <= 1 or len(group_light) == 0:
+        return (*_NONE, np.zeros((0, len(group_light)), np.float32))
+    key = ("lattice", stride)
+    if key not in G.cache:
         W, H = G.width, G.height
         xs = np.unique(np.r_[np.arange(0, W, stride), W - 1]).astype(np.int64)
         ys = np.unique(np.r_[np.arange(0, H, stride), H - 1]).astype(np.int64)
         cpx = (ys[:, None] * W + xs[None, :]).ravel()
-        G.lattice[stride] = (len(xs), cpx, *_cells(W, G.P, G.N, part, xs, ys, COHERENT_COS, COHERENT_PLANE))
-    cw, cpx, kind, idx, tx, ty = G.lattice[stride]
-    from ._render import _pool, _run, _threads     # the renderer's thread pool (imported late: a cycle)
+        G.cache[key] = (len(xs), cpx, *_cells(W, G.P, G.N, G.part, xs, ys, COHERENT_COS, COHERENT_PLANE))
+    cw, cpx, kind, idx, tx, ty = G.cache[key]
     scene = tracer.scene
     counts = []
 
     def probe(ab):                       # one band of lattice rows, on the thread pool
         c = cpx[ab[0]:ab[1]]
         ray, O, D, T, Wt = _probe(c, G.P, G.N, G.hit, G.jitter, *K, r0, group_light, eps, origin)
-        occ = _run(scene, O, D, T)
+        occ = occluded(scene, O, D, T)
         state, start, end, wvis, wall, O2, D2, T2, W2 = _probe_more(c, G.P, G.N, G.jitter, *K, r0, group_light, ray,
                                                                      occ, Wt, eps, origin)
-        _probe_finish(state, start, end, wvis, wall, W2, _run(scene, O2, D2, T2))
+        _probe_finish(state, start, end, wvis, wall, W2, occluded(scene, O2, D2, T2))
         counts.append(len(O) + len(O2))
         return state
 
-    rows = np.linspace(0, len(cpx) // cw, 2 * _threads() + 1).astype(int) * cw
-    state = np.concatenate(list(_pool().map(probe, zip(rows[:-1], rows[1:]))))
+    rows = np.linspace(0, len(cpx) // cw, 2 * threads() + 1).astype(int) * cw
+    state = np.concatenate(list(pool().map(probe, zip(rows[:-1], rows[1:]))))
     tracer.rays += int(sum(counts))
     if group_area.any():
-        state = _smooth(state, cpx, cw, part, G.N, group_area, COHERENT_COS, MAX_SPREAD)
+        state = _smooth(state, cpx, cw, G.part, G.N, group_area, COHERENT_COS, MAX_SPREAD)
     return cw, kind, idx, tx, ty, state
 
 
 @nb.njit(inline="always", **_FAST)
 def _lattice_sample(px, j, row, col, P, N, jitter, pos, dirs, cls, falloff, cos_outer, inv_rng, q, U, Vq, gain, r0):
     """Unshadowed irradiance of sample (row, col) of area light j at lattice pixel px, and
-    the vector to it (scalars throughout, so that the loops over pixels stay cheap)."""
-    half = 0.5 * q[j]
-    sa, sb = jitter[px, 0] - half + col, jitter[px, 1] - half + row
-    wx = pos[j, 0] + sa * U[j, 0] + sb * Vq[j, 0] - P[px, 0]
-    wy = pos[j, 1] + sa * U[j, 1] + sb * Vq[j, 1] - P[px, 1]
-    wz = pos[j, 2] + sa * U[j, 2] + sb * Vq[j, 2] - P[px, 2]
+    the vector to it — the sample the per-pixel path would trace there."""
+    bx, by, bz = _first(j, px, P, jitter, pos, cls, q, U, Vq)
+    wx = bx + row * Vq[j, 0] + col * U[j, 0]
+    wy = by + row * Vq[j, 1] + col * U[j, 1]
+    wz = bz + row * Vq[j, 2] + col * U[j, 2]
     e, ir = _irradiance(wx, wy, wz, N[px, 0], N[px, 1], N[px, 2], 2, dirs[j, 0], dirs[j, 1], dirs[j, 2],
                         cos_outer[j], inv_rng[j], falloff[j], gain[j], r0)
     return e, wx, wy, wz
@@ -242,9 +248,7 @@ def _smooth(state, cpx, cw, part, N, group_area, normal_cos, max_step):
                     sn = state[n, g]
                     if not (sn > 0 and sn < 1) or abs(sn - sc) > max_step:
                         continue
-                    pn = cpx[n]
-                    if part[pn] != part[pc] or (N[pn, 0] * N[pc, 0] + N[pn, 1] * N[pc, 1]
-                                                + N[pn, 2] * N[pc, 2]) < normal_cos:
+                    if not _same_part_and_facing(pc, cpx[n], N, part, normal_cos):
                         continue
                     w = (2.0 - abs(dx)) * (2.0 - abs(dy))
                     acc += w * sn
@@ -254,13 +258,17 @@ def _smooth(state, cpx, cw, part, N, group_area, normal_cos, max_step):
 
 
 @nb.njit(inline="always", **_FAST)
+def _same_part_and_facing(a, b, N, part, normal_cos):
+    """Do pixels a and b see the same scene part, with normals within ``normal_cos``?"""
+    return part[a] == part[b] and N[a, 0] * N[b, 0] + N[a, 1] * N[b, 1] + N[a, 2] * N[b, 2] >= normal_cos
+
+
+@nb.njit(inline="always", **_FAST)
 def _coherent(px, cp, P, N, part, normal_cos, plane_tol):
     """Does coarse pixel cp see the same surface as px (same scene part, normals close, cp
     near px's tangent plane)? Interpolating visibility across a silhouette or a crease is
     not safe."""
-    if part[cp] != part[px]:
-        return False
-    if N[px, 0] * N[cp, 0] + N[px, 1] * N[cp, 1] + N[px, 2] * N[cp, 2] < normal_cos:
+    if not _same_part_and_facing(px, cp, N, part, normal_cos):
         return False
     dx, dy, dz = P[cp, 0] - P[px, 0], P[cp, 1] - P[px, 1], P[cp, 2] - P[px, 2]
     off = abs(dx * N[px, 0] + dy * N[px, 1] + dz * N[px, 2])
@@ -334,8 +342,8 @@ def _classify(a, b, cw, kind, idx, tx, ty, state, group_area, max_spread, P, N, 
     takes the blend of their fractions, bilinear weights renormalised over those corners,
     when they differ by at most ``max_spread`` and all lie inside the penumbra (a penumbra
     wide compared with a cell; an area light's visible fraction varies continuously, so
-    half a cell next to a silhouette is enough, where a hard shadow's edge could hide). Where the light reached
-    none of them, :func:`_unreached` decides."""
+    half a cell next to a silhouette is enough, where a hard shadow's edge could hide).
+    Where the light reached none of them, :func:`_unreached` decides."""
     nt = b - a
     ng = state.shape[1]
     vis = np.full((nt, ng), -1.0, np.float32)
@@ -371,8 +379,7 @@ def _classify(a, b, cw, kind, idx, tx, ty, state, group_area, max_spread, P, N, 
             if lo == hi:
                 # the corners agree; where the light reached none of them (−1), see _unreached
                 vis[p, g] = lo if lo >= 0 else _unreached(px, group_light[g], P, N, pos, dirs, size, group_area[g])
-            elif lo >= 0 and group_area[g] and wsum > 0 and (
-                    hi - lo <= (max_spread if lo > 0 and hi < 1 else 0.0)):
+            elif group_area[g] and lo > 0 and hi < 1 and hi - lo <= max_spread and wsum > 0:
                 # inside a penumbra. A cell holding its edge (a corner fully lit or in umbra,
                 # the others not) is traced: blending there cuts the penumbra's faint tail at
                 # cell borders, a visible 4-pixel staircase

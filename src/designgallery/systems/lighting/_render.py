@@ -46,34 +46,20 @@ tests check the sharing with.
 from __future__ import annotations
 
 import functools
-import os
-from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass, field
+from typing import NamedTuple
 
 import numpy as np
 
 from ._kernels import _hits, _soa, _tile_combine, _tile_direct, _tile_pass1, _tile_pass2
 from ._lattice import MAX_SPREAD, _classify, auto_stride, lattice_state
+from ._pool import occluded, pool, threads
 
 __all__ = ["Tracer", "GBuffer", "gbuffer", "LightArrays", "render_lights", "render_from_scratch",
            "downsample"]
 
 CLS = {"point": 0, "spot": 1, "area": 2}
 FALL = {"none": 0, "linear": 1, "quadratic": 2}
-_POOL: ThreadPoolExecutor | None = None
-
-
-def _threads() -> int:
-    return max(1, int(os.environ.get("DESIGNGALLERY_RAY_THREADS", min(2, os.cpu_count() or 1))))
-
-
-def _pool() -> ThreadPoolExecutor:
-    global _POOL
-    if _POOL is None:
-        _POOL = ThreadPoolExecutor(_threads(), thread_name_prefix="dg-rays")
-    return _POOL
-
-
 class Tracer:
     """Embree (``embreex``) scene over a triangle soup, queried directly.
 
@@ -115,24 +101,20 @@ class Tracer:
 
     def occluded(self, origins, dirs, dists) -> np.ndarray:
         """Boolean ``(n,)``: is anything hit between each origin and origin + dist·dir?"""
-        o = (np.asarray(origins) - self.origin).astype(np.float32)
-        return self.run_occluded(o, np.asarray(dirs, np.float32), np.asarray(dists, np.float32)) == 0
-
-    def run_occluded(self, o, d, t) -> np.ndarray:
-        """Embree's raw ``OCCLUDED`` answers ``(n,)`` int32 (0 = blocked) for float32 rays
-        already in the tracer's shifted frame, in chunks over the thread pool. Not to be
-        called from the pool's own threads."""
-        n = len(o)
-        out = np.zeros(n, np.int32)
+        n = len(origins)
+        out = np.zeros(n, bool)
         if n == 0:
             return out
+        o = (np.asarray(origins) - self.origin).astype(np.float32)
+        d = np.asarray(dirs, np.float32)
+        t = np.asarray(dists, np.float32)
         scene = self.scene
 
         def job(ab):
             a, b = ab
-            out[a:b] = scene.run(o[a:b], d[a:b], dists=t[a:b], query="OCCLUDED")
+            out[a:b] = scene.run(o[a:b], d[a:b], dists=t[a:b], query="OCCLUDED") == 0
 
-        list(_pool().map(job, self._chunks(n)))
+        list(pool().map(job, self._chunks(n)))
         self.rays += n
         return out
 
@@ -151,7 +133,7 @@ class Tracer:
             prim[a:b] = r["primID"]
             tfar[a:b] = r["tfar"]
 
-        list(_pool().map(job, self._chunks(n)))
+        list(pool().map(job, self._chunks(n)))
         self.rays += n
         return prim, tfar
 
@@ -162,7 +144,8 @@ class GBuffer:
 
     ``P`` positions, ``N`` unit normals facing the camera, ``A`` albedo, ``Ks`` specular
     colour, ``sh`` shininess, ``V`` unit vectors to the eye, ``hit`` mask, ``jitter``
-    per-pixel rotation of the area-light sample grid; ``eps`` the shadow-ray offset.
+    per-pixel rotation of the area-light sample grid; ``eps`` the shadow-ray offset;
+    ``part`` the scene part seen.
     """
 
     width: int
@@ -177,9 +160,10 @@ class GBuffer:
     jitter: np.ndarray
     eps: float
     #: scene part seen by each pixel (−1 = miss): the shadow lattice interpolates only within a part
-    part: np.ndarray | None = None
-    #: per shadow-lattice stride, where each pixel sits on the lattice (see ``_lattice``)
-    lattice: dict = field(default_factory=dict, repr=False)
+    part: np.ndarray
+    #: arrays derived from the G-buffer once, for all lights: the structure-of-arrays copies and,
+    #: per lattice stride, where each pixel sits on the lattice (:mod:`._lattice`)
+    cache: dict = field(default_factory=dict, repr=False)
 
     @property
     def n(self) -> int:
@@ -189,16 +173,16 @@ class GBuffer:
     def soa(self) -> np.ndarray:
         """``(12, n)`` structure-of-arrays copy — P, N, jitter, A, hit — for the shading
         loops that vectorise over pixels (made once)."""
-        if "soa" not in self.lattice:
-            self.lattice["soa"] = _soa(self.P, self.N, self.jitter, self.A, self.hit)
-        return self.lattice["soa"]
+        if "soa" not in self.cache:
+            self.cache["soa"] = _soa(self.P, self.N, self.jitter, self.A, self.hit)
+        return self.cache["soa"]
 
     @property
     def soa32(self) -> np.ndarray:
         """``(3, n)`` float32 normals for the area-light loop."""
-        if "soa32" not in self.lattice:
-            self.lattice["soa32"] = np.ascontiguousarray(self.N.T, np.float32)
-        return self.lattice["soa32"]
+        if "soa32" not in self.cache:
+            self.cache["soa32"] = np.ascontiguousarray(self.N.T, np.float32)
+        return self.cache["soa32"]
 
 
 def gbuffer(tracer: Tracer, scene, camera, width: int, height: int, albedo_image=None,
@@ -279,7 +263,22 @@ def _bases(dirs):
 
 # -- drivers -----------------------------------------------------------------------------------
 
-def _constants(L: LightArrays):
+class _Constants(NamedTuple):
+    """The kernels' per-light arguments, in their order (passed as ``*K``)."""
+
+    pos: np.ndarray
+    dir: np.ndarray
+    cls: np.ndarray
+    falloff: np.ndarray
+    cos_outer: np.ndarray
+    inv_rng: np.ndarray
+    q: np.ndarray
+    U: np.ndarray
+    Vq: np.ndarray
+    gain: np.ndarray
+
+
+def _constants(L: LightArrays) -> _Constants:
     """Per-light constants of the kernels: grid side q, the area grid's axes scaled to one
     stratum (U, V), the gain (intensity, shared among an area light's samples) and the
     inverse of a spot's penumbra range in cos (0 for a hard edge)."""
@@ -289,7 +288,7 @@ def _constants(L: LightArrays):
     gain = np.where(L.cls == 2, L.intensity / L.samples, L.intensity)
     rng = L.cos_inner - L.cos_outer
     inv_rng = np.where(rng > 1e-12, 1.0 / np.where(rng > 1e-12, rng, 1.0), 0.0)
-    return (L.pos, L.dir, L.cls, L.falloff, L.cos_outer, inv_rng, q, bu * step, bv * step, gain)
+    return _Constants(L.pos, L.dir, L.cls, L.falloff, L.cos_outer, inv_rng, q, bu * step, bv * step, gain)
 
 
 def _units(L: LightArrays, share: bool = True):
@@ -337,8 +336,6 @@ def _deferred(L: LightArrays, ls0, adaptive: bool) -> np.ndarray:
 
 
 TILE = 8192
-def _run(scene, O, D, T):
-    return scene.run(O, D, dists=T, query="OCCLUDED") if len(O) else np.zeros(0, np.int32)
 
 
 def render_lights(tracer: Tracer, G: GBuffer, L: LightArrays, r0: float, share: bool = True,
@@ -359,12 +356,8 @@ def render_lights(tracer: Tracer, G: GBuffer, L: LightArrays, r0: float, share: 
     deferred = _deferred(L, ls0, adaptive)
     origin = tracer.origin.astype(np.float64)
     stride = auto_stride(G.width) if stride is None else int(stride)
-    cw, kind, idx, tx, ty = 0, np.zeros(0, np.int8), np.zeros(0, np.int64), np.zeros(0, np.float32), \
-        np.zeros(0, np.float32)                                   # no lattice: every pixel traced
-    state = np.zeros((0, len(group_light)), np.float32)
-    if stride > 1 and len(group_light):
-        cw, kind, idx, tx, ty, state = lattice_state(tracer, G, K, float(r0), group_light, group_area, stride,
-                                                     G.eps, origin)
+    cw, kind, idx, tx, ty, state = lattice_state(tracer, G, K, float(r0), group_light, group_area, stride, G.eps,
+                                                 origin)
     img = np.empty((L.m, G.n, 3), np.float32)          # every value is written by _tile_direct
     scene = tracer.scene
     soa, soa32 = G.soa, G.soa32
@@ -378,21 +371,21 @@ def render_lights(tracer: Tracer, G: GBuffer, L: LightArrays, r0: float, share: 
         pair_px, pair_light, off, E, S, ray_of, O, D, T = _tile_pass1(
             a, vis, G.P, G.N, G.Ks, G.sh, G.V, G.hit, G.jitter, *K, L.samples, float(r0), group_of, ls_unit, deferred,
             n_units, G.eps, origin)
-        occ = _run(scene, O, D, T)
+        occ = occluded(scene, O, D, T)
         n = len(O)
         if deferred.any() and len(pair_px):
-            O2, D2, T2 = _tile_pass2(pair_px, pair_light, off, G.P, G.N, G.jitter, L.pos, L.cls, K[6], K[7], K[8],
+            O2, D2, T2 = _tile_pass2(pair_px, pair_light, off, G.P, G.N, G.jitter, L.pos, L.cls, K.q, K.U, K.Vq,
                                      ray_of, occ, len(occ), G.eps, origin)
             if len(O2):
-                occ = np.concatenate([occ, _run(scene, O2, D2, T2)])
+                occ = np.concatenate([occ, occluded(scene, O2, D2, T2)])
                 n += len(O2)
         if len(pair_px):
             _tile_combine(pair_px, pair_light, off, E, S, G.A, G.Ks, L.colour, ray_of, np.asarray(occ, np.int32), img)
         counts.append(n)
 
     # at least two tiles per thread, so that small images (thumbnails) use every core too
-    bounds = np.linspace(0, G.n, max(2 * _threads(), -(-G.n // TILE)) + 1).astype(int)
-    list(_pool().map(tile, zip(bounds[:-1], bounds[1:])))
+    bounds = np.linspace(0, G.n, max(2 * threads(), -(-G.n // TILE)) + 1).astype(int)
+    list(pool().map(tile, zip(bounds[:-1], bounds[1:])))
     tracer.rays += int(sum(counts))
     return img.reshape(L.m, G.height, G.width, 3)
 

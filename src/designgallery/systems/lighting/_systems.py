@@ -203,13 +203,14 @@ class LightingSystem(System):
         X = self._check(X)
         G = self.gbuffer(width * supersample, height * supersample)
         ok = self.space.contains(X)
+        if not ok.any():
+            return np.zeros((len(X), height, width, 3), np.float32)
+        imgs = downsample(render_chunked(self.tracer, G, light_arrays(X[ok], self.types, full=full_samples), self.r0),
+                          supersample)
         if ok.all():
-            return downsample(render_chunked(self.tracer, G, light_arrays(X, self.types, full=full_samples), self.r0),
-                              supersample)
+            return imgs                   # no copy into a second buffer: the usual case
         out = np.zeros((len(X), height, width, 3), np.float32)
-        if ok.any():
-            L = light_arrays(X[ok], self.types, full=full_samples)
-            out[ok] = downsample(render_chunked(self.tracer, G, L, self.r0), supersample)
+        out[ok] = imgs
         return out
 
     def map(self, X):

@@ -1,0 +1,28 @@
+"""The lighting renderer's thread pool, shared by the Embree queries, the shadow lattice
+and the tiles (numba kernels are ``nogil`` and Embree releases the GIL)."""
+from __future__ import annotations
+
+import os
+from concurrent.futures import ThreadPoolExecutor
+
+import numpy as np
+
+_POOL: ThreadPoolExecutor | None = None
+
+
+def threads() -> int:
+    """Worker threads: ``DESIGNGALLERY_RAY_THREADS``, else up to 2 (the machines' cores)."""
+    return max(1, int(os.environ.get("DESIGNGALLERY_RAY_THREADS", min(2, os.cpu_count() or 1))))
+
+
+def pool() -> ThreadPoolExecutor:
+    global _POOL
+    if _POOL is None:
+        _POOL = ThreadPoolExecutor(threads(), thread_name_prefix="dg-rays")
+    return _POOL
+
+
+def occluded(scene, O, D, T) -> np.ndarray:
+    """Embree's ``OCCLUDED`` answers (int32, 0 = blocked) for float32 rays in the scene's
+    frame, on the calling thread (empty in, empty out)."""
+    return scene.run(O, D, dists=T, query="OCCLUDED") if len(O) else np.zeros(0, np.int32)
