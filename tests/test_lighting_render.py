@@ -241,3 +241,83 @@ def test_the_shadow_lattice_renders_area_lights_as_well_as_tracing_every_pixel()
     assert np.all(bias(lattice) <= bias(every) + 0.02), (bias(lattice), bias(every))
 
 
+
+
+def test_the_fine_level_probes_exactly_the_coarse_cells_that_cannot_be_blended():
+    """The fine level (half the stride) probes the points of an area light's coarse cells
+    whose corners disagree and are not all inside the penumbra within MAX_SPREAD — each
+    point once, none of the coarse points — checked against a direct enumeration."""
+    from designgallery.systems.lighting._lattice import MAX_SPREAD, UNPROBED, _axis, _to_refine
+    rng = np.random.default_rng(3)
+    W_, H_, stride = 37, 29, 4
+    xs, ys, xs2, ys2 = _axis(W_, stride), _axis(H_, stride), _axis(W_, stride // 2), _axis(H_, stride // 2)
+    cw, ch, cw2 = len(xs), len(ys), len(xs2)
+    ng = 3
+    choices = np.array([-1.0, 0.0, 1.0, 0.3, 0.5, 0.9, 0.95])
+    state = rng.choice(choices, (cw * ch, ng)).astype(np.float32)
+    group_area = np.array([True, False, True])
+    fx, fy = np.searchsorted(xs2, xs), np.searchsorted(ys2, ys)
+    state2 = np.full((cw2 * len(ys2), ng), UNPROBED, np.float32)
+    coarse = (fy[:, None] * cw2 + fx[None, :]).ravel()
+    state2[coarse] = state
+    pf, pg = _to_refine(state, cw, fx, fy, cw2, state2.copy(), group_area, MAX_SPREAD)
+    want = set()
+    for g in np.flatnonzero(group_area):
+        for k in range(ch - 1):
+            for i in range(cw - 1):
+                c = state[[k * cw + i, k * cw + i + 1, (k + 1) * cw + i, (k + 1) * cw + i + 1], g]
+                lo, hi = c.min(), c.max()
+                if lo == hi or (lo > 0 and hi < 1 and hi - lo <= MAX_SPREAD):
+                    continue
+                for y in range(fy[k], fy[k + 1] + 1):
+                    for x in range(fx[i], fx[i + 1] + 1):
+                        if y * cw2 + x not in set(coarse):
+                            want.add((y * cw2 + x, g))
+    got = list(zip(pf.tolist(), pg.tolist()))
+    assert len(got) == len(set(got)) and set(got) == want and len(want) > 0
+
+
+def test_the_fine_level_blends_penumbra_edges_with_fewer_rays_and_no_more_error():
+    """Area lights on the demo room at 512 × 400 (stride 4): against a converged reference
+    (144 samples per pixel) the two-level lattice's error is no worse than tracing every
+    pixel with the same 16 samples, for under a fifth of its rays."""
+    import dataclasses
+
+    from designgallery.systems.lighting import LightingSystem
+    s = LightingSystem(positions=2)
+    X = s.candidates()
+    X = X[np.array([s.types[int(t)].kind == "area" for t in X[:, 6]])]
+    G = s.gbuffer(512, 400)
+    L = light_arrays(X, s.types, full=True)
+    ref = render_lights(s.tracer, G, dataclasses.replace(L, samples=np.full(L.m, 144)), s.r0, stride=1,
+                        adaptive=False)
+    s.tracer.rays = 0
+    every = render_lights(s.tracer, G, L, s.r0, stride=1)
+    rays_every = s.tracer.rays
+    s.tracer.rays = 0
+    lattice = render_lights(s.tracer, G, L, s.r0, stride=4)
+    assert s.tracer.rays < 0.2 * rays_every
+    err = lambda im: np.abs(im - ref).sum(axis=(1, 2, 3)) / ref.sum(axis=(1, 2, 3))   # noqa: E731
+    assert np.all(err(lattice) <= 1.1 * err(every) + 0.002), (err(lattice), err(every))
+
+
+def test_glossy_area_lights_shade_the_same_in_the_vector_and_the_one_sample_paths():
+    """A whole shininess takes the vector loop over an area light's samples; a shininess a
+    hair above it takes the one-sample-at-a-time path with pow(): the images agree."""
+    import dataclasses
+
+    from designgallery.systems.lighting import LightingSystem
+    s = LightingSystem(positions=3)
+    X = s.candidates()
+    X = X[np.array([s.types[int(t)].kind == "area" for t in X[:, 6]])]
+    G = s.gbuffer(256, 200)
+    glossy = (G.sh > 0) & (G.Ks.max(axis=1) > 0) & G.hit
+    assert glossy.sum() > 500 and np.all(G.sh[glossy] == np.round(G.sh[glossy]))
+    G2 = dataclasses.replace(G, sh=np.where(G.sh > 0, G.sh * (1 + 1e-9), 0.0), cache={})
+    L = light_arrays(X, s.types, full=True)
+    a = render_lights(s.tracer, G, L, s.r0, stride=4).reshape(L.m, -1, 3)
+    b = render_lights(s.tracer, G2, L, s.r0, stride=4).reshape(L.m, -1, 3)
+    spec = a[:, glossy] - render_lights(s.tracer, dataclasses.replace(G, Ks=np.zeros_like(G.Ks), cache={}), L, s.r0,
+                                        stride=4).reshape(L.m, -1, 3)[:, glossy]
+    assert spec.max() > 0.05 * a[:, glossy].max()          # the specular term is really there
+    assert np.allclose(a, b, rtol=1e-5, atol=1e-6 * a.max())

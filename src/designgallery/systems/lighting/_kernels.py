@@ -7,6 +7,11 @@ come precomputed from :func:`._render._constants`, so the inner loop over a ligh
 samples is only the arithmetic of one sample.
 
 Embree's ``OCCLUDED`` answer is 0 for a blocked ray; the kernels keep that convention.
+
+The small helpers the kernels inline (:func:`_first`, :func:`_irradiance`, :func:`_spec`,
+:func:`_ray`) take and return scalars only: numba increments and decrements the reference
+count of every array an inlined helper takes, on each call, and with a handful of arrays
+that cost more (about 20 ns) than the arithmetic of a sample.
 """
 from __future__ import annotations
 
@@ -57,18 +62,14 @@ def _soa(P, N, jitter, A, hit):
 
 
 @nb.njit(inline="always", **_FAST)
-def _first(j, px, P, jitter, pos, cls, q, U, Vq):
-    """Vector from pixel px's surface point to sample 0 of light j: the centre of a point
-    or spot light; for an area light the first stratum of its q × q grid, shifted within
-    the stratum by the pixel's fixed jitter. Sample (row, col) lies row·Vq[j] + col·U[j]
-    further on."""
-    bx, by, bz = pos[j, 0] - P[px, 0], pos[j, 1] - P[px, 1], pos[j, 2] - P[px, 2]
-    if cls[j] == 2:
-        half = 0.5 * q[j]
-        sa, sb = jitter[px, 0] - half, jitter[px, 1] - half
-        bx += sa * U[j, 0] + sb * Vq[j, 0]
-        by += sa * U[j, 1] + sb * Vq[j, 1]
-        bz += sa * U[j, 2] + sb * Vq[j, 2]
+def _first(area, half, jx, jy, bx, by, bz, ux, uy, uz, vx, vy, vz):
+    """Vector to sample 0 of a light, given b, the vector to its centre: b itself for a
+    point or spot light; for an area light the first stratum of its q × q grid (``half`` =
+    q/2, strata U and V), shifted within the stratum by the pixel's fixed jitter (jx, jy).
+    Sample (row, col) lies row·V + col·U further on."""
+    if area:
+        sa, sb = jx - half, jy - half
+        return bx + sa * ux + sb * vx, by + sa * uy + sb * vy, bz + sa * uz + sb * vz
     return bx, by, bz
 
 
@@ -106,13 +107,14 @@ def _irradiance(wx, wy, wz, Nx, Ny, Nz, c, dx, dy, dz, cos_outer, inv_rng, fo, g
 
 
 @nb.njit(inline="always", **_FAST)
-def _spec(px, N, V, sh, wx, wy, wz, e):
-    hx, hy, hz = wx + V[px, 0], wy + V[px, 1], wz + V[px, 2]
+def _spec(Nx, Ny, Nz, Vx, Vy, Vz, s, wx, wy, wz, e):
+    """Specular term (normalised Blinn–Phong, shininess s) of irradiance e arriving along
+    the unit vector w at a surface with normal N seen from the unit direction V."""
+    hx, hy, hz = wx + Vx, wy + Vy, wz + Vz
     hn = np.sqrt(hx * hx + hy * hy + hz * hz)
     if hn <= 0:
         return 0.0
-    nh = max((N[px, 0] * hx + N[px, 1] * hy + N[px, 2] * hz) / hn, 0.0)
-    s = sh[px]
+    nh = max((Nx * hx + Ny * hy + Nz * hz) / hn, 0.0)
     k = int(s)
     if k == s and k < _WHOLE:
         # whole shininess (the usual case): power by squaring, much cheaper than pow()
@@ -128,15 +130,12 @@ def _spec(px, N, V, sh, wx, wy, wz, e):
 
 
 @nb.njit(inline="always", **_FAST)
-def _emit(px, wx, wy, wz, P, N, eps, origin, O, D, T, nr):
-    """Shadow ray nr from pixel px (offset along its normal) to the point P[px] + w."""
-    wx, wy, wz = wx - eps * N[px, 0], wy - eps * N[px, 1], wz - eps * N[px, 2]
+def _ray(Px, Py, Pz, Nx, Ny, Nz, wx, wy, wz, eps, ox, oy, oz):
+    """Shadow ray from the surface point P (offset along its normal N by eps) to P + w, in
+    the Embree scene's frame (origin o): origin, unit direction, length."""
+    wx, wy, wz = wx - eps * Nx, wy - eps * Ny, wz - eps * Nz
     r = np.sqrt(wx * wx + wy * wy + wz * wz)
-    O[nr, 0] = P[px, 0] + eps * N[px, 0] - origin[0]
-    O[nr, 1] = P[px, 1] + eps * N[px, 1] - origin[1]
-    O[nr, 2] = P[px, 2] + eps * N[px, 2] - origin[2]
-    D[nr, 0], D[nr, 1], D[nr, 2] = wx / r, wy / r, wz / r
-    T[nr] = max(r - eps, 0.0)
+    return (Px + eps * Nx - ox, Py + eps * Ny - oy, Pz + eps * Nz - oz, wx / r, wy / r, wz / r, max(r - eps, 0.0))
 
 
 # -- per tile: shade, and trace what the lattice could not decide ----------------------------------
@@ -151,8 +150,9 @@ def _tile_direct(a, vis, soa, soa32, P, N, Ks, sh, V, hit, jitter, pos, dirs, cl
     over the tile's pixels, branch-free, on the G-buffer's structure-of-arrays copy
     ``soa`` (rows Px Py Pz Nx Ny Nz jx jy Ar Ag Ab hit; ``soa32`` the normals in
     float32), where it vectorises. The specular term is added over the few glossy
-    pixels: for an area light as vector loops, those pixels grouped by whole shininess
-    so that the power by squaring has a loop-invariant exponent; otherwise one by one."""
+    pixels: for an area light of whole shininess as vector loops over the pixel's
+    samples (the power by squaring then has the pixel's exponent for every lane);
+    otherwise one by one."""
     nt = vis.shape[0]
     b = a + nt
     Px, Py, Pz, Nx, Ny, Nz = soa[0, a:b], soa[1, a:b], soa[2, a:b], soa[3, a:b], soa[4, a:b], soa[5, a:b]
@@ -167,22 +167,17 @@ def _tile_direct(a, vis, soa, soa32, P, N, Ks, sh, V, hit, jitter, pos, dirs, cl
         if hit[px] and sh[px] > 0 and (Ks[px, 0] > 0 or Ks[px, 1] > 0 or Ks[px, 2] > 0):
             sp[n_sp] = p
             n_sp += 1
-    # glossy pixels with a whole shininess, grouped by it: an area light's 16 specular
-    # samples then run as vector loops with a loop-invariant power (the rest: scalar)
+    # glossy pixels with a whole shininess (−1 else): an area light's specular samples then
+    # run as vector loops over the pixel's samples, each lane with the same exponent
     gk = np.empty(n_sp, np.int64)
     for i in range(n_sp):
         s_ = sh[a + sp[i]]
         gk[i] = int(s_) if s_ == int(s_) and s_ < _WHOLE else -1
-    order = np.argsort(gk, kind="mergesort")
-    gp, gk = sp[:n_sp][order], gk[order]
-    gNx, gNy, gNz = np.empty(n_sp), np.empty(n_sp), np.empty(n_sp)
-    gVx, gVy, gVz = np.empty(n_sp), np.empty(n_sp), np.empty(n_sp)
-    for i in range(n_sp):
-        px = a + gp[i]
-        gNx[i], gNy[i], gNz[i] = N[px, 0], N[px, 1], N[px, 2]
-        gVx[i], gVy[i], gVz[i] = V[px, 0], V[px, 1], V[px, 2]
-    gbx, gby, gbz = np.empty(n_sp), np.empty(n_sp), np.empty(n_sp)
-    ge, gnh, gpw, gb, gsum = np.empty(n_sp), np.empty(n_sp), np.empty(n_sp), np.empty(n_sp), np.empty(n_sp)
+    n_s = 0
+    for j in range(pos.shape[0]):
+        n_s = max(n_s, q[j] * q[j])
+    sox, soy, soz = np.empty(n_s), np.empty(n_s), np.empty(n_s)       # sample offsets from sample 0
+    se, snh, spw = np.empty(n_s), np.empty(n_s), np.empty(n_s)
     acc32 = np.empty(nt, np.float32)
     Nx32, Ny32, Nz32 = soa32[0, a:b], soa32[1, a:b], soa32[2, a:b]
     inv_pi = 1.0 / np.pi
@@ -198,6 +193,7 @@ def _tile_direct(a, vis, soa, soa32, P, N, Ks, sh, V, hit, jitter, pos, dirs, cl
         lb = 1.0 if fo == 2 else 0.0
         spot = 1.0 if c == 1 else 0.0
         hard = 1.0 if irng <= 0 else 0.0
+        half = 0.5 * qq
         for p in range(nt):
             wgt[p] = max(vis[p, g], 0.0) * H[p] if g >= 0 else H[p]
         if c != 2:
@@ -211,7 +207,6 @@ def _tile_direct(a, vis, soa, soa32, P, N, Ks, sh, V, hit, jitter, pos, dirs, cl
                 kk = r0 * ir - 1.0
                 acc[p] = max(cos_s, 0.0) * (1.0 + spot * (cone - 1.0)) * (1.0 + la * kk) * (1.0 + lb * kk)
         else:
-            half = 0.5 * qq
             for p in range(nt):              # vector to the first sample, per pixel (its jitter)
                 sa, sb = jx[p] - half, jy[p] - half
                 fx32[p] = cx + sa * ux + sb * vx - Px[p]
@@ -245,57 +240,50 @@ def _tile_direct(a, vis, soa, soa32, P, N, Ks, sh, V, hit, jitter, pos, dirs, cl
             img[j, a + p, 1] = k1 * e * Ag[p]
             img[j, a + p, 2] = k2 * e * Ab[p]
         # the specular term where the material has one
-        i0 = 0
         if c == 2:
-            while i0 < n_sp and gk[i0] < 0:
-                i0 += 1
-            for i in range(i0, n_sp):
-                gbx[i], gby[i], gbz[i] = _first(j, a + gp[i], P, jitter, pos, cls, q, U, Vq)
-                gsum[i] = 0.0
+            ns = qq * qq
             for row in range(qq):
                 for col in range(qq):
-                    ox, oy, oz = row * vx + col * ux, row * vy + col * uy, row * vz + col * uz
-                    for i in range(i0, n_sp):
-                        wx, wy, wz = gbx[i] + ox, gby[i] + oy, gbz[i] + oz
-                        ir = 1.0 / np.sqrt(max(wx * wx + wy * wy + wz * wz, 1e-300))
-                        kk = r0 * ir - 1.0
-                        ge[i] = (max(gNx[i] * wx + gNy[i] * wy + gNz[i] * wz, 0.0) * max(-(wx * dx + wy * dy + wz * dz),
-                                                                                            0.0)
-                                 * ir * ir * (1.0 + la * kk) * (1.0 + lb * kk))
-                        hx, hy, hz = wx * ir + gVx[i], wy * ir + gVy[i], wz * ir + gVz[i]
-                        gnh[i] = max(gNx[i] * hx + gNy[i] * hy + gNz[i] * hz, 0.0) / np.sqrt(
-                            max(hx * hx + hy * hy + hz * hz, 1e-300))
-                    g0 = i0
-                    while g0 < n_sp:             # one run per shininess: nh ** k by squaring
-                        k = gk[g0]
-                        g1 = g0
-                        while g1 < n_sp and gk[g1] == k:
-                            g1 += 1
-                        for i in range(g0, g1):
-                            gpw[i] = 1.0
-                            gb[i] = gnh[i]
-                        while k:
-                            if k & 1:
-                                for i in range(g0, g1):
-                                    gpw[i] *= gb[i]
-                            for i in range(g0, g1):
-                                gb[i] *= gb[i]
-                            k >>= 1
-                        for i in range(g0, g1):
-                            gsum[i] += ge[i] * gpw[i]
-                        g0 = g1
-            for i in range(i0, n_sp):
-                p = gp[i]
-                px = a + p
-                v = wgt[p] * gj * (sh[px] + 8.0) / (8.0 * np.pi) * gsum[i]
-                for ch in range(3):
-                    img[j, px, ch] += colour[j, ch] * v * Ks[px, ch]
-        for i in range(n_sp if c != 2 else i0):
-            p = gp[i]
+                    k = row * qq + col
+                    sox[k], soy[k], soz[k] = row * vx + col * ux, row * vy + col * uy, row * vz + col * uz
+        for i in range(n_sp):
+            p = sp[i]
             px = a + p
-            if wgt[p] <= 0:
+            k = gk[i]
+            if c != 2 or k < 0 or wgt[p] <= 0:
                 continue
-            bx, by, bz = _first(j, px, P, jitter, pos, cls, q, U, Vq)
+            bx, by, bz = _first(True, half, jx[p], jy[p], cx - Px[p], cy - Py[p], cz - Pz[p], ux, uy, uz, vx, vy, vz)
+            nx, ny, nz, Vx, Vy, Vz = Nx[p], Ny[p], Nz[p], V[px, 0], V[px, 1], V[px, 2]
+            for t in range(ns):
+                wx, wy, wz = bx + sox[t], by + soy[t], bz + soz[t]
+                ir = 1.0 / np.sqrt(max(wx * wx + wy * wy + wz * wz, 1e-300))
+                kk = r0 * ir - 1.0
+                se[t] = (max(nx * wx + ny * wy + nz * wz, 0.0) * max(-(wx * dx + wy * dy + wz * dz), 0.0)
+                         * ir * ir * (1.0 + la * kk) * (1.0 + lb * kk))
+                hx, hy, hz = wx * ir + Vx, wy * ir + Vy, wz * ir + Vz
+                snh[t] = max(nx * hx + ny * hy + nz * hz, 0.0) / np.sqrt(max(hx * hx + hy * hy + hz * hz, 1e-300))
+                spw[t] = 1.0
+            while k:                         # nh ** k by squaring, all samples at once
+                if k & 1:
+                    for t in range(ns):
+                        spw[t] *= snh[t]
+                for t in range(ns):
+                    snh[t] *= snh[t]
+                k >>= 1
+            tot = 0.0
+            for t in range(ns):
+                tot += se[t] * spw[t]
+            v = wgt[p] * gj * (sh[px] + 8.0) / (8.0 * np.pi) * tot
+            for ch in range(3):
+                img[j, px, ch] += colour[j, ch] * v * Ks[px, ch]
+        for i in range(n_sp):                # the rest, one sample at a time
+            p = sp[i]
+            px = a + p
+            if wgt[p] <= 0 or (c == 2 and gk[i] >= 0):
+                continue
+            bx, by, bz = _first(c == 2, half, jitter[px, 0], jitter[px, 1], cx - P[px, 0], cy - P[px, 1],
+                                cz - P[px, 2], ux, uy, uz, vx, vy, vz)
+            Vx, Vy, Vz, s_ = V[px, 0], V[px, 1], V[px, 2], sh[px]
             sv = 0.0
             for row in range(qq):
                 for col in range(qq):
@@ -304,7 +292,7 @@ def _tile_direct(a, vis, soa, soa32, P, N, Ks, sh, V, hit, jitter, pos, dirs, cl
                     wz = bz + row * vz + col * uz
                     e, ir = _irradiance(wx, wy, wz, Nx[p], Ny[p], Nz[p], c, dx, dy, dz, co, irng, fo, gj, r0)
                     if e > 0:
-                        sv += _spec(px, N, V, sh, wx * ir, wy * ir, wz * ir, e)
+                        sv += _spec(Nx[p], Ny[p], Nz[p], Vx, Vy, Vz, s_, wx * ir, wy * ir, wz * ir, e)
             for ch in range(3):
                 img[j, px, ch] += colour[j, ch] * wgt[p] * sv * Ks[px, ch]
 
@@ -345,6 +333,7 @@ def _tile_pass1(a, vis, P, N, Ks, sh, V, hit, jitter, pos, dirs, cls, falloff, c
     D = np.empty((n_entries, 3), np.float32)
     T = np.empty(n_entries, np.float32)
     unit_ray = np.full(max(n_units, 1), -1, np.int64)
+    ox, oy, oz = origin[0], origin[1], origin[2]
     nr, i, en = 0, 0, 0
     for p in range(nt):
         px = a + p
@@ -352,7 +341,8 @@ def _tile_pass1(a, vis, P, N, Ks, sh, V, hit, jitter, pos, dirs, cls, falloff, c
             continue
         fresh = True
         spec = sh[px] > 0 and (Ks[px, 0] > 0 or Ks[px, 1] > 0 or Ks[px, 2] > 0)
-        Nx, Ny, Nz = N[px, 0], N[px, 1], N[px, 2]
+        Px, Py, Pz, Nx, Ny, Nz = P[px, 0], P[px, 1], P[px, 2], N[px, 0], N[px, 1], N[px, 2]
+        Vx, Vy, Vz, s_, jx, jy = V[px, 0], V[px, 1], V[px, 2], sh[px], jitter[px, 0], jitter[px, 1]
         for j in range(m):
             g = group_of[j]
             if g < 0 or vis[p, g] >= 0:
@@ -369,7 +359,8 @@ def _tile_pass1(a, vis, P, N, Ks, sh, V, hit, jitter, pos, dirs, cls, falloff, c
             ux, uy, uz = U[j, 0], U[j, 1], U[j, 2]
             vx, vy, vz = Vq[j, 0], Vq[j, 1], Vq[j, 2]
             co, irng = cos_outer[j], inv_rng[j]
-            bx, by, bz = _first(j, px, P, jitter, pos, cls, q, U, Vq)
+            bx, by, bz = _first(c == 2, 0.5 * qq, jx, jy, pos[j, 0] - Px, pos[j, 1] - Py, pos[j, 2] - Pz,
+                                ux, uy, uz, vx, vy, vz)
             for row in range(qq):
                 rx, ry, rz = bx + row * vx, by + row * vy, bz + row * vz
                 for col in range(qq):
@@ -380,14 +371,15 @@ def _tile_pass1(a, vis, P, N, Ks, sh, V, hit, jitter, pos, dirs, cls, falloff, c
                         continue
                     E[en + k] = e
                     if spec:
-                        S[en + k] = _spec(px, N, V, sh, wx * ir, wy * ir, wz * ir, e)
+                        S[en + k] = _spec(Nx, Ny, Nz, Vx, Vy, Vz, s_, wx * ir, wy * ir, wz * ir, e)
                     ls = ls0[j] + k
                     if deferred[ls]:
                         ray_of[en + k] = -3
                         continue
                     u = ls_unit[ls]
                     if unit_ray[u] < 0:
-                        _emit(px, wx, wy, wz, P, N, eps, origin, O, D, T, nr)
+                        O[nr, 0], O[nr, 1], O[nr, 2], D[nr, 0], D[nr, 1], D[nr, 2], T[nr] = _ray(
+                            Px, Py, Pz, Nx, Ny, Nz, wx, wy, wz, eps, ox, oy, oz)
                         unit_ray[u] = nr
                         nr += 1
                     ray_of[en + k] = unit_ray[u]
@@ -408,6 +400,7 @@ def _tile_pass2(pair_px, pair_light, off, P, N, jitter, pos, cls, q, U, Vq, ray_
     O = np.empty((cap, 3), np.float32)
     D = np.empty((cap, 3), np.float32)
     T = np.empty(cap, np.float32)
+    ox, oy, oz = origin[0], origin[1], origin[2]
     nr = 0
     for i in range(pair_px.shape[0]):
         j = pair_light[i]
@@ -428,7 +421,10 @@ def _tile_pass2(pair_px, pair_light, off, P, N, jitter, pos, cls, q, U, Vq, ray_
         if not pending:
             continue
         agree = (n_vis + n_occ >= 2) and (n_vis == 0 or n_occ == 0)
-        bx, by, bz = _first(j, px, P, jitter, pos, cls, q, U, Vq)
+        Px, Py, Pz, Nx, Ny, Nz = P[px, 0], P[px, 1], P[px, 2], N[px, 0], N[px, 1], N[px, 2]
+        ux, uy, uz, vx, vy, vz = U[j, 0], U[j, 1], U[j, 2], Vq[j, 0], Vq[j, 1], Vq[j, 2]
+        bx, by, bz = _first(True, 0.5 * q[j], jitter[px, 0], jitter[px, 1], pos[j, 0] - Px, pos[j, 1] - Py,
+                            pos[j, 2] - Pz, ux, uy, uz, vx, vy, vz)
         for e in range(off[i], off[i + 1]):
             if ray_of[e] != -3:
                 continue
@@ -438,8 +434,9 @@ def _tile_pass2(pair_px, pair_light, off, P, N, jitter, pos, cls, q, U, Vq, ray_
                 k = e - off[i]
                 row = k // q[j]
                 col = k - row * q[j]
-                _emit(px, bx + row * Vq[j, 0] + col * U[j, 0], by + row * Vq[j, 1] + col * U[j, 1],
-                      bz + row * Vq[j, 2] + col * U[j, 2], P, N, eps, origin, O, D, T, nr)
+                O[nr, 0], O[nr, 1], O[nr, 2], D[nr, 0], D[nr, 1], D[nr, 2], T[nr] = _ray(
+                    Px, Py, Pz, Nx, Ny, Nz, bx + row * vx + col * ux, by + row * vy + col * uy,
+                    bz + row * vz + col * uz, eps, ox, oy, oz)
                 ray_of[e] = n0 + nr
                 nr += 1
     return O[:nr], D[:nr], T[:nr]

@@ -11,13 +11,16 @@ per pixel. The lattice's geometry depends on the G-buffer only and is cached on 
 """
 from __future__ import annotations
 
+from typing import NamedTuple
+
 import numba as nb
 import numpy as np
 
-from ._kernels import _FAST, _emit, _first, _irradiance
+from ._kernels import _FAST, _first, _irradiance, _ray
 from ._pool import occluded, pool, threads
 
-__all__ = ["auto_stride", "lattice_state", "COHERENT_COS", "COHERENT_PLANE", "MAX_SPREAD"]
+__all__ = ["auto_stride", "lattice_state", "Level", "COHERENT_COS", "COHERENT_PLANE", "MAX_SPREAD",
+           "FINE_SPREAD"]
 
 #: lattice cells interpolate visibility only across one surface: corners on the pixel's scene
 #: part, normals within ~18° of its normal (a tessellated curve's facets pass, a box's edge
@@ -28,6 +31,10 @@ COHERENT_PLANE = 0.25
 #: an area light's visible fraction is blended across a cell only where the corners differ by
 #: at most this much (a penumbra at least ~2 cells wide); sharper ones are traced per pixel
 MAX_SPREAD = 0.5
+#: on the fine level (half the stride) cells holding the penumbra's edge are blended too,
+#: where the corners differ by at most this much: bilinear blending across the edge's kink
+#: is then off by at most a quarter of it, one sample's weight of 16
+FINE_SPREAD = 0.25
 
 
 def auto_stride(width: int) -> int:
@@ -37,180 +44,264 @@ def auto_stride(width: int) -> int:
     return max(1, min(4, width // 128))
 
 
-_NONE = (0, np.zeros(0, np.int8), np.zeros(0, np.int64), np.zeros(0, np.float32), np.zeros(0, np.float32))
+#: the state of a lattice pixel a finer level did not probe
+UNPROBED = -2.0
 
 
-def lattice_state(tracer, G, K, r0, group_light, group_area, stride: int, eps, origin):
-    """Probe the coarse lattice: its geometry (cached on the G-buffer) and its state
-    ``(cells, groups)``; an empty state (every pixel traced) at stride 1 or when no light
-    casts shadows."""
-    if stride <= 1 or len(group_light) == 0:
-        return (*_NONE, np.zeros((0, len(group_light)), np.float32))
+class Level(NamedTuple):
+    """One level of the lattice: ``cw`` columns, where each pixel sits on it (:func:`_cells`)
+    and the visible fraction ``state (points, groups)`` of its probed points."""
+
+    cw: int
+    kind: np.ndarray
+    idx: np.ndarray
+    tx: np.ndarray
+    ty: np.ndarray
+    state: np.ndarray
+
+
+def _axis(n: int, stride: int) -> np.ndarray:
+    return np.unique(np.r_[np.arange(0, n, stride), n - 1]).astype(np.int64)
+
+
+def _geometry(G, stride: int):
+    """Columns, rows, pixels and :func:`_cells` of the lattice every ``stride`` pixels,
+    cached on the G-buffer."""
     key = ("lattice", stride)
     if key not in G.cache:
-        W, H = G.width, G.height
-        xs = np.unique(np.r_[np.arange(0, W, stride), W - 1]).astype(np.int64)
-        ys = np.unique(np.r_[np.arange(0, H, stride), H - 1]).astype(np.int64)
-        cpx = (ys[:, None] * W + xs[None, :]).ravel()
-        G.cache[key] = (len(xs), cpx, *_cells(W, G.P, G.N, G.part, xs, ys, COHERENT_COS, COHERENT_PLANE))
-    cw, cpx, kind, idx, tx, ty = G.cache[key]
+        xs, ys = _axis(G.width, stride), _axis(G.height, stride)
+        cpx = (ys[:, None] * G.width + xs[None, :]).ravel()
+        G.cache[key] = (xs, ys, cpx, *_cells(G.width, G.P, G.N, G.part, xs, ys, COHERENT_COS, COHERENT_PLANE))
+    return G.cache[key]
+
+
+def lattice_state(tracer, G, K, r0, group_light, group_area, stride: int, eps, origin) -> tuple[Level, ...]:
+    """Probe the lattice, coarse level first, and return its levels (none — every pixel
+    traced — at stride 1 or when no light casts shadows).
+
+    An area light's cells that the coarse level cannot blend — its corners disagree and
+    are not all inside the penumbra within ``MAX_SPREAD``, most often a cell holding the
+    penumbra's edge — are refined: a second level at half the stride probes their other
+    points (an even stride ≥ 4)."""
+    ng = len(group_light)
+    if stride <= 1 or ng == 0:
+        return ()
+    xs, ys, cpx, kind, idx, tx, ty = _geometry(G, stride)
+    nc = len(cpx)
+    # pixel-major pairs: every chunk of the pool gets the same mix of lights
+    state = _probe_pairs(tracer, G, K, r0, group_light, np.repeat(cpx, ng), np.tile(np.arange(ng), nc), eps,
+                         origin).reshape(nc, ng)
+    if group_area.any():
+        state = _smooth(state, cpx, len(xs), G.part, G.N, group_area, COHERENT_COS, MAX_SPREAD)
+    levels = (Level(len(xs), kind, idx, tx, ty, state),)
+    if stride < 4 or stride % 2 or not group_area.any():
+        return levels
+    xs2, ys2, cpx2, kind2, idx2, tx2, ty2 = _geometry(G, stride // 2)
+    fx, fy = np.searchsorted(xs2, xs), np.searchsorted(ys2, ys)
+    state2 = np.full((len(cpx2), ng), UNPROBED, np.float32)
+    state2[(fy[:, None] * len(xs2) + fx[None, :]).ravel()] = state
+    pf, pg = _to_refine(state, len(xs), fx, fy, len(xs2), state2, group_area, MAX_SPREAD)
+    if len(pf):
+        state2[pf, pg] = _probe_pairs(tracer, G, K, r0, group_light, cpx2[pf], pg, eps, origin)
+    return levels + (Level(len(xs2), kind2, idx2, tx2, ty2, state2),)
+
+
+def _probe_pairs(tracer, G, K, r0, group_light, pc, pg, eps, origin) -> np.ndarray:
+    """Visible fraction ``(pairs,)`` of each (lattice pixel, group) pair, probed in chunks
+    over the thread pool (:func:`_probe`, :func:`_probe_more`, :func:`_probe_finish`)."""
     scene = tracer.scene
     counts = []
 
-    def probe(ab):                       # one band of lattice rows, on the thread pool
-        c = cpx[ab[0]:ab[1]]
-        ray, O, D, T, Wt = _probe(c, G.P, G.N, G.hit, G.jitter, *K, r0, group_light, eps, origin)
+    def probe(ab):
+        c, g = pc[ab[0]:ab[1]], pg[ab[0]:ab[1]]
+        ray, O, D, T, Wt = _probe(c, g, G.P, G.N, G.hit, G.jitter, *K, r0, group_light, eps, origin)
         occ = occluded(scene, O, D, T)
-        state, start, end, wvis, wall, O2, D2, T2, W2 = _probe_more(c, G.P, G.N, G.jitter, *K, r0, group_light, ray,
-                                                                     occ, Wt, eps, origin)
+        state, start, end, wvis, wall, O2, D2, T2, W2 = _probe_more(c, g, G.P, G.N, G.jitter, *K, r0, group_light,
+                                                                     ray, occ, Wt, eps, origin)
         _probe_finish(state, start, end, wvis, wall, W2, occluded(scene, O2, D2, T2))
         counts.append(len(O) + len(O2))
         return state
 
-    rows = np.linspace(0, len(cpx) // cw, 2 * threads() + 1).astype(int) * cw
-    state = np.concatenate(list(pool().map(probe, zip(rows[:-1], rows[1:]))))
+    bounds = np.linspace(0, len(pc), 2 * threads() + 1).astype(int)
+    state = np.concatenate(list(pool().map(probe, zip(bounds[:-1], bounds[1:]))))
     tracer.rays += int(sum(counts))
-    if group_area.any():
-        state = _smooth(state, cpx, cw, G.part, G.N, group_area, COHERENT_COS, MAX_SPREAD)
-    return cw, kind, idx, tx, ty, state
+    return state
+
+
+@nb.njit(**_FAST)
+def _to_refine(state, cw, fx, fy, cw2, state2, group_area, max_spread):
+    """The (fine point, area group) pairs to probe: the fine points not probed yet of every
+    coarse cell whose corners disagree and cannot be blended (see :func:`_classify`).
+    Marks them in ``state2`` (−3) so that neighbouring cells list each once."""
+    ch = state.shape[0] // cw
+    cap = 0
+    for g in range(state.shape[1]):
+        if group_area[g]:
+            cap += state2.shape[0]
+    pf = np.empty(cap, np.int64)
+    pg = np.empty(cap, np.int64)
+    n = 0
+    for g in range(state.shape[1]):
+        if not group_area[g]:
+            continue
+        for k in range(ch - 1):
+            for i in range(cw - 1):
+                c = k * cw + i
+                s0, s1, s2, s3 = state[c, g], state[c + 1, g], state[c + cw, g], state[c + cw + 1, g]
+                lo, hi = min(min(s0, s1), min(s2, s3)), max(max(s0, s1), max(s2, s3))
+                if lo == hi or (lo > 0 and hi < 1 and hi - lo <= max_spread):
+                    continue
+                for y in range(fy[k], fy[k + 1] + 1):
+                    for x in range(fx[i], fx[i + 1] + 1):
+                        f = y * cw2 + x
+                        if state2[f, g] == UNPROBED:
+                            state2[f, g] = -3.0
+                            pf[n] = f
+                            pg[n] = g
+                            n += 1
+    return pf[:n], pg[:n]
 
 
 @nb.njit(inline="always", **_FAST)
-def _lattice_sample(px, j, row, col, P, N, jitter, pos, dirs, cls, falloff, cos_outer, inv_rng, q, U, Vq, gain, r0):
-    """Unshadowed irradiance of sample (row, col) of area light j at lattice pixel px, and
-    the vector to it — the sample the per-pixel path would trace there."""
-    bx, by, bz = _first(j, px, P, jitter, pos, cls, q, U, Vq)
-    wx = bx + row * Vq[j, 0] + col * U[j, 0]
-    wy = by + row * Vq[j, 1] + col * U[j, 1]
-    wz = bz + row * Vq[j, 2] + col * U[j, 2]
-    e, ir = _irradiance(wx, wy, wz, N[px, 0], N[px, 1], N[px, 2], 2, dirs[j, 0], dirs[j, 1], dirs[j, 2],
-                        cos_outer[j], inv_rng[j], falloff[j], gain[j], r0)
+def _area_sample(bx, by, bz, row, col, ux, uy, uz, vx, vy, vz, Nx, Ny, Nz, dx, dy, dz, fo, gj, r0):
+    """Vector to sample (row, col) of an area light (sample 0 at b, strata U and V) from a
+    surface point with normal N, and its unshadowed irradiance — the sample the per-pixel
+    path would trace there. Scalars only (see :mod:`._kernels`)."""
+    wx, wy, wz = bx + row * vx + col * ux, by + row * vy + col * uy, bz + row * vz + col * uz
+    e, ir = _irradiance(wx, wy, wz, Nx, Ny, Nz, 2, dx, dy, dz, 0.0, 0.0, fo, gj, r0)
     return e, wx, wy, wz
 
 
 @nb.njit(**_FAST)
-def _probe(cpx, P, N, hit, jitter, pos, dirs, cls, falloff, cos_outer, inv_rng, q, U, Vq, gain, r0,
+def _probe(pc, pg, P, N, hit, jitter, pos, dirs, cls, falloff, cos_outer, inv_rng, q, U, Vq, gain, r0,
            group_light, eps, origin):
-    """Probe rays of every (coarse pixel, visibility group).
+    """Probe rays of the (lattice pixel ``pc[k]``, visibility group ``pg[k]``) pairs.
 
     A point/spot group gets one ray wherever the surface faces its position — whether a
     particular light of the group lights the pixel (its cone) does not enter, so a group's
     probe is the same however lights are grouped. An area light gets its four corner
-    samples where they contribute. ``ray[c, g, s]``: ray index, −1 none; ``Wt`` each
-    ray's unshadowed irradiance (the weight of its sample in the visible fraction).
+    samples where they contribute. ``ray[k, s]``: ray index, −1 none; ``Wt`` each ray's
+    unshadowed irradiance (the weight of its sample in the visible fraction).
     """
-    nc, ng = cpx.shape[0], group_light.shape[0]
-    ray = np.full((nc, ng, 4), -1, np.int32)
-    cap = nc * ng * 4
+    npair = pc.shape[0]
+    ray = np.full((npair, 4), -1, np.int32)
+    cap = npair * 4
     O = np.empty((cap, 3), np.float32)
     D = np.empty((cap, 3), np.float32)
     T = np.empty(cap, np.float32)
     Wt = np.empty(cap)
+    ox, oy, oz = origin[0], origin[1], origin[2]
     nr = 0
-    for g in range(ng):
-        j = group_light[g]
-        cx, cy, cz = pos[j, 0], pos[j, 1], pos[j, 2]
+    for k in range(npair):
+        px = pc[k]
+        if not hit[px]:
+            continue
+        j = group_light[pg[k]]
+        Px, Py, Pz, Nx, Ny, Nz = P[px, 0], P[px, 1], P[px, 2], N[px, 0], N[px, 1], N[px, 2]
+        bx, by, bz = pos[j, 0] - Px, pos[j, 1] - Py, pos[j, 2] - Pz
+        if cls[j] != 2:
+            if Nx * bx + Ny * by + Nz * bz > 0:
+                O[nr, 0], O[nr, 1], O[nr, 2], D[nr, 0], D[nr, 1], D[nr, 2], T[nr] = _ray(
+                    Px, Py, Pz, Nx, Ny, Nz, bx, by, bz, eps, ox, oy, oz)
+                ray[k, 0] = nr
+                Wt[nr] = 1.0
+                nr += 1
+            continue
+        ux, uy, uz, vx, vy, vz = U[j, 0], U[j, 1], U[j, 2], Vq[j, 0], Vq[j, 1], Vq[j, 2]
+        bx, by, bz = _first(True, 0.5 * q[j], jitter[px, 0], jitter[px, 1], bx, by, bz, ux, uy, uz, vx, vy, vz)
         last = q[j] - 1
-        for c in range(nc):
-            px = cpx[c]
-            if not hit[px]:
-                continue
-            if cls[j] != 2:
-                wx, wy, wz = cx - P[px, 0], cy - P[px, 1], cz - P[px, 2]
-                if N[px, 0] * wx + N[px, 1] * wy + N[px, 2] * wz > 0:
-                    _emit(px, wx, wy, wz, P, N, eps, origin, O, D, T, nr)
-                    ray[c, g, 0] = nr
-                    Wt[nr] = 1.0
-                    nr += 1
-                continue
-            for s in range(4 if last > 0 else 1):
-                row = last if s >= 2 else 0
-                col = last if s % 2 == 1 else 0
-                e, wx, wy, wz = _lattice_sample(px, j, row, col, P, N, jitter, pos, dirs, cls, falloff, cos_outer,
-                                                inv_rng, q, U, Vq, gain, r0)
-                if e > 0:
-                    _emit(px, wx, wy, wz, P, N, eps, origin, O, D, T, nr)
-                    ray[c, g, s] = nr
-                    Wt[nr] = e
-                    nr += 1
+        for s in range(4 if last > 0 else 1):
+            e, wx, wy, wz = _area_sample(bx, by, bz, last if s >= 2 else 0, last if s % 2 == 1 else 0, ux, uy, uz,
+                                         vx, vy, vz, Nx, Ny, Nz, dirs[j, 0], dirs[j, 1], dirs[j, 2], falloff[j],
+                                         gain[j], r0)
+            if e > 0:
+                O[nr, 0], O[nr, 1], O[nr, 2], D[nr, 0], D[nr, 1], D[nr, 2], T[nr] = _ray(
+                    Px, Py, Pz, Nx, Ny, Nz, wx, wy, wz, eps, ox, oy, oz)
+                ray[k, s] = nr
+                Wt[nr] = e
+                nr += 1
     return ray, O[:nr], D[:nr], T[:nr], Wt[:nr]
 
 
 @nb.njit(**_FAST)
-def _probe_more(cpx, P, N, jitter, pos, dirs, cls, falloff, cos_outer, inv_rng, q, U, Vq, gain, r0,
+def _probe_more(pc, pg, P, N, jitter, pos, dirs, cls, falloff, cos_outer, inv_rng, q, U, Vq, gain, r0,
                 group_light, ray, occ, Wt, eps, origin):
-    """Visible fraction of every (coarse pixel, group) from the probes: ``state`` 1 or 0
-    where the probes agree, −1 where nothing contributes. Where an area light's corners
-    disagree (or not all contribute) its other contributing samples get rays ``[start,
-    end)`` (weights ``W2``); :func:`_probe_finish` then makes the fraction — of the
-    unshadowed irradiance, Σ visible E / Σ E, which is what a pixel's unshadowed sum
+    """Visible fraction of every (lattice pixel, group) pair from the probes: ``state`` 1
+    or 0 where the probes agree, −1 where nothing contributes. Where an area light's
+    corners disagree (or not all contribute) its other contributing samples get rays
+    ``[start, end)`` (weights ``W2``); :func:`_probe_finish` then makes the fraction — of
+    the unshadowed irradiance, Σ visible E / Σ E, which is what a pixel's unshadowed sum
     is multiplied by."""
-    nc, ng = cpx.shape[0], group_light.shape[0]
-    state = np.full((nc, ng), -1.0, np.float32)
-    start = np.zeros((nc, ng), np.int64)
-    end = np.zeros((nc, ng), np.int64)
-    wvis = np.zeros((nc, ng))
-    wall = np.zeros((nc, ng))
+    npair = pc.shape[0]
+    state = np.full(npair, -1.0, np.float32)
+    start = np.zeros(npair, np.int64)
+    end = np.zeros(npair, np.int64)
+    wvis = np.zeros(npair)
+    wall = np.zeros(npair)
     cap = 0
-    for c in range(nc):
-        for g in range(ng):
-            j = group_light[g]
-            if cls[j] == 2 and q[j] > 1 and ray[c, g, 0] + ray[c, g, 1] + ray[c, g, 2] + ray[c, g, 3] > -4:
-                cap += q[j] * q[j] - 4
+    for k in range(npair):
+        j = group_light[pg[k]]
+        if cls[j] == 2 and q[j] > 1 and ray[k, 0] + ray[k, 1] + ray[k, 2] + ray[k, 3] > -4:
+            cap += q[j] * q[j] - 4
     O = np.empty((cap, 3), np.float32)
     D = np.empty((cap, 3), np.float32)
     T = np.empty(cap, np.float32)
     W2 = np.empty(cap)
+    ox, oy, oz = origin[0], origin[1], origin[2]
     nr = 0
-    for c in range(nc):
-        px = cpx[c]
-        for g in range(ng):
-            j = group_light[g]
-            n, v, wv, wa = 0, 0, 0.0, 0.0
-            for s in range(4):
-                r = ray[c, g, s]
-                if r >= 0:
-                    n += 1
-                    wa += Wt[r]
-                    if occ[r] != 0:
-                        v += 1
-                        wv += Wt[r]
-            if n == 0:
-                continue
-            if cls[j] != 2 or q[j] == 1 or (n == 4 and (v == 0 or v == 4)):
-                state[c, g] = wv / wa
-                continue
-            start[c, g] = nr
-            last = q[j] - 1
-            for row in range(q[j]):
-                for col in range(q[j]):
-                    if (row == 0 or row == last) and (col == 0 or col == last):
-                        continue
-                    e, wx, wy, wz = _lattice_sample(px, j, row, col, P, N, jitter, pos, dirs, cls, falloff,
-                                                    cos_outer, inv_rng, q, U, Vq, gain, r0)
-                    if e > 0:
-                        _emit(px, wx, wy, wz, P, N, eps, origin, O, D, T, nr)
-                        W2[nr] = e
-                        nr += 1
-            end[c, g] = nr
-            wvis[c, g] = wv
-            wall[c, g] = wa
+    for k in range(npair):
+        px = pc[k]
+        j = group_light[pg[k]]
+        n, v, wv, wa = 0, 0, 0.0, 0.0
+        for s in range(4):
+            r = ray[k, s]
+            if r >= 0:
+                n += 1
+                wa += Wt[r]
+                if occ[r] != 0:
+                    v += 1
+                    wv += Wt[r]
+        if n == 0:
+            continue
+        if cls[j] != 2 or q[j] == 1 or (n == 4 and (v == 0 or v == 4)):
+            state[k] = wv / wa
+            continue
+        start[k] = nr
+        Px, Py, Pz, Nx, Ny, Nz = P[px, 0], P[px, 1], P[px, 2], N[px, 0], N[px, 1], N[px, 2]
+        ux, uy, uz, vx, vy, vz = U[j, 0], U[j, 1], U[j, 2], Vq[j, 0], Vq[j, 1], Vq[j, 2]
+        dx, dy, dz, fo, gj = dirs[j, 0], dirs[j, 1], dirs[j, 2], falloff[j], gain[j]
+        bx, by, bz = _first(True, 0.5 * q[j], jitter[px, 0], jitter[px, 1], pos[j, 0] - Px, pos[j, 1] - Py,
+                            pos[j, 2] - Pz, ux, uy, uz, vx, vy, vz)
+        last = q[j] - 1
+        for row in range(q[j]):
+            for col in range(q[j]):
+                if (row == 0 or row == last) and (col == 0 or col == last):
+                    continue
+                e, wx, wy, wz = _area_sample(bx, by, bz, row, col, ux, uy, uz, vx, vy, vz, Nx, Ny, Nz, dx, dy, dz,
+                                             fo, gj, r0)
+                if e > 0:
+                    O[nr, 0], O[nr, 1], O[nr, 2], D[nr, 0], D[nr, 1], D[nr, 2], T[nr] = _ray(
+                        Px, Py, Pz, Nx, Ny, Nz, wx, wy, wz, eps, ox, oy, oz)
+                    W2[nr] = e
+                    nr += 1
+        end[k] = nr
+        wvis[k] = wv
+        wall[k] = wa
     return state, start, end, wvis, wall, O[:nr], D[:nr], T[:nr], W2[:nr]
 
 
 @nb.njit(**_FAST)
 def _probe_finish(state, start, end, wvis, wall, W2, occ):
-    for c in range(state.shape[0]):
-        for g in range(state.shape[1]):
-            if end[c, g] == start[c, g] and wall[c, g] == 0:
-                continue
-            wv, wa = wvis[c, g], wall[c, g]
-            for r in range(start[c, g], end[c, g]):
-                wa += W2[r]
-                if occ[r] != 0:
-                    wv += W2[r]
-            if wa > 0:
-                state[c, g] = wv / wa
+    for k in range(state.shape[0]):
+        if end[k] == start[k] and wall[k] == 0:
+            continue
+        wv, wa = wvis[k], wall[k]
+        for r in range(start[k], end[k]):
+            wa += W2[r]
+            if occ[r] != 0:
+                wv += W2[r]
+        if wa > 0:
+            state[k] = wv / wa
 
 
 @nb.njit(**_FAST)
@@ -248,7 +339,9 @@ def _smooth(state, cpx, cw, part, N, group_area, normal_cos, max_step):
                     sn = state[n, g]
                     if not (sn > 0 and sn < 1) or abs(sn - sc) > max_step:
                         continue
-                    if not _same_part_and_facing(pc, cpx[n], N, part, normal_cos):
+                    pn = cpx[n]
+                    if not _facing(part[pc] == part[pn], N[pc, 0], N[pc, 1], N[pc, 2], N[pn, 0], N[pn, 1], N[pn, 2],
+                                   normal_cos):
                         continue
                     w = (2.0 - abs(dx)) * (2.0 - abs(dy))
                     acc += w * sn
@@ -258,21 +351,10 @@ def _smooth(state, cpx, cw, part, N, group_area, normal_cos, max_step):
 
 
 @nb.njit(inline="always", **_FAST)
-def _same_part_and_facing(a, b, N, part, normal_cos):
-    """Do pixels a and b see the same scene part, with normals within ``normal_cos``?"""
-    return part[a] == part[b] and N[a, 0] * N[b, 0] + N[a, 1] * N[b, 1] + N[a, 2] * N[b, 2] >= normal_cos
-
-
-@nb.njit(inline="always", **_FAST)
-def _coherent(px, cp, P, N, part, normal_cos, plane_tol):
-    """Does coarse pixel cp see the same surface as px (same scene part, normals close, cp
-    near px's tangent plane)? Interpolating visibility across a silhouette or a crease is
-    not safe."""
-    if not _same_part_and_facing(px, cp, N, part, normal_cos):
-        return False
-    dx, dy, dz = P[cp, 0] - P[px, 0], P[cp, 1] - P[px, 1], P[cp, 2] - P[px, 2]
-    off = abs(dx * N[px, 0] + dy * N[px, 1] + dz * N[px, 2])
-    return off <= plane_tol * np.sqrt(dx * dx + dy * dy + dz * dz)
+def _facing(same_part, ax, ay, az, bx, by, bz, normal_cos):
+    """Do two pixels see the same scene part, with normals a and b within ``normal_cos``?
+    (Scalars only, as the kernels' helpers.)"""
+    return same_part and ax * bx + ay * by + az * bz >= normal_cos
 
 
 @nb.njit(**_FAST)
@@ -304,10 +386,17 @@ def _cells(W, P, N, part, xs, ys, normal_cos, plane_tol):
             kind[px] = 1
             idx[px] = cy * cw + cx
             continue
+        # the corners that see the same surface as px: same part, normals close, near its
+        # tangent plane (interpolating visibility across a silhouette or a crease is not safe)
+        Px, Py, Pz, Nx, Ny, Nz = P[px, 0], P[px, 1], P[px, 2], N[px, 0], N[px, 1], N[px, 2]
         mask, count = 0, 0
         for dk in range(2):
             for di in range(2):
-                if _coherent(px, ys[k + dk] * W + xs[i + di], P, N, part, normal_cos, plane_tol):
+                cp = ys[k + dk] * W + xs[i + di]
+                if not _facing(part[cp] == part[px], Nx, Ny, Nz, N[cp, 0], N[cp, 1], N[cp, 2], normal_cos):
+                    continue
+                dx, dy, dz = P[cp, 0] - Px, P[cp, 1] - Py, P[cp, 2] - Pz
+                if abs(dx * Nx + dy * Ny + dz * Nz) <= plane_tol * np.sqrt(dx * dx + dy * dy + dz * dz):
                     mask |= 1 << (2 * dk + di)
                     count += 1
         if count >= 2:
@@ -319,46 +408,51 @@ def _cells(W, P, N, part, xs, ys, normal_cos, plane_tol):
 
 
 @nb.njit(inline="always", **_FAST)
-def _unreached(px, j, P, N, pos, dirs, size, area):
+def _unreached(wx, wy, wz, Nx, Ny, Nz, dx, dy, dz, size, area):
     """Visibility for a pixel whose lattice corners the light did not reach (they face
     away from it, or lie behind an area emitter): 0 — nothing to shade — when the pixel
     cannot receive light either; −1 (trace it) when it might, as at a curved or noisy
-    surface's terminator. For an area light: in front of the emitter's plane and facing
-    some point within the emitter's half-diagonal of its centre."""
-    wx, wy, wz = pos[j, 0] - P[px, 0], pos[j, 1] - P[px, 1], pos[j, 2] - P[px, 2]
-    facing = N[px, 0] * wx + N[px, 1] * wy + N[px, 2] * wz
+    surface's terminator. For an area light: in front of the emitter's plane (aim d) and
+    facing some point within the emitter's half-diagonal of its centre (w: the vector to
+    the centre, N the pixel's normal)."""
+    facing = Nx * wx + Ny * wy + Nz * wz
     if not area:
         return -1.0 if facing > 0 else 0.0
-    front = -(wx * dirs[j, 0] + wy * dirs[j, 1] + wz * dirs[j, 2])
-    return -1.0 if front > 0 and facing > -0.7072 * size[j] else 0.0
+    return -1.0 if -(wx * dx + wy * dy + wz * dz) > 0 and facing > -0.7072 * size else 0.0
+
 
 
 @nb.njit(**_FAST)
-def _classify(a, b, cw, kind, idx, tx, ty, state, group_area, max_spread, P, N, pos, dirs, size, group_light):
-    """Visibility ``(b − a, groups)`` of pixels a..b taken from the coarse lattice, −1 where
-    it must be traced. A lattice pixel keeps its probe's answer. Another pixel looks at
-    the corners of its cell that see its own surface (:func:`_cells`): a point/spot group
-    needs all four and takes their answer when they agree; an area light needs two and
-    takes the blend of their fractions, bilinear weights renormalised over those corners,
-    when they differ by at most ``max_spread`` and all lie inside the penumbra (a penumbra
-    wide compared with a cell; an area light's visible fraction varies continuously, so
-    half a cell next to a silhouette is enough, where a hard shadow's edge could hide).
-    Where the light reached none of them, :func:`_unreached` decides."""
-    nt = b - a
-    ng = state.shape[1]
-    vis = np.full((nt, ng), -1.0, np.float32)
+def _classify(a, vis, cw, kind, idx, tx, ty, state, group_area, max_spread, edges, P, N, pos, dirs, size,
+              group_light):
+    """Fill in the visibility ``vis (pixels a.., groups)`` that one lattice level decides,
+    where it is still −1 (to be traced). A lattice pixel keeps its probe's answer. Another
+    pixel looks at the corners of its cell that see its own surface (:func:`_cells`): a
+    point/spot group needs all four and takes their answer when they agree; an area light
+    needs two and takes the blend of their fractions, bilinear weights renormalised over
+    those corners, when they differ by at most ``max_spread`` and all lie inside the
+    penumbra — or, with ``edges`` (the fine level), hold its edge too (an area light's
+    visible fraction varies continuously, so half a cell next to a silhouette is enough,
+    where a hard shadow's edge could hide). Where the light reached none of them,
+    :func:`_unreached` decides; a corner this level did not probe decides nothing."""
+    nt, ng = vis.shape
     if state.shape[0] == 0:
-        return vis
+        return
     for p in range(nt):
         px = a + p
         kd = kind[px]
         if kd == 0:
             continue
         c0 = idx[px]
+        Px, Py, Pz, Nx, Ny, Nz = P[px, 0], P[px, 1], P[px, 2], N[px, 0], N[px, 1], N[px, 2]
         if kd == 1:
             for g in range(ng):
-                vis[p, g] = state[c0, g] if state[c0, g] >= 0 else _unreached(px, group_light[g], P, N, pos, dirs,
-                                                                                size, group_area[g])
+                sc = state[c0, g]
+                if vis[p, g] == -1 and sc >= -1:
+                    j = group_light[g]
+                    vis[p, g] = sc if sc >= 0 else _unreached(pos[j, 0] - Px, pos[j, 1] - Py, pos[j, 2] - Pz, Nx, Ny,
+                                                              Nz, dirs[j, 0], dirs[j, 1], dirs[j, 2], size[j],
+                                                              group_area[g])
             continue
         mask = kd >> 1
         wx, wy = tx[px], ty[px]
@@ -369,19 +463,22 @@ def _classify(a, b, cw, kind, idx, tx, ty, state, group_area, max_spread, P, N, 
         wsum = w0 + w1 + w2 + w3
         m0, m1, m2, m3 = mask & 1 != 0, mask & 2 != 0, mask & 4 != 0, mask & 8 != 0
         for g in range(ng):
-            if not group_area[g] and mask != 15:
+            if vis[p, g] != -1 or (not group_area[g] and mask != 15):
                 # a hard shadow often starts right at a silhouette: half a cell is not enough
                 continue
             s0, s1, s2, s3 = state[c0, g], state[c0 + 1, g], state[c0 + cw, g], state[c0 + cw + 1, g]
             lo = min(min(s0 if m0 else 2.0, s1 if m1 else 2.0), min(s2 if m2 else 2.0, s3 if m3 else 2.0))
             hi = max(max(s0 if m0 else -2.0, s1 if m1 else -2.0), max(s2 if m2 else -2.0, s3 if m3 else -2.0))
-            blend = w0 * s0 + w1 * s1 + w2 * s2 + w3 * s3
+            if lo < -1:
+                continue
             if lo == hi:
                 # the corners agree; where the light reached none of them (−1), see _unreached
-                vis[p, g] = lo if lo >= 0 else _unreached(px, group_light[g], P, N, pos, dirs, size, group_area[g])
-            elif group_area[g] and lo > 0 and hi < 1 and hi - lo <= max_spread and wsum > 0:
-                # inside a penumbra. A cell holding its edge (a corner fully lit or in umbra,
-                # the others not) is traced: blending there cuts the penumbra's faint tail at
-                # cell borders, a visible 4-pixel staircase
-                vis[p, g] = blend / wsum
-    return vis
+                j = group_light[g]
+                vis[p, g] = lo if lo >= 0 else _unreached(pos[j, 0] - Px, pos[j, 1] - Py, pos[j, 2] - Pz, Nx, Ny, Nz,
+                                                          dirs[j, 0], dirs[j, 1], dirs[j, 2], size[j], group_area[g])
+            elif (group_area[g] and lo >= 0 and (edges or (lo > 0 and hi < 1)) and hi - lo <= max_spread
+                  and wsum > 0):
+                # inside a penumbra. On the coarse level a cell holding its edge (a corner
+                # fully lit or in umbra, the others not) is left to the fine level: blending
+                # there cuts the penumbra's faint tail at cell borders, a 4-pixel staircase
+                vis[p, g] = (w0 * s0 + w1 * s1 + w2 * s2 + w3 * s3) / wsum

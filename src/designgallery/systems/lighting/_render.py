@@ -52,7 +52,7 @@ from typing import NamedTuple
 import numpy as np
 
 from ._kernels import _hits, _soa, _tile_combine, _tile_direct, _tile_pass1, _tile_pass2
-from ._lattice import MAX_SPREAD, _classify, auto_stride, lattice_state
+from ._lattice import FINE_SPREAD, MAX_SPREAD, _classify, auto_stride, lattice_state
 from ._pool import occluded, pool, threads
 
 __all__ = ["Tracer", "GBuffer", "gbuffer", "LightArrays", "render_lights", "render_from_scratch",
@@ -356,8 +356,7 @@ def render_lights(tracer: Tracer, G: GBuffer, L: LightArrays, r0: float, share: 
     deferred = _deferred(L, ls0, adaptive)
     origin = tracer.origin.astype(np.float64)
     stride = auto_stride(G.width) if stride is None else int(stride)
-    cw, kind, idx, tx, ty, state = lattice_state(tracer, G, K, float(r0), group_light, group_area, stride, G.eps,
-                                                 origin)
+    levels = lattice_state(tracer, G, K, float(r0), group_light, group_area, stride, G.eps, origin)
     img = np.empty((L.m, G.n, 3), np.float32)          # every value is written by _tile_direct
     scene = tracer.scene
     soa, soa32 = G.soa, G.soa32
@@ -365,8 +364,10 @@ def render_lights(tracer: Tracer, G: GBuffer, L: LightArrays, r0: float, share: 
 
     def tile(ab):
         a, b = ab
-        vis = _classify(a, b, cw, kind, idx, tx, ty, state, group_area, MAX_SPREAD, G.P, G.N, L.pos, L.dir, L.size,
-                        group_light)
+        vis = np.full((b - a, len(group_light)), -1.0, np.float32)
+        for k, level in enumerate(levels):
+            _classify(a, vis, *level, group_area, FINE_SPREAD if k else MAX_SPREAD, k > 0, G.P, G.N, L.pos, L.dir,
+                      L.size, group_light)
         _tile_direct(a, vis, soa, soa32, G.P, G.N, G.Ks, G.sh, G.V, G.hit, G.jitter, *K, L.colour, float(r0), group_of, img)
         pair_px, pair_light, off, E, S, ray_of, O, D, T = _tile_pass1(
             a, vis, G.P, G.N, G.Ks, G.sh, G.V, G.hit, G.jitter, *K, L.samples, float(r0), group_of, ls_unit, deferred,
