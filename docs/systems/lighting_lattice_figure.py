@@ -1,8 +1,10 @@
 """Make docs/systems/lighting/lattice.png: where the shadow lattice sends rays.
 
 For a shadowed point light and an area light of the demo room at 512 × 400: the image, and
-the same image dimmed with the lattice's probe pixels (blue, every 4th pixel) and the pixels
-it left to per-pixel tracing (red: silhouettes, creases, shadow edges, sharp penumbrae).
+the same image dimmed with the lattice's probe pixels (blue, every 4th pixel; for the area
+light also the fine level's, every 2nd pixel in the cells holding a penumbra's edge, in
+yellow) and the pixels left to per-pixel tracing (red: silhouettes, creases, shadow edges,
+sharp penumbrae).
 
 Run: PYTHONPATH=src python docs/systems/lighting_lattice_figure.py
 """
@@ -14,7 +16,7 @@ from PIL import Image
 from designgallery.media import tonemap
 from designgallery.systems.lighting import LightingSystem
 from designgallery.systems.lighting import _render as R
-from designgallery.systems.lighting._lattice import MAX_SPREAD, _classify, lattice_state
+from designgallery.systems.lighting._lattice import FINE_SPREAD, MAX_SPREAD, UNPROBED, _classify, _geometry, lattice_state
 
 system = LightingSystem(positions=60)
 C = system.candidates()
@@ -28,14 +30,21 @@ for kind in ("point", "area-large"):
     L = R.light_arrays(x, system.types, full=True)
     img = R.render_lights(system.tracer, G, L, system.r0)[0]
     _, _, _, group_of, group_light, group_area = R._units(L)
-    cw, kind_, idx, tx, ty, state = lattice_state(system.tracer, G, R._constants(L), float(system.r0), group_light,
-                                                  group_area, 4, G.eps, system.tracer.origin.astype(float))
-    traced = (_classify(0, G.n, cw, kind_, idx, tx, ty, state, group_area, MAX_SPREAD, G.P, G.N, L.pos, L.dir,
-                        L.size, group_light)[:, 0] < 0) & G.hit
+    levels = lattice_state(system.tracer, G, R._constants(L), float(system.r0), group_light, group_area, 4, G.eps,
+                           system.tracer.origin.astype(float))
+    vis = np.full((G.n, len(group_light)), -1.0, np.float32)
+    for k, level in enumerate(levels):
+        _classify(0, vis, *level, group_area, FINE_SPREAD if k else MAX_SPREAD, k > 0, G.P, G.N, L.pos, L.dir, L.size,
+                  group_light)
+    traced = (vis[:, 0] < 0) & G.hit
     rgb = tonemap(img, system.exposure)
     over = (rgb * 0.45).astype(np.uint8).reshape(-1, 3)
     over[traced] = (230, 40, 40)
-    over[kind_ == 1] = (60, 120, 255)
+    if len(levels) > 1:                                    # the fine level's probes (not the coarse ones)
+        cpx2 = _geometry(G, 2)[2]
+        fine = (levels[1].state[:, 0] != UNPROBED) & (levels[1].kind[cpx2] == 1)
+        over[cpx2[fine]] = (250, 210, 40)
+    over[levels[0].kind == 1] = (60, 120, 255)
     panels.append(np.concatenate([rgb, over.reshape(rgb.shape)], 1))
     print(f"{kind}: {traced.mean():.1%} of pixels traced per pixel")
 gap = np.full((6, panels[0].shape[1], 3), 255, np.uint8)

@@ -7,7 +7,10 @@ one ray per point/spot position and an area light's four corner samples every ``
 pixels (all samples where the corners disagree). A pixel inside a lattice cell takes its
 shadows from the corners that see its own surface when they agree — an area light's
 visible fraction blended where the corners differ little — and everything else is traced
-per pixel. The lattice's geometry depends on the G-buffer only and is cached on it.
+per pixel. An area light's cells that cannot be blended, most often those holding a
+penumbra's edge, are refined first: a fine level at half the stride probes their other
+points, and blends edge cells too (within :data:`FINE_SPREAD`). The lattice's geometry
+depends on the G-buffer only and is cached on it.
 """
 from __future__ import annotations
 

@@ -19,13 +19,14 @@ is then only shadow rays and shading (:func:`render_lights`):
    takes its shadows from the cell's corners when they see the pixel's own surface (same
    scene part, normal and tangent plane close; cached per G-buffer) and agree — for an
    area light, the blend of their visible fractions (Σ visible E / Σ E) where they differ
-   little (a penumbra wide compared with a cell; a cell holding the penumbra's edge is
-   traced). Everything else is traced per pixel as without the lattice. Hard
-   shadows come out as tracing every pixel does, except a shadow thinner than a cell,
-   which can fall between probes; area lights trade the per-pixel sampling noise for a
-   smoother, slightly blotchy one of the same size (``tests/test_lighting_render.py``
-   checks both against tracing every pixel and a 144-sample reference). Thumbnails and
-   output vectors use stride 1: every pixel traced.
+   little (a penumbra wide compared with a cell). An area light's cells that cannot be
+   blended — most often those holding a penumbra's edge — are refined by a fine level at
+   half the stride, which blends edge cells too. Everything else is traced per pixel as
+   without the lattice. Hard shadows come out as tracing every pixel does, except a
+   shadow thinner than a cell, which can fall between probes; area lights trade the
+   per-pixel sampling noise for a smoother, slightly blotchy one of the same size
+   (``tests/test_lighting_render.py`` checks both against tracing every pixel and a
+   144-sample reference). Thumbnails and output vectors use stride 1: every pixel traced.
 3. Pixels are processed in tiles over a thread pool (the numba kernels are ``nogil`` and
    Embree releases the GIL). The pairs the lattice decided are shaded straight into the
    image, light by light over the tile's pixels, branch-free on a structure-of-arrays copy
