@@ -212,19 +212,22 @@ def test_the_shadow_lattice_gives_hard_shadows_as_tracing_every_pixel_with_far_f
     assert np.all(rel < 0.005), rel
 
 
-def test_the_shadow_lattice_renders_area_lights_as_well_as_tracing_every_pixel():
-    """Area lights: the lattice blends the visible fraction across penumbrae, so its image
-    differs from tracing every pixel by that image's own sampling noise. Against a
-    converged reference (144 samples per pixel, every one traced) its error is no worse
-    than tracing every pixel with the same 16 samples, and it keeps the energy."""
-    import dataclasses
-
+def _demo_area_lights(positions):
+    """The demo room's area-light candidates of ``positions`` hook positions, at full size."""
     from designgallery.systems.lighting import LightingSystem
-    s = LightingSystem(positions=3)
+    s = LightingSystem(positions=positions)
     X = s.candidates()
     X = X[np.array([s.types[int(t)].kind == "area" for t in X[:, 6]])]
-    G = s.gbuffer(160, 120)
-    L = light_arrays(X, s.types, full=True)
+    return s, light_arrays(X, s.types, full=True)
+
+
+def _area_against_reference(positions, width, height):
+    """Area lights of the demo room rendered three ways: a converged reference (144 samples,
+    every pixel traced), every pixel traced with their 16 samples, and the lattice every 4
+    pixels; with the shadow rays of the last two."""
+    import dataclasses
+    s, L = _demo_area_lights(positions)
+    G = s.gbuffer(width, height)
     assert np.all(L.samples == 16)
     ref = render_lights(s.tracer, G, dataclasses.replace(L, samples=np.full(L.m, 144)), s.r0, stride=1,
                         adaptive=False)
@@ -233,7 +236,16 @@ def test_the_shadow_lattice_renders_area_lights_as_well_as_tracing_every_pixel()
     rays_every = s.tracer.rays
     s.tracer.rays = 0
     lattice = render_lights(s.tracer, G, L, s.r0, stride=4)
-    assert s.tracer.rays < 0.6 * rays_every
+    return ref, every, rays_every, lattice, s.tracer.rays
+
+
+def test_the_shadow_lattice_renders_area_lights_as_well_as_tracing_every_pixel():
+    """Area lights: the lattice blends the visible fraction across penumbrae, so its image
+    differs from tracing every pixel by that image's own sampling noise. Against a
+    converged reference (144 samples per pixel, every one traced) its error is no worse
+    than tracing every pixel with the same 16 samples, and it keeps the energy."""
+    ref, every, rays_every, lattice, rays_lattice = _area_against_reference(3, 160, 120)
+    assert rays_lattice < 0.6 * rays_every
     total = ref.sum(axis=(1, 2, 3))
     err = lambda im: np.abs(im - ref).sum(axis=(1, 2, 3)) / total           # noqa: E731
     assert np.all(err(lattice) <= 1.25 * err(every) + 0.01), (err(lattice), err(every))
@@ -281,22 +293,8 @@ def test_the_fine_level_blends_penumbra_edges_with_fewer_rays_and_no_more_error(
     """Area lights on the demo room at 512 × 400 (stride 4): against a converged reference
     (144 samples per pixel) the two-level lattice's error is no worse than tracing every
     pixel with the same 16 samples, for under a fifth of its rays."""
-    import dataclasses
-
-    from designgallery.systems.lighting import LightingSystem
-    s = LightingSystem(positions=2)
-    X = s.candidates()
-    X = X[np.array([s.types[int(t)].kind == "area" for t in X[:, 6]])]
-    G = s.gbuffer(512, 400)
-    L = light_arrays(X, s.types, full=True)
-    ref = render_lights(s.tracer, G, dataclasses.replace(L, samples=np.full(L.m, 144)), s.r0, stride=1,
-                        adaptive=False)
-    s.tracer.rays = 0
-    every = render_lights(s.tracer, G, L, s.r0, stride=1)
-    rays_every = s.tracer.rays
-    s.tracer.rays = 0
-    lattice = render_lights(s.tracer, G, L, s.r0, stride=4)
-    assert s.tracer.rays < 0.2 * rays_every
+    ref, every, rays_every, lattice, rays_lattice = _area_against_reference(2, 512, 400)
+    assert rays_lattice < 0.2 * rays_every
     err = lambda im: np.abs(im - ref).sum(axis=(1, 2, 3)) / ref.sum(axis=(1, 2, 3))   # noqa: E731
     assert np.all(err(lattice) <= 1.1 * err(every) + 0.002), (err(lattice), err(every))
 
@@ -305,16 +303,11 @@ def test_glossy_area_lights_shade_the_same_in_the_vector_and_the_one_sample_path
     """A whole shininess takes the vector loop over an area light's samples; a shininess a
     hair above it takes the one-sample-at-a-time path with pow(): the images agree."""
     import dataclasses
-
-    from designgallery.systems.lighting import LightingSystem
-    s = LightingSystem(positions=3)
-    X = s.candidates()
-    X = X[np.array([s.types[int(t)].kind == "area" for t in X[:, 6]])]
+    s, L = _demo_area_lights(3)
     G = s.gbuffer(256, 200)
     glossy = (G.sh > 0) & (G.Ks.max(axis=1) > 0) & G.hit
     assert glossy.sum() > 500 and np.all(G.sh[glossy] == np.round(G.sh[glossy]))
     G2 = dataclasses.replace(G, sh=np.where(G.sh > 0, G.sh * (1 + 1e-9), 0.0), cache={})
-    L = light_arrays(X, s.types, full=True)
     a = render_lights(s.tracer, G, L, s.r0, stride=4).reshape(L.m, -1, 3)
     b = render_lights(s.tracer, G2, L, s.r0, stride=4).reshape(L.m, -1, 3)
     spec = a[:, glossy] - render_lights(s.tracer, dataclasses.replace(G, Ks=np.zeros_like(G.Ks), cache={}), L, s.r0,

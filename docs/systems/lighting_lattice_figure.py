@@ -16,7 +16,7 @@ from PIL import Image
 from designgallery.media import tonemap
 from designgallery.systems.lighting import LightingSystem
 from designgallery.systems.lighting import _render as R
-from designgallery.systems.lighting._lattice import FINE_SPREAD, MAX_SPREAD, UNPROBED, _classify, _geometry, lattice_state
+from designgallery.systems.lighting._lattice import UNPROBED, _classify, _geometry, lattice_state
 
 system = LightingSystem(positions=60)
 C = system.candidates()
@@ -33,9 +33,8 @@ for kind in ("point", "area-large"):
     levels = lattice_state(system.tracer, G, R._constants(L), float(system.r0), group_light, group_area, 4, G.eps,
                            system.tracer.origin.astype(float))
     vis = np.full((G.n, len(group_light)), -1.0, np.float32)
-    for k, level in enumerate(levels):
-        _classify(0, vis, *level, group_area, FINE_SPREAD if k else MAX_SPREAD, k > 0, G.P, G.N, L.pos, L.dir, L.size,
-                  group_light)
+    for level in levels:
+        _classify(0, vis, *level, group_area, G.P, G.N, L.pos, L.dir, L.size, group_light)
     traced = (vis[:, 0] < 0) & G.hit
     rgb = tonemap(img, system.exposure)
     over = (rgb * 0.45).astype(np.uint8).reshape(-1, 3)

@@ -138,6 +138,13 @@ def _ray(Px, Py, Pz, Nx, Ny, Nz, wx, wy, wz, eps, ox, oy, oz):
     return (Px + eps * Nx - ox, Py + eps * Ny - oy, Pz + eps * Nz - oz, wx / r, wy / r, wz / r, max(r - eps, 0.0))
 
 
+@nb.njit(**_FAST)
+def _ray_buffers(cap):
+    """Room for ``cap`` shadow rays as Embree takes them: origins, directions (float32
+    ``(cap, 3)``) and lengths."""
+    return np.empty((cap, 3), np.float32), np.empty((cap, 3), np.float32), np.empty(cap, np.float32)
+
+
 # -- per tile: shade, and trace what the lattice could not decide ----------------------------------
 
 @nb.njit(**_FAST)
@@ -329,9 +336,7 @@ def _tile_pass1(a, vis, P, N, Ks, sh, V, hit, jitter, pos, dirs, cls, falloff, c
     E = np.zeros(n_entries, np.float32)
     S = np.zeros(n_entries, np.float32)
     ray_of = np.full(n_entries, -1, np.int32)
-    O = np.empty((n_entries, 3), np.float32)
-    D = np.empty((n_entries, 3), np.float32)
-    T = np.empty(n_entries, np.float32)
+    O, D, T = _ray_buffers(n_entries)
     unit_ray = np.full(max(n_units, 1), -1, np.int64)
     ox, oy, oz = origin[0], origin[1], origin[2]
     nr, i, en = 0, 0, 0
@@ -397,9 +402,7 @@ def _tile_pass2(pair_px, pair_light, off, P, N, jitter, pos, cls, q, U, Vq, ray_
     for e in range(ray_of.shape[0]):
         if ray_of[e] == -3:
             cap += 1
-    O = np.empty((cap, 3), np.float32)
-    D = np.empty((cap, 3), np.float32)
-    T = np.empty(cap, np.float32)
+    O, D, T = _ray_buffers(cap)
     ox, oy, oz = origin[0], origin[1], origin[2]
     nr = 0
     for i in range(pair_px.shape[0]):

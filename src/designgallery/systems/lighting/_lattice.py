@@ -19,7 +19,7 @@ from typing import NamedTuple
 import numba as nb
 import numpy as np
 
-from ._kernels import _FAST, _first, _irradiance, _ray
+from ._kernels import _FAST, _first, _irradiance, _ray, _ray_buffers
 from ._pool import occluded, pool, threads
 
 __all__ = ["auto_stride", "lattice_state", "Level", "COHERENT_COS", "COHERENT_PLANE", "MAX_SPREAD",
@@ -52,8 +52,10 @@ UNPROBED = -2.0
 
 
 class Level(NamedTuple):
-    """One level of the lattice: ``cw`` columns, where each pixel sits on it (:func:`_cells`)
-    and the visible fraction ``state (points, groups)`` of its probed points."""
+    """One level of the lattice: ``cw`` columns, where each pixel sits on it (:func:`_cells`),
+    the visible fraction ``state (points, groups)`` of its probed points, and how far
+    :func:`_classify` blends an area light's corners there (``max_spread``; ``edges``:
+    also in cells holding a penumbra's edge)."""
 
     cw: int
     kind: np.ndarray
@@ -61,6 +63,8 @@ class Level(NamedTuple):
     tx: np.ndarray
     ty: np.ndarray
     state: np.ndarray
+    max_spread: float
+    edges: bool
 
 
 def _axis(n: int, stride: int) -> np.ndarray:
@@ -96,7 +100,7 @@ def lattice_state(tracer, G, K, r0, group_light, group_area, stride: int, eps, o
                          origin).reshape(nc, ng)
     if group_area.any():
         state = _smooth(state, cpx, len(xs), G.part, G.N, group_area, COHERENT_COS, MAX_SPREAD)
-    levels = (Level(len(xs), kind, idx, tx, ty, state),)
+    levels = (Level(len(xs), kind, idx, tx, ty, state, MAX_SPREAD, False),)
     if stride < 4 or stride % 2 or not group_area.any():
         return levels
     xs2, ys2, cpx2, kind2, idx2, tx2, ty2 = _geometry(G, stride // 2)
@@ -106,7 +110,7 @@ def lattice_state(tracer, G, K, r0, group_light, group_area, stride: int, eps, o
     pf, pg = _to_refine(state, len(xs), fx, fy, len(xs2), state2, group_area, MAX_SPREAD)
     if len(pf):
         state2[pf, pg] = _probe_pairs(tracer, G, K, r0, group_light, cpx2[pf], pg, eps, origin)
-    return levels + (Level(len(xs2), kind2, idx2, tx2, ty2, state2),)
+    return levels + (Level(len(xs2), kind2, idx2, tx2, ty2, state2, FINE_SPREAD, True),)
 
 
 def _probe_pairs(tracer, G, K, r0, group_light, pc, pg, eps, origin) -> np.ndarray:
@@ -189,9 +193,7 @@ def _probe(pc, pg, P, N, hit, jitter, pos, dirs, cls, falloff, cos_outer, inv_rn
     npair = pc.shape[0]
     ray = np.full((npair, 4), -1, np.int32)
     cap = npair * 4
-    O = np.empty((cap, 3), np.float32)
-    D = np.empty((cap, 3), np.float32)
-    T = np.empty(cap, np.float32)
+    O, D, T = _ray_buffers(cap)
     Wt = np.empty(cap)
     ox, oy, oz = origin[0], origin[1], origin[2]
     nr = 0
@@ -246,9 +248,7 @@ def _probe_more(pc, pg, P, N, jitter, pos, dirs, cls, falloff, cos_outer, inv_rn
         j = group_light[pg[k]]
         if cls[j] == 2 and q[j] > 1 and ray[k, 0] + ray[k, 1] + ray[k, 2] + ray[k, 3] > -4:
             cap += q[j] * q[j] - 4
-    O = np.empty((cap, 3), np.float32)
-    D = np.empty((cap, 3), np.float32)
-    T = np.empty(cap, np.float32)
+    O, D, T = _ray_buffers(cap)
     W2 = np.empty(cap)
     ox, oy, oz = origin[0], origin[1], origin[2]
     nr = 0
@@ -426,7 +426,7 @@ def _unreached(wx, wy, wz, Nx, Ny, Nz, dx, dy, dz, size, area):
 
 
 @nb.njit(**_FAST)
-def _classify(a, vis, cw, kind, idx, tx, ty, state, group_area, max_spread, edges, P, N, pos, dirs, size,
+def _classify(a, vis, cw, kind, idx, tx, ty, state, max_spread, edges, group_area, P, N, pos, dirs, size,
               group_light):
     """Fill in the visibility ``vis (pixels a.., groups)`` that one lattice level decides,
     where it is still −1 (to be traced). A lattice pixel keeps its probe's answer. Another

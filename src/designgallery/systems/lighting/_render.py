@@ -53,7 +53,7 @@ from typing import NamedTuple
 import numpy as np
 
 from ._kernels import _hits, _soa, _tile_combine, _tile_direct, _tile_pass1, _tile_pass2
-from ._lattice import FINE_SPREAD, MAX_SPREAD, _classify, auto_stride, lattice_state
+from ._lattice import _classify, auto_stride, lattice_state
 from ._pool import occluded, pool, threads
 
 __all__ = ["Tracer", "GBuffer", "gbuffer", "LightArrays", "render_lights", "render_from_scratch",
@@ -366,9 +366,8 @@ def render_lights(tracer: Tracer, G: GBuffer, L: LightArrays, r0: float, share: 
     def tile(ab):
         a, b = ab
         vis = np.full((b - a, len(group_light)), -1.0, np.float32)
-        for k, level in enumerate(levels):
-            _classify(a, vis, *level, group_area, FINE_SPREAD if k else MAX_SPREAD, k > 0, G.P, G.N, L.pos, L.dir,
-                      L.size, group_light)
+        for level in levels:
+            _classify(a, vis, *level, group_area, G.P, G.N, L.pos, L.dir, L.size, group_light)
         _tile_direct(a, vis, soa, soa32, G.P, G.N, G.Ks, G.sh, G.V, G.hit, G.jitter, *K, L.colour, float(r0), group_of, img)
         pair_px, pair_light, off, E, S, ray_of, O, D, T = _tile_pass1(
             a, vis, G.P, G.N, G.Ks, G.sh, G.V, G.hit, G.jitter, *K, L.samples, float(r0), group_of, ls_unit, deferred,
