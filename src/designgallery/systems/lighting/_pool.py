@@ -24,5 +24,5 @@ def pool() -> ThreadPoolExecutor:
 
 def occluded(scene, O, D, T) -> np.ndarray:
     """Embree's ``OCCLUDED`` answers (int32, 0 = blocked) for float32 rays in the scene's
-    frame, on the calling thread (empty in, empty out)."""
-    return scene.run(O, D, dists=T, query="OCCLUDED") if len(O) else np.zeros(0, np.int32)
+    frame (:mod:`._embree`), on the calling thread (empty in, empty out)."""
+    return scene.occluded(O, D, T) if len(O) else np.zeros(0, np.int32)

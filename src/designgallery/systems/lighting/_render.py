@@ -52,6 +52,7 @@ from typing import NamedTuple
 
 import numpy as np
 
+from ._embree import embree_scene
 from ._kernels import _hits, _soa, _tile_combine, _tile_direct, _tile_pass1, _tile_pass2
 from ._lattice import _classify, auto_stride, lattice_state
 from ._pool import occluded, pool, threads
@@ -62,7 +63,8 @@ __all__ = ["Tracer", "GBuffer", "gbuffer", "LightArrays", "render_lights", "rend
 CLS = {"point": 0, "spot": 1, "area": 2}
 FALL = {"none": 0, "linear": 1, "quadratic": 2}
 class Tracer:
-    """Embree (``embreex``) scene over a triangle soup, queried directly.
+    """Embree scene over a triangle soup (:func:`._embree.embree_scene`: 16-ray packets
+    where Embree 4 is found, else embreex's single rays), queried directly.
 
     Coordinates are shifted to the scene's centre before the float32 conversion Embree
     needs, to keep precision. Counts every ray it traces in ``rays``.
@@ -70,10 +72,11 @@ class Tracer:
 
     CHUNK = 65536
 
-    def __init__(self, vertices, faces):
+    def __init__(self, vertices, faces, packets: bool | None = None):
         self.vertices = np.asarray(vertices, float)
         self.faces = np.asarray(faces, np.int32)
         self.origin = 0.5 * (self.vertices.min(0) + self.vertices.max(0))
+        self.packets = packets
         self._scene = None
         self.rays = 0
 
@@ -84,15 +87,9 @@ class Tracer:
 
     @property
     def scene(self):
+        """The Embree scene, in the frame centred on ``origin`` (built on first use)."""
         if self._scene is None:
-            try:
-                from embreex import mesh_construction, rtcore_scene
-            except ImportError:  # pragma: no cover
-                raise ImportError("the lighting renderer needs embreex: pip install 'designgallery[lighting]'") from None
-            s = rtcore_scene.EmbreeScene()
-            mesh_construction.TriangleMesh(scene=s, vertices=(self.vertices - self.origin).astype(np.float32),
-                                           indices=self.faces)
-            self._scene = s
+            self._scene = embree_scene(self.vertices - self.origin, self.faces, self.packets)
         return self._scene
 
     def _chunks(self, n):
@@ -100,42 +97,37 @@ class Tracer:
         bounds = np.linspace(0, n, k + 1).astype(int)
         return list(zip(bounds[:-1], bounds[1:]))
 
+    def _rays(self, origins, dirs):
+        return ((np.asarray(origins) - self.origin).astype(np.float32),
+                np.ascontiguousarray(dirs, np.float32))
+
     def occluded(self, origins, dirs, dists) -> np.ndarray:
         """Boolean ``(n,)``: is anything hit between each origin and origin + dist·dir?"""
-        n = len(origins)
-        out = np.zeros(n, bool)
-        if n == 0:
-            return out
-        o = (np.asarray(origins) - self.origin).astype(np.float32)
-        d = np.asarray(dirs, np.float32)
-        t = np.asarray(dists, np.float32)
+        o, d = self._rays(origins, dirs)
+        t = np.ascontiguousarray(dists, np.float32)
+        out = np.zeros(len(o), bool)
         scene = self.scene
 
         def job(ab):
             a, b = ab
-            out[a:b] = scene.run(o[a:b], d[a:b], dists=t[a:b], query="OCCLUDED") == 0
+            out[a:b] = occluded(scene, o[a:b], d[a:b], t[a:b]) == 0
 
-        list(pool().map(job, self._chunks(n)))
-        self.rays += n
+        list(pool().map(job, self._chunks(len(o))))
+        self.rays += len(o)
         return out
 
     def intersect(self, origins, dirs) -> tuple[np.ndarray, np.ndarray]:
-        """First hits: triangle index ``(n,)`` (−1 = miss) and distance ``(n,)``."""
-        n = len(origins)
-        prim = np.full(n, -1, np.int64)
-        tfar = np.full(n, np.inf)
-        o = (np.asarray(origins) - self.origin).astype(np.float32)
-        d = np.asarray(dirs, np.float32)
+        """First hits: triangle index ``(n,)`` (−1 = miss) and distance ``(n,)`` (inf = miss)."""
+        o, d = self._rays(origins, dirs)
+        prim, tfar = np.full(len(o), -1, np.int64), np.full(len(o), np.inf)
         scene = self.scene
 
         def job(ab):
             a, b = ab
-            r = scene.run(o[a:b], d[a:b], output=1)
-            prim[a:b] = r["primID"]
-            tfar[a:b] = r["tfar"]
+            prim[a:b], tfar[a:b] = scene.intersect(o[a:b], d[a:b])
 
-        list(pool().map(job, self._chunks(n)))
-        self.rays += n
+        list(pool().map(job, self._chunks(len(o))))
+        self.rays += len(o)
         return prim, tfar
 
 

@@ -1,0 +1,255 @@
+"""Embree scenes queried in packets of 16 rays, from numba.
+
+``embreex`` binds only Embree's single-ray calls, behind a Python loop that converts and
+allocates per call: about 90 ns per shadow ray on one thread on the demo room. The
+Embree 4 library that the embreex wheel ships also exports the packet calls
+``rtcOccluded16`` / ``rtcIntersect16``. Fed 16 rays at a time from a ``nogil`` numba
+kernel, the same library answers the same queries in about 40 ns per ray (the shadow
+rays of 80 demo lights, 2.9 M rays; ``tests/test_lighting_embree.py`` checks the answers
+against embreex's and against geometry).
+
+:func:`embree_scene` builds such a :class:`PacketScene` when the library is found and
+otherwise falls back to embreex's own scene (:class:`EmbreexScene`); both answer
+``occluded`` and ``intersect`` alike. The packets' layouts are Embree 4's
+``RTCRay16`` / ``RTCRayHit16`` (``embree4/rtcore_ray.h``): structure of arrays, 64-byte
+aligned, rays of a packet that are not in use masked off by ``valid``.
+"""
+from __future__ import annotations
+
+import ctypes
+import ctypes.util
+import functools
+import glob
+import os
+
+import numba as nb
+import numpy as np
+from llvmlite import ir
+from numba import types
+from numba.extending import intrinsic
+
+__all__ = ["embree_scene", "PacketScene", "EmbreexScene"]
+
+_INVALID = 0xFFFFFFFF            # RTC_INVALID_GEOMETRY_ID
+_F3, _U3 = 0x9003, 0x5003        # RTC_FORMAT_FLOAT3, RTC_FORMAT_UINT3
+_INDEX, _VERTEX, _TRIANGLE = 0, 1, 0
+_ROBUST = 1 << 2                 # RTC_SCENE_FLAG_ROBUST
+# RTCRay16 fields, in 16-float rows: org xyz, tnear, dir xyz, time, tfar, mask, id, flags
+_TFAR, _MASK, _RAY_ROWS = 8, 9, 12
+# RTCHit16 follows: Ng xyz, u, v, primID, geomID, instID (one instance level) -> room for more
+_PRIM, _GEOM, _HIT_ROWS = _RAY_ROWS + 5, _RAY_ROWS + 6, 32
+
+
+@intrinsic
+def _call4(typingctx, fn, a, b, c, d):
+    """Call the C function at address ``fn`` with four pointer-sized arguments.
+
+    The address is a run-time value, so the kernels that use this stay cacheable
+    (a ctypes function object would be frozen into the code as a constant)."""
+    sig = types.void(types.uint64, types.uint64, types.uint64, types.uint64, types.uint64)
+
+    def codegen(context, builder, signature, args):
+        i64 = ir.IntType(64)
+        f = builder.inttoptr(args[0], ir.FunctionType(ir.VoidType(), [i64] * 4).as_pointer())
+        builder.call(f, list(args[1:]))
+        return context.get_dummy_value()
+
+    return sig, codegen
+
+
+@nb.njit(cache=True, nogil=True)
+def _aligned(n, dtype):
+    raw = np.empty(n + 16, dtype)
+    off = ((64 - raw.ctypes.data % 64) % 64) // raw.itemsize
+    return raw[off:off + n]
+
+
+@nb.njit(cache=True, nogil=True)
+def _fill(buf, valid, O, D, a, m, tfar_of, T):
+    bi = buf.view(np.uint32)
+    for k in range(16):
+        if k < m:
+            i = a + k
+            buf[k], buf[16 + k], buf[32 + k], buf[48 + k] = O[i, 0], O[i, 1], O[i, 2], 0.0
+            buf[64 + k], buf[80 + k], buf[96 + k], buf[112 + k] = D[i, 0], D[i, 1], D[i, 2], 0.0
+            buf[128 + k] = T[i] if tfar_of else np.inf
+            bi[144 + k], bi[160 + k], bi[176 + k] = _INVALID, 0, 0
+            valid[k] = -1
+        else:
+            valid[k] = 0
+
+
+@nb.njit(cache=True, nogil=True)
+def _occluded16(fn, scene, O, D, T, out):
+    """``out[i]`` = 0 where ray i is blocked before ``T[i]``, else −1 (embreex's convention)."""
+    buf, valid = _aligned(16 * _RAY_ROWS, np.float32), _aligned(16, np.int32)
+    pb, pv = buf.ctypes.data, valid.ctypes.data
+    n = O.shape[0]
+    for a in range(0, n, 16):
+        m = min(16, n - a)
+        _fill(buf, valid, O, D, a, m, True, T)
+        _call4(fn, pv, scene, pb, 0)
+        for k in range(m):
+            out[a + k] = 0 if buf[16 * _TFAR + k] < 0 else -1   # Embree sets tfar = −inf when blocked
+
+
+@nb.njit(cache=True, nogil=True)
+def _intersect16(fn, scene, O, D, prim, tfar):
+    buf, valid = _aligned(16 * _HIT_ROWS, np.float32), _aligned(16, np.int32)
+    bi = buf.view(np.uint32)
+    pb, pv = buf.ctypes.data, valid.ctypes.data
+    n = O.shape[0]
+    for a in range(0, n, 16):
+        m = min(16, n - a)
+        _fill(buf, valid, O, D, a, m, False, O[:, 0])
+        for k in range(16):
+            bi[16 * _GEOM + k] = _INVALID
+        _call4(fn, pv, scene, pb, 0)
+        for k in range(m):
+            hit = bi[16 * _GEOM + k] != _INVALID
+            prim[a + k] = bi[16 * _PRIM + k] if hit else -1
+            tfar[a + k] = buf[16 * _TFAR + k] if hit else np.inf
+
+
+def _candidates():
+    """Where an Embree 4 library may be: the one the embreex wheel ships, then the system's."""
+    try:
+        import embreex
+    except ImportError:  # pragma: no cover
+        return []
+    here = os.path.dirname(os.path.abspath(embreex.__file__))
+    found = []
+    for pattern in ("embreex.libs/*embree4*", "embreex/.dylibs/*embree4*", "embreex.libs/embree4*.dll"):
+        found += sorted(glob.glob(os.path.join(os.path.dirname(here), pattern)))
+    system = ctypes.util.find_library("embree4")
+    return found + ([system] if system else [])
+
+
+@functools.lru_cache(maxsize=1)
+def _library():
+    """``(library, device)`` of the first Embree 4 that loads and supports 16-ray packets,
+    or None."""
+    for path in _candidates():
+        try:
+            lib = ctypes.CDLL(path)
+        except OSError:
+            continue
+        vp = ctypes.c_void_p
+        for name, res, args in (("rtcNewDevice", vp, [ctypes.c_char_p]), ("rtcNewScene", vp, [vp]),
+                                ("rtcNewGeometry", vp, [vp, ctypes.c_int]),
+                                ("rtcSetNewGeometryBuffer", vp, [vp, ctypes.c_int, ctypes.c_uint, ctypes.c_int,
+                                                                 ctypes.c_size_t, ctypes.c_size_t]),
+                                ("rtcCommitGeometry", None, [vp]), ("rtcAttachGeometry", ctypes.c_uint, [vp, vp]),
+                                ("rtcReleaseGeometry", None, [vp]), ("rtcCommitScene", None, [vp]),
+                                ("rtcReleaseScene", None, [vp]), ("rtcSetSceneFlags", None, [vp, ctypes.c_int]), ("rtcGetDeviceError", ctypes.c_int, [vp]),
+                                ("rtcGetDeviceProperty", ctypes.c_ssize_t, [vp, ctypes.c_int])):
+            fn = getattr(lib, name, None)
+            if fn is None:
+                break
+            fn.restype, fn.argtypes = res, args
+        else:
+            device = lib.rtcNewDevice(None)
+            # RTC_DEVICE_PROPERTY_VERSION_MAJOR = 1, RTC_DEVICE_PROPERTY_NATIVE_RAY16_SUPPORTED = 34
+            if device and lib.rtcGetDeviceProperty(device, 1) == 4 and lib.rtcGetDeviceProperty(device, 34):
+                return lib, device
+    return None
+
+
+def _build(lib, device, V, F, flags):
+    """A committed Embree scene of one triangle mesh (float32 ``V``, uint32 ``F``)."""
+    geom = lib.rtcNewGeometry(device, _TRIANGLE)
+    # Embree's own buffers are padded for its vector loads; shared numpy ones are not
+    vb = lib.rtcSetNewGeometryBuffer(geom, _VERTEX, 0, _F3, 12, len(V))
+    ib = lib.rtcSetNewGeometryBuffer(geom, _INDEX, 0, _U3, 12, len(F))
+    ctypes.memmove(vb, V.ctypes.data, V.nbytes)
+    ctypes.memmove(ib, F.ctypes.data, F.nbytes)
+    lib.rtcCommitGeometry(geom)
+    scene = lib.rtcNewScene(device)
+    lib.rtcSetSceneFlags(scene, flags)
+    lib.rtcAttachGeometry(scene, geom)
+    lib.rtcReleaseGeometry(geom)
+    lib.rtcCommitScene(scene)
+    err = lib.rtcGetDeviceError(device)
+    if err:
+        lib.rtcReleaseScene(scene)
+        raise RuntimeError(f"Embree could not build the scene ({len(F)} triangles): error code {err}")
+    return scene
+
+
+class PacketScene:
+    """A triangle mesh in an Embree 4 scene of our own, queried 16 rays at a time.
+
+    Parameters
+    ----------
+    vertices : (v, 3) float array, already in the frame the rays come in
+    faces : (f, 3) int array
+    """
+
+    def __init__(self, vertices, faces, library):
+        lib, device = library
+        V = np.ascontiguousarray(vertices, np.float32)
+        F = np.ascontiguousarray(faces, np.uint32)
+        self._lib = lib
+        # Two BVHs over the same triangles. Primary rays come on a regular pixel grid, which can
+        # run exactly along a mesh's edges (a depth proxy's grid, a wall's seams): Embree's fast
+        # mode then lets some through both triangles, so hits use the robust (watertight) mode.
+        # Shadow rays start and end at jittered, continuous points, so they keep the fast
+        # mode, about 25 % quicker per ray.
+        self._scene = _build(lib, device, V, F, 0)
+        self._robust = _build(lib, device, V, F, _ROBUST)
+        self._occ = ctypes.cast(lib.rtcOccluded16, ctypes.c_void_p).value
+        self._isect = ctypes.cast(lib.rtcIntersect16, ctypes.c_void_p).value
+
+    def __del__(self):
+        for name in ("_scene", "_robust"):
+            if getattr(self, name, None):
+                self._lib.rtcReleaseScene(getattr(self, name))
+                setattr(self, name, None)
+
+    def occluded(self, O, D, T) -> np.ndarray:
+        """int32 ``(n,)``: 0 where the float32 ray (O, D) is blocked before T, −1 where not."""
+        out = np.empty(len(O), np.int32)
+        _occluded16(self._occ, self._scene, O, D, T, out)
+        return out
+
+    def intersect(self, O, D) -> tuple[np.ndarray, np.ndarray]:
+        """First hits of the float32 rays: triangle ``(n,)`` int64 (−1 miss), distance ``(n,)``."""
+        prim, tfar = np.empty(len(O), np.int64), np.empty(len(O))
+        _intersect16(self._isect, self._robust, O, D, prim, tfar)
+        return prim, tfar
+
+
+class EmbreexScene:
+    """The same queries through embreex's single-ray scene (no Embree 4 library found)."""
+
+    def __init__(self, vertices, faces):
+        from embreex import mesh_construction, rtcore_scene
+        self._s = rtcore_scene.EmbreeScene()
+        mesh_construction.TriangleMesh(scene=self._s, vertices=np.asarray(vertices, np.float32),
+                                       indices=np.asarray(faces, np.int32))
+
+    def occluded(self, O, D, T) -> np.ndarray:
+        if len(O) == 0:
+            return np.zeros(0, np.int32)
+        return np.asarray(self._s.run(O, D, dists=T, query="OCCLUDED"), np.int32)
+
+    def intersect(self, O, D) -> tuple[np.ndarray, np.ndarray]:
+        if len(O) == 0:
+            return np.zeros(0, np.int64), np.zeros(0)
+        r = self._s.run(O, D, output=1)
+        prim = np.asarray(r["primID"], np.int64)
+        return prim, np.where(prim >= 0, r["tfar"], np.inf)
+
+
+def embree_scene(vertices, faces, packets: bool | None = None):
+    """An Embree scene over a triangle soup: :class:`PacketScene` where an Embree 4
+    library with 16-ray packets is found (``packets=None``, the default, or True, which
+    raises if none is), else :class:`EmbreexScene`."""
+    try:
+        import embreex  # noqa: F401
+    except ImportError:
+        raise ImportError("the lighting renderer needs embreex: pip install 'designgallery[lighting]'") from None
+    lib = _library() if packets is not False else None
+    if lib is None and packets:
+        raise RuntimeError(f"no Embree 4 library with 16-ray packets; looked at {_candidates()}")
+    return PacketScene(vertices, faces, lib) if lib is not None else EmbreexScene(vertices, faces)
