@@ -318,15 +318,27 @@ def _tile_pass1(a, vis, P, N, Ks, sh, V, hit, jitter, pos, dirs, cls, falloff, c
     """
     nt = vis.shape[0]
     m = pos.shape[0]
-    n_pairs, n_entries = 0, 0
+    ng = vis.shape[1]
+    g_pairs, g_entries = np.zeros(ng, np.int64), np.zeros(ng, np.int64)
+    for j in range(m):
+        g = group_of[j]
+        if g >= 0:
+            g_pairs[g] += 1
+            g_entries[g] += samples[j]
+    todo = np.empty(nt, np.int64)         # the pixels with a pair left to trace
+    n_todo, n_pairs, n_entries = 0, 0, 0
     for p in range(nt):
         if not hit[a + p]:
             continue
-        for j in range(m):
-            g = group_of[j]
-            if g >= 0 and vis[p, g] < 0:
-                n_pairs += 1
-                n_entries += samples[j]
+        any_ = False
+        for g in range(ng):
+            if vis[p, g] < 0:
+                any_ = True
+                n_pairs += g_pairs[g]
+                n_entries += g_entries[g]
+        if any_:
+            todo[n_todo] = p
+            n_todo += 1
     ls0 = np.zeros(m, np.int64)
     for j in range(1, m):
         ls0[j] = ls0[j - 1] + samples[j - 1]
@@ -340,10 +352,9 @@ def _tile_pass1(a, vis, P, N, Ks, sh, V, hit, jitter, pos, dirs, cls, falloff, c
     unit_ray = np.full(max(n_units, 1), -1, np.int64)
     ox, oy, oz = origin[0], origin[1], origin[2]
     nr, i, en = 0, 0, 0
-    for p in range(nt):
+    for t_ in range(n_todo):
+        p = todo[t_]
         px = a + p
-        if not hit[px]:
-            continue
         fresh = True
         spec = sh[px] > 0 and (Ks[px, 0] > 0 or Ks[px, 1] > 0 or Ks[px, 2] > 0)
         Px, Py, Pz, Nx, Ny, Nz = P[px, 0], P[px, 1], P[px, 2], N[px, 0], N[px, 1], N[px, 2]

@@ -53,7 +53,8 @@ UNPROBED = -2.0
 
 class Level(NamedTuple):
     """One level of the lattice: ``cw`` columns, where each pixel sits on it (:func:`_cells`),
-    the visible fraction ``state (points, groups)`` of its probed points, and how far
+    the visible fraction ``state (points, groups)`` of its probed points, the answer of each
+    cell whose four corners agree (``uniform``, :func:`_uniform`), and how far
     :func:`_classify` blends an area light's corners there (``max_spread``; ``edges``:
     also in cells holding a penumbra's edge)."""
 
@@ -63,8 +64,33 @@ class Level(NamedTuple):
     tx: np.ndarray
     ty: np.ndarray
     state: np.ndarray
+    uniform: np.ndarray
     max_spread: float
     edges: bool
+
+
+def _level(cw, kind, idx, tx, ty, state, max_spread, edges) -> Level:
+    return Level(cw, kind, idx, tx, ty, state, _uniform(state, cw), max_spread, edges)
+
+
+#: a cell whose corners do not all agree on a visible fraction (:func:`_uniform`)
+MIXED = -3.0
+
+
+@nb.njit(**_FAST)
+def _uniform(state, cw):
+    """``(points, groups)``: for the cell whose top-left corner is each lattice point, the
+    visible fraction its four corners agree on, else :data:`MIXED` (they differ, one was
+    not probed, or the light reached none of them). Most cells are uniform, so
+    :func:`_classify` decides their pixels from one value instead of four corners."""
+    n, ng = state.shape
+    out = np.full((n, ng), MIXED, np.float32)
+    for c in range(max(n - cw - 1, 0)):
+        for g in range(ng):
+            s0 = state[c, g]
+            if s0 >= 0 and state[c + 1, g] == s0 and state[c + cw, g] == s0 and state[c + cw + 1, g] == s0:
+                out[c, g] = s0
+    return out
 
 
 def _axis(n: int, stride: int) -> np.ndarray:
@@ -100,7 +126,7 @@ def lattice_state(tracer, G, K, r0, group_light, group_area, stride: int, eps, o
                          origin).reshape(nc, ng)
     if group_area.any():
         state = _smooth(state, cpx, len(xs), G.part, G.N, group_area, COHERENT_COS, MAX_SPREAD)
-    levels = (Level(len(xs), kind, idx, tx, ty, state, MAX_SPREAD, False),)
+    levels = (_level(len(xs), kind, idx, tx, ty, state, MAX_SPREAD, False),)
     if stride < 4 or stride % 2 or not group_area.any():
         return levels
     xs2, ys2, cpx2, kind2, idx2, tx2, ty2 = _geometry(G, stride // 2)
@@ -110,7 +136,7 @@ def lattice_state(tracer, G, K, r0, group_light, group_area, stride: int, eps, o
     pf, pg = _to_refine(state, len(xs), fx, fy, len(xs2), state2, group_area, MAX_SPREAD)
     if len(pf):
         state2[pf, pg] = _probe_pairs(tracer, G, K, r0, group_light, cpx2[pf], pg, eps, origin)
-    return levels + (Level(len(xs2), kind2, idx2, tx2, ty2, state2, FINE_SPREAD, True),)
+    return levels + (_level(len(xs2), kind2, idx2, tx2, ty2, state2, FINE_SPREAD, True),)
 
 
 def _probe_pairs(tracer, G, K, r0, group_light, pc, pg, eps, origin) -> np.ndarray:
@@ -426,7 +452,7 @@ def _unreached(wx, wy, wz, Nx, Ny, Nz, dx, dy, dz, size, area):
 
 
 @nb.njit(**_FAST)
-def _classify(a, vis, cw, kind, idx, tx, ty, state, max_spread, edges, group_area, P, N, pos, dirs, size,
+def _classify(a, vis, cw, kind, idx, tx, ty, state, uniform, max_spread, edges, group_area, P, N, pos, dirs, size,
               group_light):
     """Fill in the visibility ``vis (pixels a.., groups)`` that one lattice level decides,
     where it is still −1 (to be traced). A lattice pixel keeps its probe's answer. Another
@@ -466,7 +492,14 @@ def _classify(a, vis, cw, kind, idx, tx, ty, state, max_spread, edges, group_are
         wsum = w0 + w1 + w2 + w3
         m0, m1, m2, m3 = mask & 1 != 0, mask & 2 != 0, mask & 4 != 0, mask & 8 != 0
         for g in range(ng):
-            if vis[p, g] != -1 or (not group_area[g] and mask != 15):
+            if vis[p, g] != -1:
+                continue
+            if mask == 15:
+                u = uniform[c0, g]
+                if u >= 0:
+                    vis[p, g] = u
+                    continue
+            elif not group_area[g]:
                 # a hard shadow often starts right at a silhouette: half a cell is not enough
                 continue
             s0, s1, s2, s3 = state[c0, g], state[c0 + 1, g], state[c0 + cw, g], state[c0 + cw + 1, g]
