@@ -11,6 +11,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
+import numba as nb
 import numpy as np
 
 __all__ = ["Camera"]
@@ -22,6 +23,21 @@ def _unit(v):
     if n == 0:
         raise ValueError("zero-length camera vector")
     return v / n
+
+
+@nb.njit(cache=True, nogil=True)
+def _directions(R, fx, fy, cx, cy, width, height, out):
+    # a loop, not numpy: numpy's inner loops over a trailing axis of 3 cost ~10× this
+    for y in range(height):
+        v = ((y + 0.5) / height - cy) / fy                # camera-space y of the row
+        for x in range(width):
+            u = ((x + 0.5) / width - cx) / fx             # camera-space x of the column
+            i = y * width + x
+            dx = u * R[0, 0] + v * R[0, 1] + R[0, 2]
+            dy = u * R[1, 0] + v * R[1, 1] + R[1, 2]
+            dz = u * R[2, 0] + v * R[2, 1] + R[2, 2]
+            r = np.sqrt(dx * dx + dy * dy + dz * dz)
+            out[i, 0], out[i, 1], out[i, 2] = dx / r, dy / r, dz / r
 
 
 @dataclass
@@ -103,15 +119,13 @@ class Camera:
     def rays(self, width: int, height: int) -> tuple[np.ndarray, np.ndarray]:
         """Unit directions through the pixel centres, row-major from the top-left.
 
-        Returns ``origins (h*w, 3)`` and ``directions (h*w, 3)``.
+        Returns ``origins (h*w, 3)`` (a read-only view of the one position) and
+        ``directions (h*w, 3)``.
         """
-        R = self.rotation
-        u = ((np.arange(width) + 0.5) / width - self.cx) / self.fx          # camera-space x per column
-        v = ((np.arange(height) + 0.5) / height - self.cy) / self.fy        # camera-space y per row
-        d = (v[:, None, None] * R[:, 1] + R[:, 2])[:, None, :] + u[None, :, None] * R[:, 0]
-        d = d.reshape(-1, 3)
-        d /= np.sqrt(np.einsum("ij,ij->i", d, d))[:, None]
-        return np.broadcast_to(self.position, d.shape).copy(), d
+        d = np.empty((width * height, 3))
+        _directions(self.rotation, float(self.fx), float(self.fy), float(self.cx), float(self.cy), width, height, d)
+        # one eye for all: a read-only broadcast view, not n copies
+        return np.broadcast_to(self.position, d.shape), d
 
     def project(self, points) -> np.ndarray:
         """World points → (x, y) in pixels of a unit image (fractions of width/height)."""

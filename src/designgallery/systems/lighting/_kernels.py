@@ -26,39 +26,34 @@ _WHOLE = 4096
 
 
 @nb.njit(**_FAST)
-def _hits(o, d, prim, t, face_normal, face_albedo, face_specular, face_shininess, face_part, P, N, A, Ks, sh, part):
-    """The G-buffer from the primary hits (triangle ``prim``, −1 miss, at distance ``t``):
-    position, normal turned to face the camera, material, scene part (−1 miss)."""
-    for i in range(prim.shape[0]):
+def _hits(a, b, o, d, prim, t, face_normal, face_albedo, face_specular, face_shininess, face_part, jitter,
+          P, N, A, Ks, sh, part, V, soa, soa32):
+    """Pixels a..b of the G-buffer from the primary hits (triangle ``prim``, −1 miss, at
+    distance ``t``): position, normal turned to face the camera, material, scene part (−1
+    miss), the unit vector to the eye; and the structure-of-arrays copies the shading loops
+    vectorise over — ``soa`` rows Px Py Pz Nx Ny Nz jx jy Ar Ag Ab hit, ``soa32`` the
+    normals in float32."""
+    for i in range(a, b):
         f = prim[i]
+        for c in range(3):
+            V[i, c] = -d[i, c]
         if f < 0:
             for c in range(3):
                 P[i, c], N[i, c], A[i, c], Ks[i, c] = o[i, c], face_normal[0, c], 0.0, face_specular[0, c]
             sh[i], part[i] = face_shininess[0], -1
-            continue
-        flip = face_normal[f, 0] * d[i, 0] + face_normal[f, 1] * d[i, 1] + face_normal[f, 2] * d[i, 2] > 0
+        else:
+            flip = face_normal[f, 0] * d[i, 0] + face_normal[f, 1] * d[i, 1] + face_normal[f, 2] * d[i, 2] > 0
+            for c in range(3):
+                P[i, c] = o[i, c] + t[i] * d[i, c]
+                N[i, c] = -face_normal[f, c] if flip else face_normal[f, c]
+                A[i, c] = face_albedo[f, c]
+                Ks[i, c] = face_specular[f, c]
+            sh[i], part[i] = face_shininess[f], face_part[f]
         for c in range(3):
-            P[i, c] = o[i, c] + t[i] * d[i, c]
-            N[i, c] = -face_normal[f, c] if flip else face_normal[f, c]
-            A[i, c] = face_albedo[f, c]
-            Ks[i, c] = face_specular[f, c]
-        sh[i], part[i] = face_shininess[f], face_part[f]
-
-
-@nb.njit(**_FAST)
-def _soa(P, N, jitter, A, hit):
-    """``(12, n)`` rows Px Py Pz Nx Ny Nz jx jy Ar Ag Ab hit: the G-buffer as structure of
-    arrays, for the shading loops that vectorise over pixels."""
-    n = P.shape[0]
-    out = np.empty((12, n))
-    for i in range(n):
-        for c in range(3):
-            out[c, i] = P[i, c]
-            out[3 + c, i] = N[i, c]
-            out[8 + c, i] = A[i, c]
-        out[6, i], out[7, i] = jitter[i, 0], jitter[i, 1]
-        out[11, i] = 1.0 if hit[i] else 0.0
-    return out
+            soa[c, i], soa[3 + c, i], soa[8 + c, i] = P[i, c], N[i, c], A[i, c]
+            soa32[c, i] = N[i, c]
+        soa[6, i], soa[7, i] = jitter[i, 0], jitter[i, 1]
+        soa[11, i] = 1.0 if f >= 0 else 0.0
 
 
 @nb.njit(inline="always", **_FAST)

@@ -20,7 +20,7 @@ import numba as nb
 import numpy as np
 
 from ._kernels import _FAST, _first, _irradiance, _ray, _ray_buffers
-from ._pool import occluded, pool, threads
+from ._pool import each_span, occluded, pool, threads
 
 __all__ = ["auto_stride", "lattice_state", "Level", "COHERENT_COS", "COHERENT_PLANE", "MAX_SPREAD",
            "FINE_SPREAD"]
@@ -104,7 +104,10 @@ def _geometry(G, stride: int):
     if key not in G.cache:
         xs, ys = _axis(G.width, stride), _axis(G.height, stride)
         cpx = (ys[:, None] * G.width + xs[None, :]).ravel()
-        G.cache[key] = (xs, ys, cpx, *_cells(G.width, G.P, G.N, G.part, xs, ys, COHERENT_COS, COHERENT_PLANE))
+        cells = (np.zeros(G.n, np.int8), np.zeros(G.n, np.int64), np.zeros(G.n, np.float32), np.zeros(G.n, np.float32))
+        each_span(G.n, lambda a, b: _cells(a, b, G.width, G.P, G.N, G.part, xs, ys, COHERENT_COS, COHERENT_PLANE,
+                                           *cells))
+        G.cache[key] = (xs, ys, cpx, *cells)
     return G.cache[key]
 
 
@@ -387,22 +390,18 @@ def _facing(same_part, ax, ay, az, bx, by, bz, normal_cos):
 
 
 @nb.njit(**_FAST)
-def _cells(W, P, N, part, xs, ys, normal_cos, plane_tol):
-    """Where each pixel sits on the coarse lattice (columns ``xs``, rows ``ys``): ``kind``
+def _cells(a, b, W, P, N, part, xs, ys, normal_cos, plane_tol, kind, idx, tx, ty):
+    """Where pixels a..b sit on the coarse lattice (columns ``xs``, rows ``ys``): ``kind``
     1 a lattice pixel (``idx`` its cell); otherwise ``idx`` the top-left corner of its
     cell, bilinear weights (tx, ty), and ``kind`` the bit mask (``<< 1``, so ≥ 2) of the
     corners that see the pixel's surface, set only where at least two do; 0 else.
-    Depends on the G-buffer only, so it is computed once per resolution and stride."""
-    n = P.shape[0]
-    kind = np.zeros(n, np.int8)
-    idx = np.zeros(n, np.int64)
-    tx = np.zeros(n, np.float32)
-    ty = np.zeros(n, np.float32)
+    Depends on the G-buffer only, so it is computed once per resolution and stride (the
+    arrays come zeroed)."""
     cw, ch = xs.shape[0], ys.shape[0]
     if cw < 2 or ch < 2:
-        return kind, idx, tx, ty
+        return
     s = xs[1] - xs[0]
-    for px in range(n):
+    for px in range(a, b):
         if part[px] < 0:
             continue
         y = px // W
@@ -433,7 +432,6 @@ def _cells(W, P, N, part, xs, ys, normal_cos, plane_tol):
             idx[px] = k * cw + i
             tx[px] = (x - xs[i]) / (xs[i + 1] - xs[i])
             ty[px] = (y - ys[k]) / (ys[k + 1] - ys[k])
-    return kind, idx, tx, ty
 
 
 @nb.njit(inline="always", **_FAST)

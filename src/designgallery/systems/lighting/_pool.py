@@ -22,6 +22,18 @@ def pool() -> ThreadPoolExecutor:
     return _POOL
 
 
+def spans(n: int, parts: int | None = None) -> list[tuple[int, int]]:
+    """``[0, n)`` cut into ``parts`` (default two per thread) contiguous ranges."""
+    k = max(1, min(n, parts or 2 * threads()))
+    b = np.linspace(0, n, k + 1).astype(int)
+    return list(zip(b[:-1], b[1:]))
+
+
+def each_span(n: int, fn) -> None:
+    """``fn(a, b)`` over :func:`spans` of ``[0, n)`` on the pool (a per-pixel numba loop)."""
+    list(pool().map(lambda ab: fn(*ab), spans(n)))
+
+
 def occluded(scene, O, D, T) -> np.ndarray:
     """Embree's ``OCCLUDED`` answers (int32, 0 = blocked) for float32 rays in the scene's
     frame (:mod:`._embree`), on the calling thread (empty in, empty out)."""

@@ -53,9 +53,9 @@ from typing import NamedTuple
 import numpy as np
 
 from ._embree import embree_scene
-from ._kernels import _hits, _soa, _tile_combine, _tile_direct, _tile_pass1, _tile_pass2
+from ._kernels import _hits, _tile_combine, _tile_direct, _tile_pass1, _tile_pass2
 from ._lattice import _classify, auto_stride, lattice_state
-from ._pool import occluded, pool, threads
+from ._pool import each_span, occluded, pool, threads
 
 __all__ = ["Tracer", "GBuffer", "gbuffer", "LightArrays", "render_lights", "render_from_scratch",
            "downsample"]
@@ -98,8 +98,12 @@ class Tracer:
         return list(zip(bounds[:-1], bounds[1:]))
 
     def _rays(self, origins, dirs):
-        return ((np.asarray(origins) - self.origin).astype(np.float32),
-                np.ascontiguousarray(dirs, np.float32))
+        o = np.asarray(origins)
+        if o.ndim == 2 and o.strides[0] == 0:               # one origin for all (a camera's rays)
+            o = np.broadcast_to((o[0] - self.origin).astype(np.float32), o.shape)
+        else:
+            o = (o - self.origin).astype(np.float32)
+        return o, np.ascontiguousarray(dirs, np.float32)
 
     def occluded(self, origins, dirs, dists) -> np.ndarray:
         """Boolean ``(n,)``: is anything hit between each origin and origin + dist·dir?"""
@@ -154,28 +158,19 @@ class GBuffer:
     eps: float
     #: scene part seen by each pixel (−1 = miss): the shadow lattice interpolates only within a part
     part: np.ndarray
-    #: arrays derived from the G-buffer once, for all lights: the structure-of-arrays copies and,
-    #: per lattice stride, where each pixel sits on the lattice (:mod:`._lattice`)
+    #: arrays derived from the G-buffer once, for all lights: per lattice stride, where each
+    #: pixel sits on the lattice (:mod:`._lattice`)
     cache: dict = field(default_factory=dict, repr=False)
 
     @property
     def n(self) -> int:
         return self.width * self.height
 
-    @property
-    def soa(self) -> np.ndarray:
-        """``(12, n)`` structure-of-arrays copy — P, N, jitter, A, hit — for the shading
-        loops that vectorise over pixels (made once)."""
-        if "soa" not in self.cache:
-            self.cache["soa"] = _soa(self.P, self.N, self.jitter, self.A, self.hit)
-        return self.cache["soa"]
-
-    @property
-    def soa32(self) -> np.ndarray:
-        """``(3, n)`` float32 normals for the area-light loop."""
-        if "soa32" not in self.cache:
-            self.cache["soa32"] = np.ascontiguousarray(self.N.T, np.float32)
-        return self.cache["soa32"]
+    #: ``(12, n)`` structure-of-arrays copy — rows Px Py Pz Nx Ny Nz jx jy Ar Ag Ab hit — for
+    #: the shading loops that vectorise over pixels, and ``soa32 (3, n)`` the normals in float32
+    #: for the area-light loop
+    soa: np.ndarray = field(default=None, repr=False)
+    soa32: np.ndarray = field(default=None, repr=False)
 
 
 def gbuffer(tracer: Tracer, scene, camera, width: int, height: int, albedo_image=None,
@@ -189,14 +184,18 @@ def gbuffer(tracer: Tracer, scene, camera, width: int, height: int, albedo_image
     o, d = camera.rays(width, height)
     prim, t = tracer.intersect(o, d)
     n = width * height
-    P, N, A = np.empty((n, 3)), np.empty((n, 3)), np.empty((n, 3))
-    Ks, sh, part = np.empty((n, 3)), np.empty(n), np.empty(n, np.int32)
-    _hits(o, d, prim, t, scene.face_normals, scene.face_albedo(), scene.face_specular(), scene.face_shininess(),
-          scene.face_part, P, N, A, Ks, sh, part)
+    P, N, A, Ks, V = (np.empty((n, 3)) for _ in range(5))
+    sh, part = np.empty(n), np.empty(n, np.int32)
+    soa, soa32 = np.empty((12, n)), np.empty((3, n), np.float32)
+    jitter = pixel_jitter(n)
+    args = (o, d, prim, t, scene.face_normals, scene.face_albedo(), scene.face_specular(), scene.face_shininess(),
+            scene.face_part, jitter, P, N, A, Ks, sh, part, V, soa, soa32)
+    each_span(n, lambda a, b: _hits(a, b, *args))
     hit = prim >= 0
     if albedo_image is not None:
         A = np.where(hit[:, None], np.asarray(albedo_image, float).reshape(-1, 3), 0.0)
-    return GBuffer(width, height, P, N, A, Ks, sh, -d, hit, pixel_jitter(n), bias * scene.diagonal, part)
+        soa[8:11] = A.T
+    return GBuffer(width, height, P, N, A, Ks, sh, V, hit, jitter, bias * scene.diagonal, part, soa=soa, soa32=soa32)
 
 
 @functools.lru_cache(maxsize=8)
