@@ -29,7 +29,7 @@ for kind in ("point", "area-large"):
     x = X[int(np.argmax(Y.mean(axis=(1, 2, 3))))][None]      # the brightest of its type
     L = R.light_arrays(x, system.types, full=True)
     img = R.render_lights(system.tracer, G, L, system.r0)[0]
-    _, _, _, group_of, group_light, group_area = R._units(L)
+    group_of, group_light, group_area = R._groups(L)
     levels = lattice_state(system.tracer, G, R._constants(L), float(system.r0), group_light, group_area, 4, G.eps,
                            system.tracer.origin.astype(float))
     vis = np.full((G.n, len(group_light)), -1.0, np.float32)

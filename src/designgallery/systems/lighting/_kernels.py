@@ -145,8 +145,8 @@ def _ray_buffers(cap):
 @nb.njit(**_FAST)
 def _tile_direct(a, vis, soa, soa32, P, N, Ks, sh, V, hit, jitter, pos, dirs, cls, falloff, cos_outer, inv_rng, q, U, Vq,
                  gain, colour, r0, group_of, img):
-    """Pixels a..a + len(vis): shade every (pixel, light) whose visibility ``vis`` knows
-    (unshadowed lights: 1) straight into ``img``; pairs left to tracing get 0 here.
+    """Pixels a..a + len(vis): shade every (pixel, light) into ``img``, its unshadowed
+    radiance times the visible fraction ``vis`` of its group (unshadowed lights: 1).
 
     This is the bulk of the arithmetic, so it runs light by light and sample by sample
     over the tile's pixels, branch-free, on the G-buffer's structure-of-arrays copy
@@ -300,172 +300,46 @@ def _tile_direct(a, vis, soa, soa32, P, N, Ks, sh, V, hit, jitter, pos, dirs, cl
 
 
 @nb.njit(**_FAST)
-def _tile_pass1(a, vis, P, N, Ks, sh, V, hit, jitter, pos, dirs, cls, falloff, cos_outer, inv_rng, q, U, Vq, gain,
-                samples, r0, group_of, ls_unit, deferred, n_units, eps, origin):
-    """Pixels a..a + len(vis), the (pixel, light) *pairs* the lattice left undecided: each
-    keeps the unshadowed E and S of its light's samples (entries ``off[i]..off[i + 1]``),
-    and pass 1's shadow rays are made, one per needed (pixel, visibility unit); deferred
-    area samples wait for pass 2.
-
-    ``ray_of[entry]``: ≥ 0 the ray deciding visibility, −1 visible (or no contribution),
-    −3 deferred to pass 2. ``ls_unit`` and ``deferred`` are indexed by light-sample, whose
-    first index per light is ``ls0`` (here recomputed as the prefix sum of ``samples``).
-    """
-    nt = vis.shape[0]
+def _undecided(a, vis, hit, P, N, pos, dirs, cls, falloff, cos_outer, inv_rng, q, U, Vq, gain, r0, group_of):
+    """The (pixel, group) pairs of pixels a..a + len(vis) that the lattice left to tracing
+    (``vis`` −1; at stride 1 all of them), as pixel indices and groups. A pair no light of
+    its point/spot group lights (the surface faces away, outside a spot's cone) and a
+    missed pixel need no ray: ``vis`` 0 there (nothing to shade). An area light's samples
+    are sorted out by its probe (:func:`._lattice.probe_chunk`)."""
+    nt, ng = vis.shape
     m = pos.shape[0]
-    ng = vis.shape[1]
-    g_pairs, g_entries = np.zeros(ng, np.int64), np.zeros(ng, np.int64)
-    for j in range(m):
-        g = group_of[j]
-        if g >= 0:
-            g_pairs[g] += 1
-            g_entries[g] += samples[j]
-    todo = np.empty(nt, np.int64)         # the pixels with a pair left to trace
-    n_todo, n_pairs, n_entries = 0, 0, 0
+    pc = np.empty(nt * ng, np.int64)
+    pg = np.empty(nt * ng, np.int64)
+    need = np.zeros(max(ng, 1), np.bool_)
+    n = 0
     for p in range(nt):
-        if not hit[a + p]:
-            continue
-        any_ = False
-        for g in range(ng):
-            if vis[p, g] < 0:
-                any_ = True
-                n_pairs += g_pairs[g]
-                n_entries += g_entries[g]
-        if any_:
-            todo[n_todo] = p
-            n_todo += 1
-    ls0 = np.zeros(m, np.int64)
-    for j in range(1, m):
-        ls0[j] = ls0[j - 1] + samples[j - 1]
-    pair_px = np.empty(n_pairs, np.int64)
-    pair_light = np.empty(n_pairs, np.int64)
-    off = np.empty(n_pairs + 1, np.int64)
-    E = np.zeros(n_entries, np.float32)
-    S = np.zeros(n_entries, np.float32)
-    ray_of = np.full(n_entries, -1, np.int32)
-    O, D, T = _ray_buffers(n_entries)
-    unit_ray = np.full(max(n_units, 1), -1, np.int64)
-    ox, oy, oz = origin[0], origin[1], origin[2]
-    nr, i, en = 0, 0, 0
-    for t_ in range(n_todo):
-        p = todo[t_]
         px = a + p
-        fresh = True
-        spec = sh[px] > 0 and (Ks[px, 0] > 0 or Ks[px, 1] > 0 or Ks[px, 2] > 0)
+        left = False
+        for g in range(ng):
+            need[g] = False
+            if vis[p, g] == -1:
+                if hit[px]:
+                    left = True
+                else:
+                    vis[p, g] = 0.0
+        if not left:
+            continue
         Px, Py, Pz, Nx, Ny, Nz = P[px, 0], P[px, 1], P[px, 2], N[px, 0], N[px, 1], N[px, 2]
-        Vx, Vy, Vz, s_, jx, jy = V[px, 0], V[px, 1], V[px, 2], sh[px], jitter[px, 0], jitter[px, 1]
         for j in range(m):
             g = group_of[j]
-            if g < 0 or vis[p, g] >= 0:
+            if g < 0 or vis[p, g] != -1 or need[g]:
                 continue
-            if fresh:                        # a new pixel: its units have no ray yet
-                for u in range(n_units):
-                    unit_ray[u] = -1
-                fresh = False
-            pair_px[i], pair_light[i], off[i] = px, j, en
-            i += 1
-            # per-light values hoisted out of the loop over the q × q samples
-            c, qq, fo, gj = cls[j], q[j], falloff[j], gain[j]
-            dx, dy, dz = dirs[j, 0], dirs[j, 1], dirs[j, 2]
-            ux, uy, uz = U[j, 0], U[j, 1], U[j, 2]
-            vx, vy, vz = Vq[j, 0], Vq[j, 1], Vq[j, 2]
-            co, irng = cos_outer[j], inv_rng[j]
-            bx, by, bz = _first(c == 2, 0.5 * qq, jx, jy, pos[j, 0] - Px, pos[j, 1] - Py, pos[j, 2] - Pz,
-                                ux, uy, uz, vx, vy, vz)
-            for row in range(qq):
-                rx, ry, rz = bx + row * vx, by + row * vy, bz + row * vz
-                for col in range(qq):
-                    k = row * qq + col
-                    wx, wy, wz = rx + col * ux, ry + col * uy, rz + col * uz
-                    e, ir = _irradiance(wx, wy, wz, Nx, Ny, Nz, c, dx, dy, dz, co, irng, fo, gj, r0)
-                    if e <= 0:
-                        continue
-                    E[en + k] = e
-                    if spec:
-                        S[en + k] = _spec(Nx, Ny, Nz, Vx, Vy, Vz, s_, wx * ir, wy * ir, wz * ir, e)
-                    ls = ls0[j] + k
-                    if deferred[ls]:
-                        ray_of[en + k] = -3
-                        continue
-                    u = ls_unit[ls]
-                    if unit_ray[u] < 0:
-                        O[nr, 0], O[nr, 1], O[nr, 2], D[nr, 0], D[nr, 1], D[nr, 2], T[nr] = _ray(
-                            Px, Py, Pz, Nx, Ny, Nz, wx, wy, wz, eps, ox, oy, oz)
-                        unit_ray[u] = nr
-                        nr += 1
-                    ray_of[en + k] = unit_ray[u]
-            en += samples[j]
-    off[n_pairs] = en
-    return pair_px, pair_light, off, E, S, ray_of, O[:nr], D[:nr], T[:nr]
-
-
-@nb.njit(**_FAST)
-def _tile_pass2(pair_px, pair_light, off, P, N, jitter, pos, cls, q, U, Vq, ray_of, occ, n0, eps, origin):
-    """Adaptive area shadows: where an area light's (≥ 2) corner samples agree at a pixel,
-    its deferred samples take their visibility (−1 visible, −2 occluded); elsewhere they
-    get rays (indices from n0 on)."""
-    cap = 0
-    for e in range(ray_of.shape[0]):
-        if ray_of[e] == -3:
-            cap += 1
-    O, D, T = _ray_buffers(cap)
-    ox, oy, oz = origin[0], origin[1], origin[2]
-    nr = 0
-    for i in range(pair_px.shape[0]):
-        j = pair_light[i]
-        if cls[j] != 2:
-            continue
-        px = pair_px[i]
-        pending = False
-        n_vis, n_occ = 0, 0
-        for e in range(off[i], off[i + 1]):
-            r = ray_of[e]
-            if r == -3:
-                pending = True
-            elif r >= 0:
-                if occ[r] == 0:
-                    n_occ += 1
+            if cls[j] == 2:
+                need[g] = True
+                continue
+            e, ir = _irradiance(pos[j, 0] - Px, pos[j, 1] - Py, pos[j, 2] - Pz, Nx, Ny, Nz, cls[j], dirs[j, 0],
+                                dirs[j, 1], dirs[j, 2], cos_outer[j], inv_rng[j], falloff[j], gain[j], r0)
+            need[g] = e > 0
+        for g in range(ng):
+            if vis[p, g] == -1:
+                if need[g]:
+                    pc[n], pg[n] = px, g
+                    n += 1
                 else:
-                    n_vis += 1
-        if not pending:
-            continue
-        agree = (n_vis + n_occ >= 2) and (n_vis == 0 or n_occ == 0)
-        Px, Py, Pz, Nx, Ny, Nz = P[px, 0], P[px, 1], P[px, 2], N[px, 0], N[px, 1], N[px, 2]
-        ux, uy, uz, vx, vy, vz = U[j, 0], U[j, 1], U[j, 2], Vq[j, 0], Vq[j, 1], Vq[j, 2]
-        bx, by, bz = _first(True, 0.5 * q[j], jitter[px, 0], jitter[px, 1], pos[j, 0] - Px, pos[j, 1] - Py,
-                            pos[j, 2] - Pz, ux, uy, uz, vx, vy, vz)
-        for e in range(off[i], off[i + 1]):
-            if ray_of[e] != -3:
-                continue
-            if agree:
-                ray_of[e] = -1 if n_vis > 0 else -2
-            else:
-                k = e - off[i]
-                row = k // q[j]
-                col = k - row * q[j]
-                O[nr, 0], O[nr, 1], O[nr, 2], D[nr, 0], D[nr, 1], D[nr, 2], T[nr] = _ray(
-                    Px, Py, Pz, Nx, Ny, Nz, bx + row * vx + col * ux, by + row * vy + col * uy,
-                    bz + row * vz + col * uz, eps, ox, oy, oz)
-                ray_of[e] = n0 + nr
-                nr += 1
-    return O[:nr], D[:nr], T[:nr]
-
-
-@nb.njit(**_FAST)
-def _tile_combine(pair_px, pair_light, off, E, S, A, Ks, colour, ray_of, occ, img):
-    """img[j, px] = colour · Σ_visible samples (E · A/π + S · Ks) for the traced pairs."""
-    inv_pi = 1.0 / np.pi
-    for i in range(pair_px.shape[0]):
-        px, j = pair_px[i], pair_light[i]
-        acc = 0.0
-        sacc = 0.0
-        for e in range(off[i], off[i + 1]):
-            if E[e] <= 0:
-                continue
-            r = ray_of[e]
-            if r == -2 or (r >= 0 and occ[r] == 0):
-                continue
-            acc += E[e]
-            sacc += S[e]
-        for c in range(3):
-            img[j, px, c] = colour[j, c] * (acc * A[px, c] * inv_pi + sacc * Ks[px, c])
+                    vis[p, g] = 0.0
+    return pc[:n], pg[:n]

@@ -22,7 +22,7 @@ import numpy as np
 from ._kernels import _FAST, _first, _irradiance, _ray, _ray_buffers
 from ._pool import each_span, occluded, pool, threads
 
-__all__ = ["auto_stride", "lattice_state", "Level", "COHERENT_COS", "COHERENT_PLANE", "MAX_SPREAD",
+__all__ = ["auto_stride", "lattice_state", "probe_chunk", "Level", "COHERENT_COS", "COHERENT_PLANE", "MAX_SPREAD",
            "FINE_SPREAD"]
 
 #: lattice cells interpolate visibility only across one surface: corners on the pixel's scene
@@ -142,20 +142,28 @@ def lattice_state(tracer, G, K, r0, group_light, group_area, stride: int, eps, o
     return levels + (_level(len(xs2), kind2, idx2, tx2, ty2, state2, FINE_SPREAD, True),)
 
 
+def probe_chunk(scene, G, K, r0, group_light, pc, pg, eps, origin, adaptive: bool = True):
+    """Visible fraction ``(pairs,)`` of each (pixel ``pc``, group ``pg``) pair on the
+    calling thread, and the number of rays it took (:func:`_probe`, :func:`_probe_more`,
+    :func:`_probe_finish`): 1 or 0 for a point/spot group; for an area light Σ visible E /
+    Σ E over its samples, all of them traced only where its four corner samples disagree
+    (every sample when not ``adaptive``); −1 where nothing contributes."""
+    ray, O, D, T, Wt = _probe(pc, pg, G.P, G.N, G.hit, G.jitter, *K, r0, group_light, eps, origin)
+    occ = occluded(scene, O, D, T)
+    state, start, end, wvis, wall, O2, D2, T2, W2 = _probe_more(pc, pg, G.P, G.N, G.jitter, *K, r0, group_light,
+                                                                 ray, occ, Wt, eps, origin, adaptive)
+    _probe_finish(state, start, end, wvis, wall, W2, occluded(scene, O2, D2, T2))
+    return state, len(O) + len(O2)
+
+
 def _probe_pairs(tracer, G, K, r0, group_light, pc, pg, eps, origin) -> np.ndarray:
-    """Visible fraction ``(pairs,)`` of each (lattice pixel, group) pair, probed in chunks
-    over the thread pool (:func:`_probe`, :func:`_probe_more`, :func:`_probe_finish`)."""
+    """:func:`probe_chunk` of the lattice's (pixel, group) pairs, in chunks over the pool."""
     scene = tracer.scene
     counts = []
 
     def probe(ab):
-        c, g = pc[ab[0]:ab[1]], pg[ab[0]:ab[1]]
-        ray, O, D, T, Wt = _probe(c, g, G.P, G.N, G.hit, G.jitter, *K, r0, group_light, eps, origin)
-        occ = occluded(scene, O, D, T)
-        state, start, end, wvis, wall, O2, D2, T2, W2 = _probe_more(c, g, G.P, G.N, G.jitter, *K, r0, group_light,
-                                                                     ray, occ, Wt, eps, origin)
-        _probe_finish(state, start, end, wvis, wall, W2, occluded(scene, O2, D2, T2))
-        counts.append(len(O) + len(O2))
+        state, n = probe_chunk(scene, G, K, r0, group_light, pc[ab[0]:ab[1]], pg[ab[0]:ab[1]], eps, origin)
+        counts.append(n)
         return state
 
     bounds = np.linspace(0, len(pc), 2 * threads() + 1).astype(int)
@@ -245,9 +253,9 @@ def _probe(pc, pg, P, N, hit, jitter, pos, dirs, cls, falloff, cos_outer, inv_rn
         bx, by, bz = _first(True, 0.5 * q[j], jitter[px, 0], jitter[px, 1], bx, by, bz, ux, uy, uz, vx, vy, vz)
         last = q[j] - 1
         for s in range(4 if last > 0 else 1):
-            e, wx, wy, wz = _area_sample(bx, by, bz, last if s >= 2 else 0, last if s % 2 == 1 else 0, ux, uy, uz,
-                                         vx, vy, vz, Nx, Ny, Nz, dirs[j, 0], dirs[j, 1], dirs[j, 2], falloff[j],
-                                         gain[j], r0)
+            e, wx, wy, wz = _area_sample(bx, by, bz, last if s >= 2 else 0, last if s % 2 == 1 else 0, ux, uy,
+                                             uz, vx, vy, vz, Nx, Ny, Nz, dirs[j, 0], dirs[j, 1], dirs[j, 2],
+                                             falloff[j], gain[j], r0)
             if e > 0:
                 O[nr, 0], O[nr, 1], O[nr, 2], D[nr, 0], D[nr, 1], D[nr, 2], T[nr] = _ray(
                     Px, Py, Pz, Nx, Ny, Nz, wx, wy, wz, eps, ox, oy, oz)
@@ -259,7 +267,7 @@ def _probe(pc, pg, P, N, hit, jitter, pos, dirs, cls, falloff, cos_outer, inv_rn
 
 @nb.njit(**_FAST)
 def _probe_more(pc, pg, P, N, jitter, pos, dirs, cls, falloff, cos_outer, inv_rng, q, U, Vq, gain, r0,
-                group_light, ray, occ, Wt, eps, origin):
+                group_light, ray, occ, Wt, eps, origin, adaptive):
     """Visible fraction of every (lattice pixel, group) pair from the probes: ``state`` 1
     or 0 where the probes agree, −1 where nothing contributes. Where an area light's
     corners disagree (or not all contribute) its other contributing samples get rays
@@ -295,7 +303,7 @@ def _probe_more(pc, pg, P, N, jitter, pos, dirs, cls, falloff, cos_outer, inv_rn
                     wv += Wt[r]
         if n == 0:
             continue
-        if cls[j] != 2 or q[j] == 1 or (n == 4 and (v == 0 or v == 4)):
+        if cls[j] != 2 or q[j] == 1 or (adaptive and n == 4 and (v == 0 or v == 4)):
             state[k] = wv / wa
             continue
         start[k] = nr
@@ -310,7 +318,7 @@ def _probe_more(pc, pg, P, N, jitter, pos, dirs, cls, falloff, cos_outer, inv_rn
                 if (row == 0 or row == last) and (col == 0 or col == last):
                     continue
                 e, wx, wy, wz = _area_sample(bx, by, bz, row, col, ux, uy, uz, vx, vy, vz, Nx, Ny, Nz, dx, dy, dz,
-                                             fo, gj, r0)
+                                                 fo, gj, r0)
                 if e > 0:
                     O[nr, 0], O[nr, 1], O[nr, 2], D[nr, 0], D[nr, 1], D[nr, 2], T[nr] = _ray(
                         Px, Py, Pz, Nx, Ny, Nz, wx, wy, wz, eps, ox, oy, oz)

@@ -28,17 +28,18 @@ is then only shadow rays and shading (:func:`render_lights`):
    (``tests/test_lighting_render.py`` checks both against tracing every pixel and a
    144-sample reference). Thumbnails and output vectors use stride 1: every pixel traced.
 3. Pixels are processed in tiles over a thread pool (the numba kernels are ``nogil`` and
-   Embree releases the GIL). The pairs the lattice decided are shaded straight into the
-   image, light by light over the tile's pixels, branch-free on a structure-of-arrays copy
-   of the G-buffer (the loop vectorises; an area light's in float32). For the others,
-   pass 1 keeps the unshadowed terms per (pixel, light) pair and makes a shadow ray only
-   where the contribution is positive (the surface faces the emitter, inside a spot's
-   cone), one per (pixel, unit); Embree answers ``OCCLUDED`` queries. Pass 2 (adaptive
-   area shadows) traces an area light's other samples only where its four corner samples
-   disagree — the penumbra.
-4. The visible terms are summed: radiance = colour · Σ E · (albedo/π + Ks (s+8)/(8π)
-   (N·H)^s), with irradiance E = I · falloff(r) · cos θ · cone weight (· emitter cosine / S
-   for area lights). Radiance is linear.
+   Embree, queried 16 rays at a time (:mod:`._embree`), releases the GIL). The (pixel,
+   group) pairs the lattice left undecided — at stride 1 all of them — are probed as the
+   lattice points are: one ray for a point/spot group where one of its lights reaches the
+   pixel (it faces the light, inside a spot's cone), an area light's four corner samples,
+   and its other samples only where those disagree (adaptive area shadows: the penumbra).
+4. Every pixel is then shaded straight into the image, light by light over the tile's
+   pixels, branch-free on a structure-of-arrays copy of the G-buffer (the loop
+   vectorises; an area light's in float32): radiance = colour · v · Σ E · (albedo/π +
+   Ks (s+8)/(8π) (N·H)^s), with unshadowed irradiance E = I · falloff(r) · cos θ · cone
+   weight (· emitter cosine / S for area lights) summed over the light's samples and v its
+   visible fraction. For the diffuse term v · Σ E is Σ visible E (up to rounding); a glossy pixel in
+   a penumbra takes its highlight weighted by the same fraction. Radiance is linear.
 
 :func:`render_from_scratch` re-traces the primary rays for one light, then renders it with
 the same algorithm — the baseline the benchmark compares against, and the second method the
@@ -53,8 +54,8 @@ from typing import NamedTuple
 import numpy as np
 
 from ._embree import embree_scene
-from ._kernels import _hits, _tile_combine, _tile_direct, _tile_pass1, _tile_pass2
-from ._lattice import _classify, auto_stride, lattice_state
+from ._kernels import _hits, _tile_direct, _undecided
+from ._lattice import _classify, auto_stride, lattice_state, probe_chunk
 from ._pool import each_span, occluded, pool, threads
 
 __all__ = ["Tracer", "GBuffer", "gbuffer", "LightArrays", "render_lights", "render_from_scratch",
@@ -283,48 +284,21 @@ def _constants(L: LightArrays) -> _Constants:
     return _Constants(L.pos, L.dir, L.cls, L.falloff, L.cos_outer, inv_rng, q, bu * step, bv * step, gain)
 
 
-def _units(L: LightArrays, share: bool = True):
-    """Visibility units and groups.
-
-    A *unit* is one shadow ray per pixel: point and spot lights at one position share one
-    (when ``share``), an area light has one per sample. A *group* is what the coarse
-    lattice probes: a shared point/spot position, or one area light. Returns ``ls0 (m,)``
-    (first light-sample of each light), ``ls_unit (n_ls,)`` (−1 unshadowed), the number of
-    units, ``group_of (m,)`` (−1 unshadowed), and per group its first light and whether it
-    is an area light.
-    """
-    ls0 = np.concatenate([[0], np.cumsum(L.samples)[:-1]]).astype(np.int64)
-    ls_unit = np.full(int(L.samples.sum()), -1, np.int64)
+def _groups(L: LightArrays, share: bool = True):
+    """Visibility groups: what one shadow probe per pixel answers for — the point and spot
+    lights at one position (when ``share``; else each its own), or one area light.
+    Returns ``group_of (m,)`` (−1 unshadowed) and per group its first light and whether it
+    is an area light."""
     group_of = np.full(L.m, -1, np.int64)
-    group_light, n_units, by_pos = [], 0, {}
+    group_light, by_pos = [], {}
     for j in np.flatnonzero(L.shadows):
-        if L.cls[j] == 2:
-            ls_unit[ls0[j]:ls0[j] + L.samples[j]] = np.arange(L.samples[j]) + n_units
-            n_units += int(L.samples[j])
-            group_of[j] = len(group_light)
-            group_light.append(j)
-            continue
-        key = L.pos[j].tobytes() if share else j
+        key = L.pos[j].tobytes() if share and L.cls[j] != 2 else ("light", j)
         if key not in by_pos:
-            by_pos[key] = (n_units, len(group_light))
-            n_units += 1
+            by_pos[key] = len(group_light)
             group_light.append(j)
-        ls_unit[ls0[j]], group_of[j] = by_pos[key]
+        group_of[j] = by_pos[key]
     group_light = np.array(group_light, np.int64)
-    return ls0, ls_unit, n_units, group_of, group_light, L.cls[group_light] == 2
-
-
-def _deferred(L: LightArrays, ls0, adaptive: bool) -> np.ndarray:
-    """Light-samples left to pass 2: all but the four corner strata of area lights with
-    ≥ 9 samples (when ``adaptive``)."""
-    d = np.zeros(int(L.samples.sum()), bool)
-    if adaptive:
-        for j in np.flatnonzero((L.cls == 2) & (L.samples >= 9)):
-            q = int(round(np.sqrt(L.samples[j])))
-            d[ls0[j]:ls0[j] + L.samples[j]] = True
-            for k in (0, q - 1, q * (q - 1), q * q - 1):
-                d[ls0[j] + k] = False
-    return d
+    return group_of, group_light, L.cls[group_light] == 2
 
 
 TILE = 8192
@@ -337,21 +311,19 @@ def render_lights(tracer: Tracer, G: GBuffer, L: LightArrays, r0: float, share: 
     With ``stride`` > 1 (default :func:`auto_stride`) shadows are first probed on a coarse
     lattice and taken from it wherever it decides them (see the module docstring). Pixels
     are then processed in tiles over the thread pool (numba kernels and Embree both
-    release the GIL); per tile: pass 1 shades what the lattice decided and traces one
-    shadow ray per remaining (pixel, visibility unit); pass 2 (``adaptive``) traces an
-    area light's other samples only where its four corner samples disagree (the
-    penumbra); then the traced terms are summed. ``share=False`` gives every light its
-    own shadow rays: the same images, more rays.
+    release the GIL); per tile: the lattice's decisions, then the (pixel, group) pairs
+    left over are probed as lattice points are — one ray for a point/spot group, an area
+    light's four corner samples and, where those disagree (always, unless ``adaptive``),
+    the others — and every pixel is shaded with its visible fractions. ``share=False``
+    gives every light its own shadow rays: the same images, more rays.
     """
-    ls0, ls_unit, n_units, group_of, group_light, group_area = _units(L, share)
+    group_of, group_light, group_area = _groups(L, share)
     K = _constants(L)
-    deferred = _deferred(L, ls0, adaptive)
     origin = tracer.origin.astype(np.float64)
     stride = auto_stride(G.width) if stride is None else int(stride)
     levels = lattice_state(tracer, G, K, float(r0), group_light, group_area, stride, G.eps, origin)
     img = np.empty((L.m, G.n, 3), np.float32)          # every value is written by _tile_direct
     scene = tracer.scene
-    soa, soa32 = G.soa, G.soa32
     counts = []
 
     def tile(ab):
@@ -359,21 +331,13 @@ def render_lights(tracer: Tracer, G: GBuffer, L: LightArrays, r0: float, share: 
         vis = np.full((b - a, len(group_light)), -1.0, np.float32)
         for level in levels:
             _classify(a, vis, *level, group_area, G.P, G.N, L.pos, L.dir, L.size, group_light)
-        _tile_direct(a, vis, soa, soa32, G.P, G.N, G.Ks, G.sh, G.V, G.hit, G.jitter, *K, L.colour, float(r0), group_of, img)
-        pair_px, pair_light, off, E, S, ray_of, O, D, T = _tile_pass1(
-            a, vis, G.P, G.N, G.Ks, G.sh, G.V, G.hit, G.jitter, *K, L.samples, float(r0), group_of, ls_unit, deferred,
-            n_units, G.eps, origin)
-        occ = occluded(scene, O, D, T)
-        n = len(O)
-        if deferred.any() and len(pair_px):
-            O2, D2, T2 = _tile_pass2(pair_px, pair_light, off, G.P, G.N, G.jitter, L.pos, L.cls, K.q, K.U, K.Vq,
-                                     ray_of, occ, len(occ), G.eps, origin)
-            if len(O2):
-                occ = np.concatenate([occ, occluded(scene, O2, D2, T2)])
-                n += len(O2)
-        if len(pair_px):
-            _tile_combine(pair_px, pair_light, off, E, S, G.A, G.Ks, L.colour, ray_of, np.asarray(occ, np.int32), img)
-        counts.append(n)
+        pc, pg = _undecided(a, vis, G.hit, G.P, G.N, *K, float(r0), group_of)
+        if len(pc):
+            state, n = probe_chunk(scene, G, K, float(r0), group_light, pc, pg, G.eps, origin, adaptive)
+            vis[pc - a, pg] = np.maximum(state, 0.0)           # −1: no sample contributes
+            counts.append(n)
+        _tile_direct(a, vis, G.soa, G.soa32, G.P, G.N, G.Ks, G.sh, G.V, G.hit, G.jitter, *K, L.colour, float(r0),
+                     group_of, img)
 
     # at least two tiles per thread, so that small images (thumbnails) use every core too
     bounds = np.linspace(0, G.n, max(2 * threads(), -(-G.n // TILE)) + 1).astype(int)
