@@ -125,12 +125,14 @@ def _spec(Nx, Ny, Nz, Vx, Vy, Vz, s, wx, wy, wz, e):
 
 
 @nb.njit(inline="always", **_FAST)
-def _ray(Px, Py, Pz, Nx, Ny, Nz, wx, wy, wz, eps, ox, oy, oz):
-    """Shadow ray from the surface point P (offset along its normal N by eps) to P + w, in
-    the Embree scene's frame (origin o): origin, unit direction, length."""
-    wx, wy, wz = wx - eps * Nx, wy - eps * Ny, wz - eps * Nz
-    r = np.sqrt(wx * wx + wy * wy + wz * wz)
-    return (Px + eps * Nx - ox, Py + eps * Ny - oy, Pz + eps * Nz - oz, wx / r, wy / r, wz / r, max(r - eps, 0.0))
+def _ray(Px, Py, Pz, Nx, Ny, Nz, wx, wy, wz, ir, eps, ox, oy, oz):
+    """Shadow ray from the surface point P (offset along its normal N by eps) to P + w
+    (``ir`` = 1/|w|), in the Embree scene's frame (origin o): origin, direction, extent.
+    The direction is the offset vector itself, unnormalised — Embree measures extent in
+    units of the direction — so no square root or division is spent on it; the ray stops
+    about eps short of the sample."""
+    return (Px + eps * Nx - ox, Py + eps * Ny - oy, Pz + eps * Nz - oz, wx - eps * Nx, wy - eps * Ny, wz - eps * Nz,
+            max(1.0 - eps * ir, 0.0))
 
 
 @nb.njit(**_FAST)

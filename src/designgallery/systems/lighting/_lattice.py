@@ -208,12 +208,12 @@ def _to_refine(state, cw, fx, fy, cw2, state2, group_area, max_spread):
 
 @nb.njit(inline="always", **_FAST)
 def _area_sample(bx, by, bz, row, col, ux, uy, uz, vx, vy, vz, Nx, Ny, Nz, dx, dy, dz, fo, gj, r0):
-    """Vector to sample (row, col) of an area light (sample 0 at b, strata U and V) from a
-    surface point with normal N, and its unshadowed irradiance — the sample the per-pixel
-    path would trace there. Scalars only (see :mod:`._kernels`)."""
+    """Unshadowed irradiance from sample (row, col) of an area light (sample 0 at b, strata
+    U and V) at a surface point with normal N, 1/distance, and the vector to it. Scalars
+    only (see :mod:`._kernels`)."""
     wx, wy, wz = bx + row * vx + col * ux, by + row * vy + col * uy, bz + row * vz + col * uz
     e, ir = _irradiance(wx, wy, wz, Nx, Ny, Nz, 2, dx, dy, dz, 0.0, 0.0, fo, gj, r0)
-    return e, wx, wy, wz
+    return e, ir, wx, wy, wz
 
 
 @nb.njit(**_FAST)
@@ -244,7 +244,7 @@ def _probe(pc, pg, P, N, hit, jitter, pos, dirs, cls, falloff, cos_outer, inv_rn
         if cls[j] != 2:
             if Nx * bx + Ny * by + Nz * bz > 0:
                 O[nr, 0], O[nr, 1], O[nr, 2], D[nr, 0], D[nr, 1], D[nr, 2], T[nr] = _ray(
-                    Px, Py, Pz, Nx, Ny, Nz, bx, by, bz, eps, ox, oy, oz)
+                    Px, Py, Pz, Nx, Ny, Nz, bx, by, bz, 1.0 / np.sqrt(bx * bx + by * by + bz * bz), eps, ox, oy, oz)
                 ray[k, 0] = nr
                 Wt[nr] = 1.0
                 nr += 1
@@ -253,12 +253,12 @@ def _probe(pc, pg, P, N, hit, jitter, pos, dirs, cls, falloff, cos_outer, inv_rn
         bx, by, bz = _first(True, 0.5 * q[j], jitter[px, 0], jitter[px, 1], bx, by, bz, ux, uy, uz, vx, vy, vz)
         last = q[j] - 1
         for s in range(4 if last > 0 else 1):
-            e, wx, wy, wz = _area_sample(bx, by, bz, last if s >= 2 else 0, last if s % 2 == 1 else 0, ux, uy,
+            e, ir, wx, wy, wz = _area_sample(bx, by, bz, last if s >= 2 else 0, last if s % 2 == 1 else 0, ux, uy,
                                              uz, vx, vy, vz, Nx, Ny, Nz, dirs[j, 0], dirs[j, 1], dirs[j, 2],
                                              falloff[j], gain[j], r0)
             if e > 0:
                 O[nr, 0], O[nr, 1], O[nr, 2], D[nr, 0], D[nr, 1], D[nr, 2], T[nr] = _ray(
-                    Px, Py, Pz, Nx, Ny, Nz, wx, wy, wz, eps, ox, oy, oz)
+                    Px, Py, Pz, Nx, Ny, Nz, wx, wy, wz, ir, eps, ox, oy, oz)
                 ray[k, s] = nr
                 Wt[nr] = e
                 nr += 1
@@ -317,11 +317,11 @@ def _probe_more(pc, pg, P, N, jitter, pos, dirs, cls, falloff, cos_outer, inv_rn
             for col in range(q[j]):
                 if (row == 0 or row == last) and (col == 0 or col == last):
                     continue
-                e, wx, wy, wz = _area_sample(bx, by, bz, row, col, ux, uy, uz, vx, vy, vz, Nx, Ny, Nz, dx, dy, dz,
+                e, ir, wx, wy, wz = _area_sample(bx, by, bz, row, col, ux, uy, uz, vx, vy, vz, Nx, Ny, Nz, dx, dy, dz,
                                                  fo, gj, r0)
                 if e > 0:
                     O[nr, 0], O[nr, 1], O[nr, 2], D[nr, 0], D[nr, 1], D[nr, 2], T[nr] = _ray(
-                        Px, Py, Pz, Nx, Ny, Nz, wx, wy, wz, eps, ox, oy, oz)
+                        Px, Py, Pz, Nx, Ny, Nz, wx, wy, wz, ir, eps, ox, oy, oz)
                     W2[nr] = e
                     nr += 1
         end[k] = nr
