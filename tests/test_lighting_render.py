@@ -314,3 +314,17 @@ def test_glossy_area_lights_shade_the_same_in_the_vector_and_the_one_sample_path
                                         stride=4).reshape(L.m, -1, 3)[:, glossy]
     assert spec.max() > 0.05 * a[:, glossy].max()          # the specular term is really there
     assert np.allclose(a, b, rtol=1e-5, atol=1e-6 * a.max())
+
+
+def test_the_gbuffer_writes_the_same_structure_of_arrays_copy_it_would_derive():
+    """gbuffer() writes the SoA copies with the hits (over the pool); a G-buffer replaced
+    otherwise derives them from its rows: both must agree, row for row."""
+    import dataclasses
+    from designgallery.systems.lighting import LightingSystem
+    s = LightingSystem(positions=2)
+    G = s.gbuffer(97, 61)                          # spans that do not divide evenly
+    fresh = dataclasses.replace(G, cache={})
+    assert G.hit.mean() > 0.5
+    assert np.array_equal(G.soa, fresh.soa) and np.array_equal(G.soa32, fresh.soa32)
+    assert np.allclose(np.linalg.norm(G.N[G.hit], axis=1), 1.0)
+    assert np.array_equal(G.V, -s.camera.rays(97, 61)[1])

@@ -159,19 +159,30 @@ class GBuffer:
     eps: float
     #: scene part seen by each pixel (−1 = miss): the shadow lattice interpolates only within a part
     part: np.ndarray
-    #: arrays derived from the G-buffer once, for all lights: per lattice stride, where each
-    #: pixel sits on the lattice (:mod:`._lattice`)
+    #: arrays derived from the G-buffer once, for all lights: the structure-of-arrays copies and,
+    #: per lattice stride, where each pixel sits on the lattice (:mod:`._lattice`)
     cache: dict = field(default_factory=dict, repr=False)
 
     @property
     def n(self) -> int:
         return self.width * self.height
 
-    #: ``(12, n)`` structure-of-arrays copy — rows Px Py Pz Nx Ny Nz jx jy Ar Ag Ab hit — for
-    #: the shading loops that vectorise over pixels, and ``soa32 (3, n)`` the normals in float32
-    #: for the area-light loop
-    soa: np.ndarray = field(default=None, repr=False)
-    soa32: np.ndarray = field(default=None, repr=False)
+    @property
+    def soa(self) -> np.ndarray:
+        """``(12, n)`` structure-of-arrays copy — rows Px Py Pz Nx Ny Nz jx jy Ar Ag Ab hit —
+        for the shading loops that vectorise over pixels (:func:`gbuffer` writes it with
+        the hits; made here for a G-buffer built or replaced otherwise)."""
+        if "soa" not in self.cache:
+            self.cache["soa"] = np.ascontiguousarray(np.vstack([self.P.T, self.N.T, self.jitter.T, self.A.T,
+                                                                self.hit[None]]), float)
+        return self.cache["soa"]
+
+    @property
+    def soa32(self) -> np.ndarray:
+        """``(3, n)`` float32 normals for the area-light loop."""
+        if "soa32" not in self.cache:
+            self.cache["soa32"] = np.ascontiguousarray(self.N.T, np.float32)
+        return self.cache["soa32"]
 
 
 def gbuffer(tracer: Tracer, scene, camera, width: int, height: int, albedo_image=None,
@@ -196,7 +207,8 @@ def gbuffer(tracer: Tracer, scene, camera, width: int, height: int, albedo_image
     if albedo_image is not None:
         A = np.where(hit[:, None], np.asarray(albedo_image, float).reshape(-1, 3), 0.0)
         soa[8:11] = A.T
-    return GBuffer(width, height, P, N, A, Ks, sh, V, hit, jitter, bias * scene.diagonal, part, soa=soa, soa32=soa32)
+    return GBuffer(width, height, P, N, A, Ks, sh, V, hit, jitter, bias * scene.diagonal, part,
+                   cache={"soa": soa, "soa32": soa32})
 
 
 @functools.lru_cache(maxsize=8)
