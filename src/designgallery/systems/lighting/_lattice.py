@@ -70,7 +70,9 @@ class Level(NamedTuple):
 
 
 def _level(cw, kind, idx, tx, ty, state, max_spread, edges) -> Level:
-    return Level(cw, kind, idx, tx, ty, state, _uniform(state, cw), max_spread, edges)
+    uniform = np.full(state.shape, MIXED, np.float32)
+    each_span(max(len(state) - cw - 1, 0), lambda a, b: _uniform(a, b, state, cw, uniform))
+    return Level(cw, kind, idx, tx, ty, state, uniform, max_spread, edges)
 
 
 #: a cell whose corners do not all agree on a visible fraction (:func:`_uniform`)
@@ -78,19 +80,18 @@ MIXED = -3.0
 
 
 @nb.njit(**_FAST)
-def _uniform(state, cw):
-    """``(points, groups)``: for the cell whose top-left corner is each lattice point, the
-    visible fraction its four corners agree on, else :data:`MIXED` (they differ, one was
-    not probed, or the light reached none of them). Most cells are uniform, so
-    :func:`_classify` decides their pixels from one value instead of four corners."""
-    n, ng = state.shape
-    out = np.full((n, ng), MIXED, np.float32)
-    for c in range(max(n - cw - 1, 0)):
+def _uniform(a, b, state, cw, out):
+    """``out (points, groups)``, cells a..b: for the cell whose top-left corner is each
+    lattice point, the visible fraction its four corners agree on, else left
+    :data:`MIXED` (they differ, one was not probed, or the light reached none of them).
+    Most cells are uniform, so :func:`_classify` decides their pixels from one value
+    instead of four corners."""
+    ng = state.shape[1]
+    for c in range(a, b):
         for g in range(ng):
             s0 = state[c, g]
             if s0 >= 0 and state[c + 1, g] == s0 and state[c + cw, g] == s0 and state[c + cw + 1, g] == s0:
                 out[c, g] = s0
-    return out
 
 
 def _axis(n: int, stride: int) -> np.ndarray:
@@ -128,7 +129,9 @@ def lattice_state(tracer, G, K, r0, group_light, group_area, stride: int, eps, o
     state = _probe_pairs(tracer, G, K, r0, group_light, np.repeat(cpx, ng), np.tile(np.arange(ng), nc), eps,
                          origin).reshape(nc, ng)
     if group_area.any():
-        state = _smooth(state, cpx, len(xs), G.part, G.N, group_area, COHERENT_COS, MAX_SPREAD)
+        raw, state = state, state.copy()
+        each_span(nc, lambda a, b: _smooth(a, b, raw, cpx, len(xs), G.part, G.N, group_area, COHERENT_COS,
+                                           MAX_SPREAD, state))
     levels = (_level(len(xs), kind, idx, tx, ty, state, MAX_SPREAD, False),)
     if stride < 4 or stride % 2 or not group_area.any():
         return levels
@@ -345,7 +348,7 @@ def _probe_finish(state, start, end, wvis, wall, W2, occ):
 
 
 @nb.njit(**_FAST)
-def _smooth(state, cpx, cw, part, N, group_area, normal_cos, max_step):
+def _smooth(a, b, state, cpx, cw, part, N, group_area, normal_cos, max_step, out):
     """Denoised copy of an area light's lattice fractions inside penumbrae.
 
     Each lattice fraction comes from one pixel's 16 jittered samples, and blending noisy
@@ -353,14 +356,14 @@ def _smooth(state, cpx, cw, part, N, group_area, normal_cos, max_step):
     replaced by the [1 2 1] ⊗ [1 2 1] average of the lattice neighbours on the same
     surface (same part, normals close) that are inside the penumbra too, with a fraction
     within ``max_step`` of it. The average keeps a linear ramp as it is and leaves the
-    penumbra's edges (fully lit, umbra) and steeper steps alone."""
-    out = state.copy()
+    penumbra's edges (fully lit, umbra) and steeper steps alone. Points a..b, into ``out``
+    (a copy of ``state``)."""
     nc, ng = state.shape
     ch = nc // cw
     for g in range(ng):
         if not group_area[g]:
             continue
-        for c in range(nc):
+        for c in range(a, b):
             sc = state[c, g]
             if not (sc > 0 and sc < 1):
                 continue
@@ -387,7 +390,6 @@ def _smooth(state, cpx, cw, part, N, group_area, normal_cos, max_step):
                     acc += w * sn
                     wsum += w
             out[c, g] = acc / wsum
-    return out
 
 
 @nb.njit(inline="always", **_FAST)
