@@ -65,15 +65,32 @@ def _aligned(n, dtype):
 
 
 @nb.njit(cache=True, nogil=True)
+def _packet(rows):
+    """An aligned packet buffer of ``rows`` 16-float rows and its ``valid`` mask, the rows
+    Embree reads but never writes set once: tnear, time 0, mask all ones, id and flags 0."""
+    buf, valid = _aligned(16 * rows, np.float32), _aligned(16, np.int32)
+    buf[:] = 0.0
+    buf.view(np.uint32)[16 * _MASK:16 * _MASK + 16] = _INVALID
+    valid[:] = -1
+    return buf, valid
+
+
+@nb.njit(cache=True, nogil=True)
 def _fill(buf, valid, O, D, a, m, tfar_of, T):
-    bi = buf.view(np.uint32)
+    """Rays a..a + m (m ≤ 16) into the packet; the lanes past m masked off."""
+    if m == 16:                          # the common case: no per-lane branch, so it vectorises
+        for k in range(16):
+            i = a + k
+            buf[k], buf[16 + k], buf[32 + k] = O[i, 0], O[i, 1], O[i, 2]
+            buf[64 + k], buf[80 + k], buf[96 + k] = D[i, 0], D[i, 1], D[i, 2]
+            buf[128 + k] = T[i] if tfar_of else np.inf
+        return
     for k in range(16):
         if k < m:
             i = a + k
-            buf[k], buf[16 + k], buf[32 + k], buf[48 + k] = O[i, 0], O[i, 1], O[i, 2], 0.0
-            buf[64 + k], buf[80 + k], buf[96 + k], buf[112 + k] = D[i, 0], D[i, 1], D[i, 2], 0.0
+            buf[k], buf[16 + k], buf[32 + k] = O[i, 0], O[i, 1], O[i, 2]
+            buf[64 + k], buf[80 + k], buf[96 + k] = D[i, 0], D[i, 1], D[i, 2]
             buf[128 + k] = T[i] if tfar_of else np.inf
-            bi[144 + k], bi[160 + k], bi[176 + k] = _INVALID, 0, 0
             valid[k] = -1
         else:
             valid[k] = 0
@@ -82,7 +99,7 @@ def _fill(buf, valid, O, D, a, m, tfar_of, T):
 @nb.njit(cache=True, nogil=True)
 def _occluded16(fn, scene, O, D, T, out):
     """``out[i]`` = 0 where ray i is blocked before ``T[i]``, else −1 (embreex's convention)."""
-    buf, valid = _aligned(16 * _RAY_ROWS, np.float32), _aligned(16, np.int32)
+    buf, valid = _packet(_RAY_ROWS)
     pb, pv = buf.ctypes.data, valid.ctypes.data
     n = O.shape[0]
     for a in range(0, n, 16):
@@ -95,7 +112,7 @@ def _occluded16(fn, scene, O, D, T, out):
 
 @nb.njit(cache=True, nogil=True)
 def _intersect16(fn, scene, O, D, prim, tfar):
-    buf, valid = _aligned(16 * _HIT_ROWS, np.float32), _aligned(16, np.int32)
+    buf, valid = _packet(_HIT_ROWS)
     bi = buf.view(np.uint32)
     pb, pv = buf.ctypes.data, valid.ctypes.data
     n = O.shape[0]
