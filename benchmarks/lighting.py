@@ -10,7 +10,10 @@ Baseline measured in the same run: rendering each light *from scratch* — re-tr
 primary rays for every light and giving it its own shadow rays (the same shadow algorithm,
 so the same image) — on a sample of the same lights at both resolutions, against the shared
 path as the product runs it (the mapping's batches; the media's chunks of 8), extrapolated
-to the whole workload. Also printed: the shadow lattice's rays and image error against
+to the whole workload. The from-scratch G-buffer is the product's own (camera rays, hits
+and their structure-of-arrays copies, the lattice's cells, all in numba over the pool), so
+the baseline carries no serial overhead a from-scratch renderer would not; the wall and
+CPU ratios then tell the same story. Also printed: the shadow lattice's rays and image error against
 tracing every pixel. Printed: wall and CPU time
 per phase (the machine is shared: CPU time is the steadier figure), rays per second, and
 the ratio baseline / shared.
