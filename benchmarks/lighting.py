@@ -32,6 +32,22 @@ from pathlib import Path
 import numpy as np
 
 
+def _run(fn):
+    t, c = time.perf_counter(), time.process_time()
+    fn()
+    return time.perf_counter() - t, time.process_time() - c
+
+
+def alternate(shared, scratch, repeat):
+    """Median (wall, cpu) of ``shared()`` and of ``scratch()``, run alternately ``repeat``
+    times, so that a change in the machine's load falls on both alike."""
+    a, b = [], []
+    for _ in range(repeat):
+        a.append(_run(shared))
+        b.append(_run(scratch))
+    return tuple(np.median(a, axis=0)), tuple(np.median(b, axis=0))
+
+
 class Clock:
     def __init__(self):
         self.rows = []
@@ -55,7 +71,10 @@ def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--positions", type=int, default=500)
     ap.add_argument("--n", type=int, default=584)
-    ap.add_argument("--sample", type=int, default=48, help="lights rendered from scratch for the baseline")
+    ap.add_argument("--sample", type=int, default=48, help="full-size lights rendered from scratch for the baseline")
+    ap.add_argument("--thumb-sample", type=int, default=256, help="thumbnail lights rendered from scratch")
+    ap.add_argument("--repeat", type=int, default=3,
+                    help="alternate shared and from-scratch runs this often; medians are printed")
     ap.add_argument("--out", type=Path, default=None, help="keep the media here")
     a = ap.parse_args(argv)
 
@@ -95,27 +114,21 @@ def main(argv=None):
     rng = np.random.default_rng(0)
     # thumbnails: whole hook positions (all T types), as the mapping's position-major batches see them
     T = len(s.types)
-    pos_t = np.sort(rng.choice(len(C) // T, max(1, a.sample // T), replace=False))
+    pos_t = np.sort(rng.choice(len(C) // T, max(1, a.thumb_sample // T), replace=False))
     smp_t = (pos_t[:, None] * T + np.arange(T)).ravel()
     smp_f = np.sort(rng.choice(n, min(a.sample, n), replace=False))
     G_t = s.gbuffer(64, 50)
     G_f = s.gbuffer(512, 400)
     Lt, Lf = light_arrays(C[smp_t], s.types), light_arrays(chosen[smp_f], s.types, full=True)
-    t = time.perf_counter(); c = time.process_time()
-    render_chunked(tr, G_t, Lt, s.r0)                       # as the mapping does
-    shared_t = (time.perf_counter() - t, time.process_time() - c)
-    t = time.perf_counter(); c = time.process_time()
-    render_from_scratch(tr, s.scene, s.camera, 64, 50, Lt, s.r0)
-    scratch_t = (time.perf_counter() - t, time.process_time() - c)
+    shared_t, scratch_t = alternate(lambda: render_chunked(tr, G_t, Lt, s.r0),          # as the mapping does
+                                    lambda: render_from_scratch(tr, s.scene, s.camera, 64, 50, Lt, s.r0), a.repeat)
     chunks = [_take(Lf, np.arange(k, min(k + 8, Lf.m))) for k in range(0, Lf.m, 8)]   # the media's chunks
-    t = time.perf_counter(); c = time.process_time(); rr = tr.rays
+    rr = tr.rays
     for L in chunks:
         render_chunked(tr, G_f, L, s.r0)
-    shared_f = (time.perf_counter() - t, time.process_time() - c)
     rays_f_sample = tr.rays - rr
-    t = time.perf_counter(); c = time.process_time()
-    render_from_scratch(tr, s.scene, s.camera, 512, 400, Lf, s.r0)
-    scratch_f = (time.perf_counter() - t, time.process_time() - c)
+    shared_f, scratch_f = alternate(lambda: [render_chunked(tr, G_f, L, s.r0) for L in chunks],
+                                    lambda: render_from_scratch(tr, s.scene, s.camera, 512, 400, Lf, s.r0), a.repeat)
     rr, err = tr.rays, []
     for L in chunks:                                         # the lattice's error: against every pixel traced
         lat, every = render_chunked(tr, G_f, L, s.r0), render_chunked(tr, G_f, L, s.r0, stride=1)
@@ -161,13 +174,9 @@ def main(argv=None):
         if len(idx) == 0:
             continue
         Lc = _take(Lf, idx)
-        t = time.perf_counter(); c = time.process_time()
-        for k in range(0, Lc.m, 8):
-            render_chunked(tr, G_f, _take(Lc, np.arange(k, min(k + 8, Lc.m))), s.r0)
-        sh = (time.perf_counter() - t, time.process_time() - c)
-        t = time.perf_counter(); c = time.process_time()
-        render_from_scratch(tr, s.scene, s.camera, 512, 400, Lc, s.r0)
-        sc = (time.perf_counter() - t, time.process_time() - c)
+        cs = [_take(Lc, np.arange(k, min(k + 8, Lc.m))) for k in range(0, Lc.m, 8)]
+        sh, sc = alternate(lambda: [render_chunked(tr, G_f, L, s.r0) for L in cs],
+                           lambda: render_from_scratch(tr, s.scene, s.camera, 512, 400, Lc, s.r0), a.repeat)
         print(f"full size, {label} lights ({Lc.m} of the sample): from scratch {sc[0] / Lc.m * 1e3:.1f} ms wall / "
               f"{sc[1] / Lc.m * 1e3:.1f} cpu, shared {sh[0] / Lc.m * 1e3:.1f} / {sh[1] / Lc.m * 1e3:.1f} -> "
               f"{sc[0] / sh[0]:.1f}x wall, {sc[1] / max(sh[1], 1e-9):.1f}x cpu")
