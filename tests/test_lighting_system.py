@@ -207,6 +207,25 @@ def test_render_writes_media(room, tmp_path):
     assert np.allclose(lin.reshape(25, 16, 32, 16, 3).mean(axis=(1, 3)), small, rtol=0.02, atol=1e-3)
 
 
+def test_render_keeps_each_light_with_its_id(room, tmp_path):
+    """render() renders in its own order (by class, then position); every file and record
+    still belongs to the light given with that id."""
+    from designgallery.media import read_linear
+    C = room.candidates()
+    X = C[np.random.default_rng(5).choice(len(C), 12, replace=False)]
+    kinds = [room.types[int(t)].kind for t in X[:, 6]]
+    assert len(set(kinds)) == 3 and kinds != sorted(kinds)       # the render order differs from X's
+    ids = [f"e{k:04d}" for k in range(len(X))]
+    recs = room.render(X, tmp_path, ids)
+    alone = room.images(X, 512, 400, full_samples=True) * room.exposure
+    for k, r in enumerate(recs):
+        assert r["linear"]["path"] == f"media/{ids[k]}.full.f16.gz"
+        assert r["detail"]["position"] == pytest.approx(X[k, :3], abs=1e-4)
+        assert r["detail"]["type"] == room.types[int(X[k, 6])].name
+        lin = read_linear(tmp_path / f"{ids[k]}.full.f16.gz", 512, 400)
+        assert np.allclose(lin, alone[k], rtol=2e-3, atol=1e-4)
+
+
 def test_system_pickles(room):
     import pickle
     s = pickle.loads(pickle.dumps(room))

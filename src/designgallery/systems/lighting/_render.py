@@ -59,7 +59,7 @@ from ._lattice import _classify, auto_stride, lattice_state, probe_chunk
 from ._pool import each_span, occluded, pool, threads
 
 __all__ = ["Tracer", "GBuffer", "gbuffer", "LightArrays", "render_lights", "render_from_scratch",
-           "downsample"]
+           "render_order", "downsample"]
 
 CLS = {"point": 0, "spot": 1, "area": 2}
 FALL = {"none": 0, "linear": 1, "quadratic": 2}
@@ -356,6 +356,15 @@ def render_lights(tracer: Tracer, G: GBuffer, L: LightArrays, r0: float, share: 
     list(pool().map(tile, zip(bounds[:-1], bounds[1:])))
     tracer.rays += int(sum(counts))
     return img.reshape(L.m, G.height, G.width, 3)
+
+
+def render_order(pos, cls) -> np.ndarray:
+    """An order in which to render lights (positions ``(m, 3)``, classes ``(m,)``) in
+    chunks: by class, then position. A chunk then holds one kind of work (only area lights
+    need the lattice's fine level) and the point/spot lights at one position, which share
+    their shadow rays."""
+    pos = np.asarray(pos, float)
+    return np.lexsort((pos[:, 2], pos[:, 1], pos[:, 0], np.asarray(cls)))
 
 
 def _take(L: LightArrays, idx) -> LightArrays:

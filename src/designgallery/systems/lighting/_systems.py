@@ -23,7 +23,7 @@ from ...space import Choice, Real, Space
 from ._camera import Camera
 from ._lights import make_candidates, parse_types
 from ._output import mean_luminance_functional, output_vectors
-from ._render import Tracer, downsample, gbuffer, light_arrays, render_chunked
+from ._render import Tracer, downsample, gbuffer, light_arrays, render_chunked, render_order
 from ._scene import load_scene, select_faces
 
 __all__ = ["LightingSystem"]
@@ -225,8 +225,9 @@ class LightingSystem(System):
     # -- media ------------------------------------------------------------------------------------
     def render(self, X, folder, ids, progress=None):
         """Media of the gallery lights, rendered in chunks of 8 from the shared 512×400
-        G-buffer; files are encoded on two writer threads (zlib and PNG encoding release
-        the GIL) while the next chunk renders."""
+        G-buffer (in :func:`._render.render_order`: by class, then position); files are
+        encoded on two writer threads (zlib and PNG encoding release the GIL) while the next
+        chunk renders. Records come back in the order of ``X``."""
         from concurrent.futures import ThreadPoolExecutor
         X = self._check(X)
         folder = Path(folder)
@@ -235,18 +236,26 @@ class LightingSystem(System):
         chunk = 8
         exposure = self.exposure
         futures = []
+        ok = self.space.contains(X)
+        cls = np.full(len(X), 3)                                # lights outside the space go last
+        cls[ok] = light_arrays(X[ok], self.types).cls
+        order = render_order(X[:, :3], cls)                     # the files do not care in which order
         with ThreadPoolExecutor(2, thread_name_prefix="dg-media") as writer:
             for a in range(0, len(X), chunk):
-                imgs = self.images(X[a:a + chunk], fw, fh, 1, full_samples=True)
-                for img, x, eid in zip(imgs, X[a:a + chunk], ids[a:a + chunk]):
-                    futures.append(writer.submit(self._write_media, folder, eid, img, x, exposure))
+                rows = order[a:a + chunk]
+                imgs = self.images(X[rows], fw, fh, 1, full_samples=True)
+                for img, r in zip(imgs, rows):
+                    futures.append(writer.submit(self._write_media, folder, ids[r], img, X[r], exposure))
                 # at most ~4 chunks of images wait for the writers (bounded memory)
                 for f in futures[max(0, len(futures) - 5 * chunk):len(futures) - 4 * chunk]:
                     f.result()
                 if progress:
                     progress(min(a + chunk, len(X)), len(X))
             records = [f.result() for f in futures]
-        return records
+        out = [None] * len(X)                                   # back in the caller's order
+        for r, rec in zip(order, records):
+            out[r] = rec
+        return out
 
     def _write_media(self, folder, eid, img, x, exposure):
         """Write one light's media. The linear image is the radiance times the gallery's
