@@ -8,17 +8,19 @@ on a MIPS R10000; the goal here is ≤ 120 s.
 
 Baseline measured in the same run: rendering each light *from scratch* — re-tracing the
 primary rays for every light and giving it its own shadow rays (the same shadow algorithm,
-so the same image) — on a sample of the same lights at both resolutions, against the shared
-path as the product runs it (the mapping's batches; the media's chunks of 8), extrapolated
-to the whole workload. The from-scratch G-buffer is the product's own (camera rays, hits
-and their structure-of-arrays copies, the lattice's cells, all in numba over the pool), so
-the baseline carries no serial overhead a from-scratch renderer would not; the wall and
-CPU ratios then tell the same story. Also printed: the shadow lattice's rays and image error against
-tracing every pixel. Printed: wall and CPU time
-per phase (the machine is shared: CPU time is the steadier figure), rays per second, and
-the ratio baseline / shared.
+so the same image) — on a sample of the same lights at both resolutions, against the
+shared path as the product runs it (the mapping's batches; the media's chunks of 8, by
+class and position), extrapolated to the whole workload. Shared and from-scratch runs
+alternate (``--repeat``) and the medians are printed. The from-scratch G-buffer is the
+product's own (camera rays, hits and their structure-of-arrays copies, the lattice's
+cells, all in numba over the pool), so the baseline carries no serial overhead a
+from-scratch renderer would not, and the wall and CPU ratios tell the same story. Also
+printed: the shadow lattice's rays and image error against tracing every pixel; wall and
+CPU time per phase (the machine is shared: CPU time is the steadier figure), rays per
+second, and the ratio baseline / shared.
 
-    PYTHONPATH=src python benchmarks/lighting.py [--positions 500] [--n 584] [--sample 16]
+    PYTHONPATH=src python benchmarks/lighting.py [--positions 500] [--n 584] [--sample 48]
+        [--thumb-sample 256] [--repeat 3]
 """
 from __future__ import annotations
 
@@ -80,7 +82,7 @@ def main(argv=None):
 
     from designgallery.systems.lighting import LightingSystem
     from designgallery.systems.lighting._render import (_take, auto_stride, light_arrays, render_chunked,
-                                                        render_from_scratch)
+                                                        render_from_scratch, render_order)
 
     clock = Clock()
     print(f"machine: {os.cpu_count()} cores, load average {os.getloadavg()[0]:.1f} "
@@ -122,7 +124,8 @@ def main(argv=None):
     Lt, Lf = light_arrays(C[smp_t], s.types), light_arrays(chosen[smp_f], s.types, full=True)
     shared_t, scratch_t = alternate(lambda: render_chunked(tr, G_t, Lt, s.r0),          # as the mapping does
                                     lambda: render_from_scratch(tr, s.scene, s.camera, 64, 50, Lt, s.r0), a.repeat)
-    chunks = [_take(Lf, np.arange(k, min(k + 8, Lf.m))) for k in range(0, Lf.m, 8)]   # the media's chunks
+    order = render_order(Lf.pos, Lf.cls)                    # the media's chunks, as render() makes them
+    chunks = [_take(Lf, order[k:k + 8]) for k in range(0, Lf.m, 8)]
     rr = tr.rays
     for L in chunks:
         render_chunked(tr, G_f, L, s.r0)
