@@ -4,7 +4,7 @@
 allocates per call: about 90 ns per shadow ray on one thread on the demo room. The
 Embree 4 library that the embreex wheel ships also exports the packet calls
 ``rtcOccluded16`` / ``rtcIntersect16``. Fed 16 rays at a time from a ``nogil`` numba
-kernel, the same library answers the same queries in about 40 ns per ray (the shadow
+kernel, the same library answers the same queries in about 37 ns per ray (the shadow
 rays of 80 demo lights, 2.9 M rays; ``tests/test_lighting_embree.py`` checks the answers
 against embreex's and against geometry).
 
@@ -142,34 +142,61 @@ def _candidates():
     return found + ([system] if system else [])
 
 
+_vp, _int = ctypes.c_void_p, ctypes.c_int
+#: the Embree 4 calls made through ctypes: name, result type, argument types
+_SIGNATURES = (
+    ("rtcNewDevice", _vp, [ctypes.c_char_p]),
+    ("rtcGetDeviceProperty", ctypes.c_ssize_t, [_vp, _int]),
+    ("rtcGetDeviceError", _int, [_vp]),
+    ("rtcNewScene", _vp, [_vp]),
+    ("rtcSetSceneFlags", None, [_vp, _int]),
+    ("rtcNewGeometry", _vp, [_vp, _int]),
+    ("rtcSetNewGeometryBuffer", _vp, [_vp, _int, ctypes.c_uint, _int, ctypes.c_size_t, ctypes.c_size_t]),
+    ("rtcCommitGeometry", None, [_vp]),
+    ("rtcAttachGeometry", ctypes.c_uint, [_vp, _vp]),
+    ("rtcReleaseGeometry", None, [_vp]),
+    ("rtcCommitScene", None, [_vp]),
+    ("rtcReleaseScene", None, [_vp]),
+)
+
+
 @functools.lru_cache(maxsize=1)
 def _library():
-    """``(library, device)`` of the first Embree 4 that loads and supports 16-ray packets,
-    or None."""
+    """``(library, device)`` of the first Embree 4 that loads and answers 16-ray packet
+    queries (:func:`_answers`), or None."""
     for path in _candidates():
         try:
             lib = ctypes.CDLL(path)
         except OSError:
             continue
-        vp = ctypes.c_void_p
-        for name, res, args in (("rtcNewDevice", vp, [ctypes.c_char_p]), ("rtcNewScene", vp, [vp]),
-                                ("rtcNewGeometry", vp, [vp, ctypes.c_int]),
-                                ("rtcSetNewGeometryBuffer", vp, [vp, ctypes.c_int, ctypes.c_uint, ctypes.c_int,
-                                                                 ctypes.c_size_t, ctypes.c_size_t]),
-                                ("rtcCommitGeometry", None, [vp]), ("rtcAttachGeometry", ctypes.c_uint, [vp, vp]),
-                                ("rtcReleaseGeometry", None, [vp]), ("rtcCommitScene", None, [vp]),
-                                ("rtcReleaseScene", None, [vp]), ("rtcSetSceneFlags", None, [vp, ctypes.c_int]), ("rtcGetDeviceError", ctypes.c_int, [vp]),
-                                ("rtcGetDeviceProperty", ctypes.c_ssize_t, [vp, ctypes.c_int])):
+        for name, res, args in _SIGNATURES:
             fn = getattr(lib, name, None)
             if fn is None:
                 break
             fn.restype, fn.argtypes = res, args
         else:
+            if not (hasattr(lib, "rtcOccluded16") and hasattr(lib, "rtcIntersect16")):
+                continue
             device = lib.rtcNewDevice(None)
-            # RTC_DEVICE_PROPERTY_VERSION_MAJOR = 1, RTC_DEVICE_PROPERTY_NATIVE_RAY16_SUPPORTED = 34
-            if device and lib.rtcGetDeviceProperty(device, 1) == 4 and lib.rtcGetDeviceProperty(device, 34):
+            # RTC_DEVICE_PROPERTY_VERSION_MAJOR = 1
+            if device and lib.rtcGetDeviceProperty(device, 1) == 4 and _answers((lib, device)):
                 return lib, device
     return None
+
+
+def _answers(library) -> bool:
+    """Whether the library's packet calls really answer (a build without ray packets
+    leaves the rays as they were): two rays at one triangle, one through it, one beside."""
+    try:
+        s = PacketScene([[0, 0, 1], [1, 0, 1], [0, 1, 1]], [[0, 1, 2]], library)
+        O = np.zeros((2, 3), np.float32)
+        O[1, 0] = 2.0
+        D = np.tile(np.float32([0, 0, 1]), (2, 1))
+        prim, _ = s.intersect(O + np.float32([0.25, 0.25, 0]), D)
+        occ = s.occluded(O + np.float32([0.25, 0.25, 0]), D, np.full(2, 2.0, np.float32))
+        return prim.tolist() == [0, -1] and occ.tolist() == [0, -1]
+    except Exception:  # pragma: no cover - a broken library: fall back to embreex
+        return False
 
 
 def _build(lib, device, V, F, flags):

@@ -5,12 +5,13 @@ normal, albedo, specular — are traced once (:func:`gbuffer`) and shared by eve
 (the "precompute what does not depend on the input vector" of DESIGN.md). A light's image
 is then only shadow rays and shading (:func:`render_lights`):
 
-1. *Visibility units.* A point or spot light's shadows depend only on its position, so all
-   shadow-casting point/spot lights of a batch at the same position share one unit: one
+1. *Visibility groups.* A point or spot light's shadows depend only on its position, so all
+   shadow-casting point/spot lights of a batch at the same position share one group: one
    shadow ray per pixel. (Candidates come position-major, H × T, so the T types of a
-   position arrive together.) An area light of S samples has S units; its sample points
-   are a stratified √S × √S grid on the square emitter, jittered within the strata by a
-   fixed per-pixel offset, which turns banding into fine noise (soft shadows).
+   position arrive together.) An area light is a group of its own, with S rays per pixel;
+   its sample points are a stratified √S × √S grid on the square emitter, jittered within
+   the strata by a fixed per-pixel offset, which turns banding into fine noise (soft
+   shadows).
 2. *Shadow lattice* (:mod:`._lattice`; full-size images, ``stride`` > 1, see :func:`auto_stride`). Even after
    sharing the primary hits, shadow rays were most of a light's cost (at 512 × 400 about
    460 k per light against 205 k primary rays), so shadows are first probed every
@@ -38,8 +39,8 @@ is then only shadow rays and shading (:func:`render_lights`):
    vectorises; an area light's in float32): radiance = colour · v · Σ E · (albedo/π +
    Ks (s+8)/(8π) (N·H)^s), with unshadowed irradiance E = I · falloff(r) · cos θ · cone
    weight (· emitter cosine / S for area lights) summed over the light's samples and v its
-   visible fraction. For the diffuse term v · Σ E is Σ visible E (up to rounding); a glossy pixel in
-   a penumbra takes its highlight weighted by the same fraction. Radiance is linear.
+   visible fraction. For the diffuse term v · Σ E is Σ visible E (up to rounding); a glossy
+   pixel in a penumbra takes its highlight weighted by the same fraction. Radiance is linear.
 
 :func:`render_from_scratch` re-traces the primary rays for one light, then renders it with
 the same algorithm — the baseline the benchmark compares against, and the second method the
