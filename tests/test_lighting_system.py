@@ -210,7 +210,8 @@ def test_render_writes_media(room, tmp_path):
 def test_render_keeps_each_light_with_its_id(room, tmp_path):
     """render() renders in its own order (by class, then position); every file and record
     still belongs to the light given with that id."""
-    from designgallery.media import read_linear
+    from PIL import Image
+    from designgallery.media import read_linear, tonemap
     C = room.candidates()
     X = C[np.random.default_rng(5).choice(len(C), 12, replace=False)]
     kinds = [room.types[int(t)].kind for t in X[:, 6]]
@@ -224,6 +225,10 @@ def test_render_keeps_each_light_with_its_id(room, tmp_path):
         assert r["detail"]["type"] == room.types[int(X[k, 6])].name
         lin = read_linear(tmp_path / f"{ids[k]}.full.f16.gz", 512, 400)
         assert np.allclose(lin, alone[k], rtol=2e-3, atol=1e-4)
+        # the thumbnail PNG is the full image's 16 x 16 box filter, tone mapped
+        thumb = np.asarray(Image.open(tmp_path / f"{ids[k]}.thumb.png")).astype(int)
+        want = tonemap(alone[k].reshape(25, 16, 32, 16, 3).mean(axis=(1, 3))).astype(int)
+        assert np.abs(thumb - want).max() <= 1
 
 
 def test_system_pickles(room):

@@ -80,17 +80,19 @@ def tonemap(linear: np.ndarray, exposure: float = 1.0) -> np.ndarray:
     return to_srgb8(linear, exposure)
 
 
-def write_png(path: Path, image: np.ndarray) -> None:
-    """Write a ``(h, w)``, ``(h, w, 3)`` or ``(h, w, 4)`` uint8 array as PNG."""
+def write_png(path: Path, image: np.ndarray, level: int = 6) -> None:
+    """Write a ``(h, w)``, ``(h, w, 3)`` or ``(h, w, 4)`` uint8 array as PNG (zlib ``level``:
+    1 encodes about twice as fast as 6, for files a few per cent larger)."""
     image = np.asarray(image)
     if image.dtype != np.uint8:
         raise TypeError(f"write_png wants uint8, got {image.dtype}; use tonemap() first")
     Path(path).parent.mkdir(parents=True, exist_ok=True)
-    Image.fromarray(image).save(path, optimize=False, compress_level=6)
+    Image.fromarray(image).save(path, optimize=False, compress_level=level)
 
 
-def write_linear(path: Path, image: np.ndarray) -> dict:
-    """Write a linear-light ``(h, w, 3)`` float image as gzip float16; returns its media record."""
+def write_linear(path: Path, image: np.ndarray, level: int = 4) -> dict:
+    """Write a linear-light ``(h, w, 3)`` float image as gzip float16 (``level``, 1–9);
+    returns its media record."""
     image = np.asarray(image, np.float32)
     if image.ndim != 3 or image.shape[2] != 3:
         raise ValueError(f"a linear image must be (h, w, 3), got {image.shape}")
@@ -100,7 +102,7 @@ def write_linear(path: Path, image: np.ndarray) -> dict:
     Path(path).parent.mkdir(parents=True, exist_ok=True)
     data = np.clip(image, 0, 65000).astype("<f2").tobytes()
     with open(path, "wb") as f:
-        f.write(gzip.compress(data, compresslevel=4, mtime=0))
+        f.write(gzip.compress(data, compresslevel=level, mtime=0))
     return {"width": w, "height": h}
 
 
