@@ -262,8 +262,13 @@ def test_animations_play_together(page, serve_gallery, mapg):
 
     still = [shown(eid, s)[1] for eid, s in zip(ids, sel)]
     page.click(".dg-slot[data-slot='1']")                        # plays all slots
-    page.wait_for_function(f"() => Number(document.querySelector(\"{sel[0]}\").dataset.frame) >= 3")
-    page.evaluate("dg.animator.stop()")
+    # stop in the same task that sees frame 3: stopping from a later call let a loaded browser
+    # wrap the 16-frame loop back to frame 0, the still, first
+    page.wait_for_function(f"""() => {{
+        if (Number(document.querySelector("{sel[0]}").dataset.frame) < 3) return false;
+        dg.animator.stop();
+        return true;
+    }}""")
     idx = [int(page.get_attribute(s, "data-frame")) for s in sel]
     assert idx[0] == idx[1]                                      # one clock, same fps: in sync
     for (eid, s), before, i in zip(zip(ids, sel), still, idx):
