@@ -74,8 +74,13 @@ def assert_animation_plays(page, serve_gallery, folder, min_frames=3):
 
     _, before = shown()
     page.click(".dg-slot[data-slot='0']")
-    page.wait_for_function(f"() => Number(document.querySelector(\"{sel}\").dataset.frame) >= {min_frames}")
-    page.evaluate("dg.animator.stop()")
+    # stop in the same task that sees the frame: a later stop() call let a loaded browser wrap
+    # the loop back to the first frame
+    page.wait_for_function(f"""() => {{
+        if (Number(document.querySelector("{sel}").dataset.frame) < {min_frames}) return false;
+        dg.animator.stop();
+        return true;
+    }}""")
     hits, after = shown()
     assert int(page.get_attribute(sel, "data-frame")) in hits
     assert not np.array_equal(before, after), "the animation did not change its canvas"
