@@ -82,7 +82,7 @@ def main(argv=None):
 
     from designgallery.systems.lighting import LightingSystem
     from designgallery.systems.lighting._render import (_take, auto_stride, light_arrays, render_chunked,
-                                                        render_from_scratch, render_order)
+                                                        render_chunks, render_from_scratch)
 
     clock = Clock()
     print(f"machine: {os.cpu_count()} cores, load average {os.getloadavg()[0]:.1f} "
@@ -124,8 +124,7 @@ def main(argv=None):
     Lt, Lf = light_arrays(C[smp_t], s.types), light_arrays(chosen[smp_f], s.types, full=True)
     shared_t, scratch_t = alternate(lambda: render_chunked(tr, G_t, Lt, s.r0),          # as the mapping does
                                     lambda: render_from_scratch(tr, s.scene, s.camera, 64, 50, Lt, s.r0), a.repeat)
-    order = render_order(Lf.pos, Lf.cls)                    # the media's chunks, as render() makes them
-    chunks = [_take(Lf, order[k:k + 8]) for k in range(0, Lf.m, 8)]
+    chunks = [_take(Lf, c) for c in render_chunks(Lf.pos, Lf.cls)]   # the media's chunks, as render() makes them
     rr = tr.rays
     for L in chunks:
         render_chunked(tr, G_f, L, s.r0)

@@ -328,3 +328,27 @@ def test_the_gbuffer_writes_the_same_structure_of_arrays_copy_it_would_derive():
     assert np.array_equal(G.soa, fresh.soa) and np.array_equal(G.soa32, fresh.soa32)
     assert np.allclose(np.linalg.norm(G.N[G.hit], axis=1), 1.0)
     assert np.array_equal(G.V, -s.camera.rays(97, 61)[1])
+
+
+def test_render_chunks_are_one_class_each_by_position_and_interleaved():
+    """render() renders chunks of one class (only area lights need the fine level) in
+    position order (point/spot lights at one position share rays), every light once, the
+    classes interleaved so that progress advances steadily."""
+    from designgallery.systems.lighting._render import render_chunks
+    rng = np.random.default_rng(4)
+    cls = rng.choice([0, 1, 2], 203, p=[0.3, 0.2, 0.5])
+    pos = rng.integers(0, 40, (203, 3)).astype(float)
+    chunks = render_chunks(pos, cls, 8)
+    flat = np.concatenate(chunks)
+    assert sorted(flat.tolist()) == list(range(203))
+    for c in chunks:
+        assert 1 <= len(c) <= 8 and len(set(cls[c])) == 1
+    for k in range(3):                                   # within a class, in position order
+        seq = flat[cls[flat] == k]
+        keys = [tuple(p) for p in pos[seq]]
+        assert keys == sorted(keys)
+    half = np.concatenate(chunks[:len(chunks) // 2])
+    for k in range(3):                                   # halfway through, every class about half done
+        done = np.isin(np.flatnonzero(cls == k), half).mean()
+        assert 0.3 < done < 0.7, (k, done)
+    assert render_chunks(np.zeros((0, 3)), np.zeros(0, int)) == []

@@ -60,7 +60,7 @@ from ._lattice import _classify, auto_stride, lattice_state, probe_chunk
 from ._pool import each_span, occluded, pool, threads
 
 __all__ = ["Tracer", "GBuffer", "gbuffer", "LightArrays", "render_lights", "render_from_scratch",
-           "render_order", "downsample"]
+           "render_chunks", "downsample"]
 
 CLS = {"point": 0, "spot": 1, "area": 2}
 FALL = {"none": 0, "linear": 1, "quadratic": 2}
@@ -359,13 +359,22 @@ def render_lights(tracer: Tracer, G: GBuffer, L: LightArrays, r0: float, share: 
     return img.reshape(L.m, G.height, G.width, 3)
 
 
-def render_order(pos, cls) -> np.ndarray:
-    """An order in which to render lights (positions ``(m, 3)``, classes ``(m,)``) in
-    chunks: by class, then position. A chunk then holds one kind of work (only area lights
-    need the lattice's fine level) and the point/spot lights at one position, which share
-    their shadow rays."""
-    pos = np.asarray(pos, float)
-    return np.lexsort((pos[:, 2], pos[:, 1], pos[:, 0], np.asarray(cls)))
+def render_chunks(pos, cls, size: int = 8) -> list[np.ndarray]:
+    """Chunks of at most ``size`` lights (indices into positions ``(m, 3)``, classes
+    ``(m,)``) to render together: each of one class, by position — only area lights need
+    the lattice's fine level, and point/spot lights at one position share their shadow
+    rays — with the classes' chunks interleaved evenly, so that progress (and its ETA)
+    advances at a steady rate."""
+    pos, cls = np.asarray(pos, float), np.asarray(cls)
+    chunks, keys = [], []
+    for c in np.unique(cls):
+        idx = np.flatnonzero(cls == c)
+        idx = idx[np.lexsort((pos[idx, 2], pos[idx, 1], pos[idx, 0]))]
+        n = -(-len(idx) // size)
+        for k in range(n):
+            chunks.append(idx[k * size:(k + 1) * size])
+            keys.append((k + 0.5) / n)
+    return [chunks[i] for i in np.argsort(keys, kind="stable")]
 
 
 def _take(L: LightArrays, idx) -> LightArrays:

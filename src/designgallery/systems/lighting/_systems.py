@@ -23,7 +23,7 @@ from ...space import Choice, Real, Space
 from ._camera import Camera
 from ._lights import make_candidates, parse_types
 from ._output import mean_luminance_functional, output_vectors
-from ._render import Tracer, downsample, gbuffer, light_arrays, render_chunked, render_order
+from ._render import Tracer, downsample, gbuffer, light_arrays, render_chunked, render_chunks
 from ._scene import load_scene, select_faces
 
 __all__ = ["LightingSystem"]
@@ -225,7 +225,7 @@ class LightingSystem(System):
     # -- media ------------------------------------------------------------------------------------
     def render(self, X, folder, ids, progress=None):
         """Media of the gallery lights, rendered in chunks of 8 from the shared 512×400
-        G-buffer (in :func:`._render.render_order`: by class, then position); files are
+        G-buffer (:func:`._render.render_chunks`: one class each, by position); files are
         encoded on two writer threads (zlib and PNG encoding release the GIL) while the next
         chunk renders. Records come back in the order of ``X``."""
         from concurrent.futures import ThreadPoolExecutor
@@ -237,23 +237,24 @@ class LightingSystem(System):
         exposure = self.exposure
         futures = []
         ok = self.space.contains(X)
-        cls = np.full(len(X), 3)                                # lights outside the space go last
+        cls = np.full(len(X), 3)                                # lights outside the space: a class of their own
         cls[ok] = light_arrays(X[ok], self.types).cls
-        order = render_order(X[:, :3], cls)                     # the files do not care in which order
+        chunks = render_chunks(X[:, :3], cls, chunk)          # the files do not care in which order
+        done = 0
         with ThreadPoolExecutor(2, thread_name_prefix="dg-media") as writer:
-            for a in range(0, len(X), chunk):
-                rows = order[a:a + chunk]
+            for rows in chunks:
                 imgs = self.images(X[rows], fw, fh, 1, full_samples=True)
                 for img, r in zip(imgs, rows):
                     futures.append(writer.submit(self._write_media, folder, ids[r], img, X[r], exposure))
                 # at most ~4 chunks of images wait for the writers (bounded memory)
                 for f in futures[max(0, len(futures) - 5 * chunk):len(futures) - 4 * chunk]:
                     f.result()
+                done += len(rows)
                 if progress:
-                    progress(min(a + chunk, len(X)), len(X))
+                    progress(done, len(X))
             records = [f.result() for f in futures]
         out = [None] * len(X)                                   # back in the caller's order
-        for r, rec in zip(order, records):
+        for r, rec in zip(np.concatenate(chunks) if chunks else [], records):
             out[r] = rec
         return out
 
