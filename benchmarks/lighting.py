@@ -176,7 +176,7 @@ def main(argv=None):
         if len(idx) == 0:
             continue
         Lc = _take(Lf, idx)
-        cs = [_take(Lc, np.arange(k, min(k + 8, Lc.m))) for k in range(0, Lc.m, 8)]
+        cs = [_take(Lc, c) for c in render_chunks(Lc.pos, Lc.cls)]          # as render() chunks them
         sh, sc = alternate(lambda: [render_chunked(tr, G_f, L, s.r0) for L in cs],
                            lambda: render_from_scratch(tr, s.scene, s.camera, 512, 400, Lc, s.r0), a.repeat)
         print(f"full size, {label} lights ({Lc.m} of the sample): from scratch {sc[0] / Lc.m * 1e3:.1f} ms wall / "

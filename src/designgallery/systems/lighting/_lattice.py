@@ -20,7 +20,7 @@ import numba as nb
 import numpy as np
 
 from ._kernels import _FAST, _first, _irradiance, _ray, _ray_buffers
-from ._pool import each_span, occluded, pool, threads
+from ._pool import each_span, occluded, pool, spans
 
 __all__ = ["auto_stride", "lattice_state", "probe_chunk", "Level", "COHERENT_COS", "COHERENT_PLANE", "MAX_SPREAD",
            "FINE_SPREAD"]
@@ -169,8 +169,7 @@ def _probe_pairs(tracer, G, K, r0, group_light, pc, pg, eps, origin) -> np.ndarr
         counts.append(n)
         return state
 
-    bounds = np.linspace(0, len(pc), 2 * threads() + 1).astype(int)
-    state = np.concatenate(list(pool().map(probe, zip(bounds[:-1], bounds[1:]))))
+    state = np.concatenate(list(pool().map(probe, spans(len(pc)))))
     tracer.rays += int(sum(counts))
     return state
 

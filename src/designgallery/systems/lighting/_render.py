@@ -57,7 +57,7 @@ import numpy as np
 from ._embree import embree_scene
 from ._kernels import _hits, _tile_direct, _undecided
 from ._lattice import _classify, auto_stride, lattice_state, probe_chunk
-from ._pool import each_span, occluded, pool, threads
+from ._pool import each_span, occluded, pool, spans, threads
 
 __all__ = ["Tracer", "GBuffer", "gbuffer", "LightArrays", "render_lights", "render_from_scratch",
            "render_chunks", "downsample"]
@@ -95,9 +95,7 @@ class Tracer:
         return self._scene
 
     def _chunks(self, n):
-        k = max(1, min(64, -(-n // self.CHUNK)))
-        bounds = np.linspace(0, n, k + 1).astype(int)
-        return list(zip(bounds[:-1], bounds[1:]))
+        return spans(n, max(1, min(64, -(-n // self.CHUNK))))
 
     def _rays(self, origins, dirs):
         o = np.asarray(origins)
@@ -353,8 +351,7 @@ def render_lights(tracer: Tracer, G: GBuffer, L: LightArrays, r0: float, share: 
                      group_of, img)
 
     # at least two tiles per thread, so that small images (thumbnails) use every core too
-    bounds = np.linspace(0, G.n, max(2 * threads(), -(-G.n // TILE)) + 1).astype(int)
-    list(pool().map(tile, zip(bounds[:-1], bounds[1:])))
+    list(pool().map(tile, spans(G.n, max(2 * threads(), -(-G.n // TILE)))))
     tracer.rays += int(sum(counts))
     return img.reshape(L.m, G.height, G.width, 3)
 
