@@ -76,24 +76,16 @@ def _packet(rows):
 
 
 @nb.njit(cache=True, nogil=True)
-def _fill(buf, valid, O, D, a, m, tfar_of, T):
-    """Rays a..a + m (m ≤ 16) into the packet; the lanes past m masked off."""
-    if m == 16:                          # the common case: no per-lane branch, so it vectorises
+def _fill(buf, valid, O, D, T, a, m):
+    """Rays a..a + m (m ≤ 16), extent ``T``, into the packet; the lanes past m masked off."""
+    for k in range(m):
+        i = a + k
+        buf[k], buf[16 + k], buf[32 + k] = O[i, 0], O[i, 1], O[i, 2]
+        buf[64 + k], buf[80 + k], buf[96 + k] = D[i, 0], D[i, 1], D[i, 2]
+        buf[16 * _TFAR + k] = T[i]
+    if m < 16:                           # only the last packet of a call
         for k in range(16):
-            i = a + k
-            buf[k], buf[16 + k], buf[32 + k] = O[i, 0], O[i, 1], O[i, 2]
-            buf[64 + k], buf[80 + k], buf[96 + k] = D[i, 0], D[i, 1], D[i, 2]
-            buf[128 + k] = T[i] if tfar_of else np.inf
-        return
-    for k in range(16):
-        if k < m:
-            i = a + k
-            buf[k], buf[16 + k], buf[32 + k] = O[i, 0], O[i, 1], O[i, 2]
-            buf[64 + k], buf[80 + k], buf[96 + k] = D[i, 0], D[i, 1], D[i, 2]
-            buf[128 + k] = T[i] if tfar_of else np.inf
-            valid[k] = -1
-        else:
-            valid[k] = 0
+            valid[k] = -1 if k < m else 0
 
 
 @nb.njit(cache=True, nogil=True)
@@ -104,7 +96,7 @@ def _occluded16(fn, scene, O, D, T, out):
     n = O.shape[0]
     for a in range(0, n, 16):
         m = min(16, n - a)
-        _fill(buf, valid, O, D, a, m, True, T)
+        _fill(buf, valid, O, D, T, a, m)
         _call4(fn, pv, scene, pb, 0)
         for k in range(m):
             out[a + k] = 0 if buf[16 * _TFAR + k] < 0 else -1   # Embree sets tfar = −inf when blocked
@@ -116,9 +108,10 @@ def _intersect16(fn, scene, O, D, prim, tfar):
     bi = buf.view(np.uint32)
     pb, pv = buf.ctypes.data, valid.ctypes.data
     n = O.shape[0]
+    far = np.full(n, np.inf, np.float32)
     for a in range(0, n, 16):
         m = min(16, n - a)
-        _fill(buf, valid, O, D, a, m, False, O[:, 0])
+        _fill(buf, valid, O, D, far, a, m)
         for k in range(16):
             bi[16 * _GEOM + k] = _INVALID
         _call4(fn, pv, scene, pb, 0)
