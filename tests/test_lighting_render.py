@@ -148,6 +148,48 @@ def test_area_light_penumbra_widens_with_size(stride):
     assert umbra_large < umbra_small
 
 
+def _lambert(P, N, corners):
+    """∫ cos θ_surface cos θ_emitter / r² dA over a planar polygon seen from points P with
+    normals N, wholly above their horizon (Lambert's formula: half the sum over the edges
+    of the angle each subtends times the normal of the plane through P and the edge)."""
+    v = corners[None] - P[:, None]                            # (n, k, 3)
+    v /= np.linalg.norm(v, axis=-1, keepdims=True)
+    w = np.roll(v, -1, axis=1)
+    c = np.cross(v, w)
+    angle = np.arccos(np.clip((v * w).sum(-1), -1, 1))
+    g = (c / np.linalg.norm(c, axis=-1, keepdims=True) * angle[..., None]).sum(1)
+    return 0.5 * np.abs((g * N).sum(-1))
+
+
+@pytest.mark.parametrize("height,aim", [(1.5, (0.9, 0.0, 0.4)), (0.35, (0.9, 0.0, 0.4)), (0.08, (0.21, 0.0, -0.095))])
+def test_area_light_over_plane_gives_lamberts_polygon_irradiance(height, aim):
+    """An unshadowed square emitter over a Lambertian plane, against Lambert's formula for
+    the polygon's form factor (quadratic falloff: the physical one). The renderer
+    integrates the emitter by Gauss–Legendre rules: two sizes away or more to a few parts
+    in a thousand at worst (16 jittered samples were off by 3–9 % median here), and near
+    the low lights — one almost touching the plane, where 1/r² peaks under each node
+    unless they are split finer — to within 1 % overall (jittered samples: 12 %)."""
+    from designgallery.systems.lighting._render import _bases
+    scene, cam, tr, G = setup()
+    size, pos, aim = 0.5, np.array([0.2, height, -0.1]), np.array(aim)
+    t = [LightType("a", "area", False, "quadratic", size=size, intensity=1.3, samples=16)]
+    img = render_lights(tr, G, lights(t, [[*pos, *aim, 0]]), r0=1.0)[0, :, :, 0].ravel()
+    d = (aim - pos) / np.linalg.norm(aim - pos)
+    u, v = (b[0] * size / 2 for b in _bases(d[None]))
+    corners = np.array([pos - u - v, pos + u - v, pos + u + v, pos - u + v])
+    P = plane_hits(cam)
+    assert np.all(corners[:, 1] > 0)                           # above every point's horizon
+    front = (P - pos) @ d > 0                                  # the emitter lights one side
+    expected = np.where(front, 1.3 * _lambert(P, np.array([0.0, 1.0, 0.0]), corners) / size ** 2 / np.pi, 0.0)
+    far = np.linalg.norm(P - pos, axis=1) > 3 * size
+    assert far.sum() > 1000
+    assert np.allclose(img[far], expected[far], rtol=5e-3, atol=1e-6 * expected.max())
+    assert np.median(np.abs(img - expected)[far & front] / expected[far & front]) < 1e-3
+    if (~far).sum():
+        assert (~far).sum() > 100
+        assert np.abs(img - expected)[~far].sum() < 0.01 * expected[~far].sum()
+
+
 @pytest.mark.parametrize("stride", [1, 4])
 def test_shared_shading_equals_rendering_each_light_from_scratch(stride):
     from designgallery.systems.lighting import LightingSystem

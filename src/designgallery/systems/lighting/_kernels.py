@@ -18,9 +18,9 @@ from __future__ import annotations
 import numba as nb
 import numpy as np
 
-# Reassociation lets LLVM vectorise the sums over a light's samples (about 2.7× on the area-light
-# loop); no-NaN/no-inf flags stay off, so a degenerate sample still compares as it should.
-_FAST = dict(cache=True, nogil=True, error_model="numpy", fastmath={"reassoc", "contract", "arcp", "afn", "nsz"})
+from ._emitter import emitter_sum
+from ._pool import _FAST
+
 #: shininess below this, if whole, is raised by squaring rather than pow()
 _WHOLE = 4096
 
@@ -163,7 +163,6 @@ def _tile_direct(a, vis, soa, soa32, P, N, Ks, sh, V, hit, jitter, pos, dirs, cl
     jx, jy, Ar, Ag, Ab, H = soa[6, a:b], soa[7, a:b], soa[8, a:b], soa[9, a:b], soa[10, a:b], soa[11, a:b]
     acc = np.empty(nt)
     wgt = np.empty(nt)
-    fx32, fy32, fz32 = np.empty(nt, np.float32), np.empty(nt, np.float32), np.empty(nt, np.float32)
     sp = np.empty(nt, np.int64)          # the glossy pixels
     n_sp = 0
     for p in range(nt):
@@ -182,7 +181,6 @@ def _tile_direct(a, vis, soa, soa32, P, N, Ks, sh, V, hit, jitter, pos, dirs, cl
         n_s = max(n_s, q[j] * q[j])
     sox, soy, soz = np.empty(n_s), np.empty(n_s), np.empty(n_s)       # sample offsets from sample 0
     se, snh, spw = np.empty(n_s), np.empty(n_s), np.empty(n_s)
-    acc32 = np.empty(nt, np.float32)
     Nx32, Ny32, Nz32 = soa32[0, a:b], soa32[1, a:b], soa32[2, a:b]
     inv_pi = 1.0 / np.pi
     for j in range(pos.shape[0]):
@@ -211,32 +209,8 @@ def _tile_direct(a, vis, soa, soa32, P, N, Ks, sh, V, hit, jitter, pos, dirs, cl
                 kk = r0 * ir - 1.0
                 acc[p] = max(cos_s, 0.0) * (1.0 + spot * (cone - 1.0)) * (1.0 + la * kk) * (1.0 + lb * kk)
         else:
-            for p in range(nt):              # vector to the first sample, per pixel (its jitter)
-                sa, sb = jx[p] - half, jy[p] - half
-                fx32[p] = cx + sa * ux + sb * vx - Px[p]
-                fy32[p] = cy + sa * uy + sb * vy - Py[p]
-                fz32[p] = cz + sa * uz + sb * vz - Pz[p]
-            # float32 here: twice the lanes for the loop that dominates an area light's cost
-            zero, one, tiny = np.float32(0.0), np.float32(1.0), np.float32(1e-30)
-            r0f, laf, lbf = np.float32(r0), np.float32(la), np.float32(lb)
-            dxf, dyf, dzf = np.float32(dx), np.float32(dy), np.float32(dz)
-            for p in range(nt):
-                acc32[p] = zero
-            for row in range(qq):
-                for col in range(qq):
-                    ox = np.float32(row * vx + col * ux)
-                    oy = np.float32(row * vy + col * uy)
-                    oz = np.float32(row * vz + col * uz)
-                    for p in range(nt):
-                        wx, wy, wz = fx32[p] + ox, fy32[p] + oy, fz32[p] + oz
-                        ir = one / np.sqrt(max(wx * wx + wy * wy + wz * wz, tiny))
-                        ir2 = ir * ir
-                        kk = r0f * ir - one
-                        acc32[p] += (max(Nx32[p] * wx + Ny32[p] * wy + Nz32[p] * wz, zero)
-                                     * max(-(wx * dxf + wy * dyf + wz * dzf), zero)
-                                     * ir2 * (one + laf * kk) * (one + lbf * kk))
-            for p in range(nt):
-                acc[p] = acc32[p]
+            emitter_sum(Px, Py, Pz, Nx, Ny, Nz, Nx32, Ny32, Nz32, cx, cy, cz, dx, dy, dz, ux, uy, uz, vx, vy, vz, qq,
+                        r0, la, lb, acc)
         k0, k1, k2 = colour[j, 0] * inv_pi * gj, colour[j, 1] * inv_pi * gj, colour[j, 2] * inv_pi * gj
         for p in range(nt):
             e = acc[p] * wgt[p]

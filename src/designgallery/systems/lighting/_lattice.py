@@ -19,8 +19,8 @@ from typing import NamedTuple
 import numba as nb
 import numpy as np
 
-from ._kernels import _FAST, _first, _irradiance, _ray, _ray_buffers
-from ._pool import each_span, occluded, pool, spans
+from ._kernels import _first, _irradiance, _ray, _ray_buffers
+from ._pool import _FAST, each_span, occluded, pool, spans
 
 __all__ = ["auto_stride", "lattice_state", "probe_chunk", "Level", "COHERENT_COS", "COHERENT_PLANE", "MAX_SPREAD",
            "FINE_SPREAD"]

@@ -38,9 +38,12 @@ is then only shadow rays and shading (:func:`render_lights`):
    pixels, branch-free on a structure-of-arrays copy of the G-buffer (the loop
    vectorises; an area light's in float32): radiance = colour · v · Σ E · (albedo/π +
    Ks (s+8)/(8π) (N·H)^s), with unshadowed irradiance E = I · falloff(r) · cos θ · cone
-   weight (· emitter cosine / S for area lights) summed over the light's samples and v its
-   visible fraction. For the diffuse term v · Σ E is Σ visible E (up to rounding); a glossy
-   pixel in a penumbra takes its highlight weighted by the same fraction. Radiance is linear.
+   weight (· emitter cosine / S for area lights) and v its visible fraction. An area
+   light's Σ E is its integral over the emitter by Gauss–Legendre rules (:mod:`._emitter`:
+   four nodes where the integrand is smooth, finer near the emitter or across the
+   horizon), more accurate than, and a quarter the cost of, summing its jittered samples;
+   the samples' visible fraction still weighs it. A glossy pixel's highlight sums over the
+   samples, weighted by the same fraction. Radiance is linear.
 
 :func:`render_from_scratch` re-traces the primary rays for one light, then renders it with
 the same algorithm — the baseline the benchmark compares against, and the second method the
