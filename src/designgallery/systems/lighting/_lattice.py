@@ -20,7 +20,7 @@ import numba as nb
 import numpy as np
 
 from ._kernels import _first, _irradiance, _ray, _ray_buffers
-from ._pool import _FAST, each_span, occluded, pool, spans
+from ._pool import _FAST, each_span, occluded, pool, spans, threads
 
 __all__ = ["auto_stride", "lattice_state", "probe_chunk", "Level", "COHERENT_COS", "COHERENT_PLANE", "MAX_SPREAD",
            "FINE_SPREAD"]
@@ -160,7 +160,10 @@ def probe_chunk(scene, G, K, r0, group_light, pc, pg, eps, origin, adaptive: boo
 
 
 def _probe_pairs(tracer, G, K, r0, group_light, pc, pg, eps, origin) -> np.ndarray:
-    """:func:`probe_chunk` of the lattice's (pixel, group) pairs, in chunks over the pool."""
+    """:func:`probe_chunk` of the lattice's (pixel, group) pairs, in chunks over the pool —
+    six per thread: a penumbra's pairs cost four times the others and cluster in the
+    image, and with two per thread the threads were busy 1.7 of 2 cores' time, 1.8–1.9
+    with six."""
     scene = tracer.scene
     counts = []
 
@@ -169,7 +172,7 @@ def _probe_pairs(tracer, G, K, r0, group_light, pc, pg, eps, origin) -> np.ndarr
         counts.append(n)
         return state
 
-    state = np.concatenate(list(pool().map(probe, spans(len(pc)))))
+    state = np.concatenate(list(pool().map(probe, spans(len(pc), 6 * threads()))))
     tracer.rays += int(sum(counts))
     return state
 
