@@ -10,7 +10,9 @@ Baseline measured in the same run: rendering each light *from scratch* — re-tr
 primary rays for every light and giving it its own shadow rays (the same shadow algorithm,
 so the same image) — on a sample of the same lights at both resolutions, against the
 shared path as the product runs it (the mapping's batches; the media's chunks of 8, by
-class and position), extrapolated to the whole workload. Shared and from-scratch runs
+class and position), extrapolated to the whole workload. Full-size lights are sampled per
+class (point/spot, area: an area light costs several times a point light) and weighted
+by the class's share of the gallery, so the sample's mix does not move the figure. Shared and from-scratch runs
 alternate (``--repeat``) and the medians are printed. The from-scratch G-buffer is the
 product's own (camera rays, hits and their structure-of-arrays copies, the lattice's
 cells, all in numba over the pool), so the baseline carries no serial overhead a
@@ -19,7 +21,7 @@ printed: the shadow lattice's rays and image error against tracing every pixel; 
 CPU time per phase (the machine is shared: CPU time is the steadier figure), rays per
 second, and the ratio baseline / shared.
 
-    PYTHONPATH=src python benchmarks/lighting.py [--positions 500] [--n 584] [--sample 48]
+    PYTHONPATH=src python benchmarks/lighting.py [--positions 500] [--n 584] [--sample 32]
         [--thumb-sample 256] [--repeat 3]
 """
 from __future__ import annotations
@@ -73,7 +75,8 @@ def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--positions", type=int, default=500)
     ap.add_argument("--n", type=int, default=584)
-    ap.add_argument("--sample", type=int, default=48, help="full-size lights rendered from scratch for the baseline")
+    ap.add_argument("--sample", type=int, default=32,
+                    help="full-size lights of each class (point/spot, area) rendered from scratch for the baseline")
     ap.add_argument("--thumb-sample", type=int, default=256, help="thumbnail lights rendered from scratch")
     ap.add_argument("--repeat", type=int, default=3,
                     help="alternate shared and from-scratch runs this often; medians are printed")
@@ -118,19 +121,36 @@ def main(argv=None):
     T = len(s.types)
     pos_t = np.sort(rng.choice(len(C) // T, max(1, a.thumb_sample // T), replace=False))
     smp_t = (pos_t[:, None] * T + np.arange(T)).ravel()
-    smp_f = np.sort(rng.choice(n, min(a.sample, n), replace=False))
+    # full size: a sample of each class (point/spot, area — an area light's 16-sample soft shadows
+    # cost several times a point light's), weighted by the class's share of the gallery
+    area_c = light_arrays(chosen, s.types, full=True).cls == 2
+    classes = [(label, np.flatnonzero(mask)) for label, mask in (("point/spot", ~area_c), ("area", area_c))
+               if mask.any()]
+    smp_c = [(label, np.sort(rng.choice(idx, min(a.sample, len(idx)), replace=False)), len(idx))
+             for label, idx in classes]
+    smp_f = np.sort(np.concatenate([sm for _, sm, _ in smp_c]))
     G_t = s.gbuffer(64, 50)
     G_f = s.gbuffer(512, 400)
     Lt, Lf = light_arrays(C[smp_t], s.types), light_arrays(chosen[smp_f], s.types, full=True)
     shared_t, scratch_t = alternate(lambda: render_chunked(tr, G_t, Lt, s.r0),          # as the mapping does
                                     lambda: render_from_scratch(tr, s.scene, s.camera, 64, 50, Lt, s.r0), a.repeat)
-    chunks = [_take(Lf, c) for c in render_chunks(Lf.pos, Lf.cls)]   # the media's chunks, as render() makes them
+    by_class = []
+    for label, sm, count in smp_c:
+        Lc = light_arrays(chosen[sm], s.types, full=True)
+        cs = [_take(Lc, c) for c in render_chunks(Lc.pos, Lc.cls)]          # the media's chunks, as render() makes them
+        sh, sc = alternate(lambda: [render_chunked(tr, G_f, L, s.r0) for L in cs],
+                           lambda: render_from_scratch(tr, s.scene, s.camera, 512, 400, Lc, s.r0), a.repeat)
+        by_class.append((label, Lc.m, count, sh, sc))
+    # per gallery light: each class's cost per light, weighted by its share of the gallery
+    shared_f = tuple(sum(cnt * sh[k] / m for _, m, cnt, sh, _ in by_class) / n for k in (0, 1))
+    scratch_f = tuple(sum(cnt * sc[k] / m for _, m, cnt, _, sc in by_class) / n for k in (0, 1))
+    chunks = [_take(Lf, c) for c in render_chunks(Lf.pos, Lf.cls)]
     rr = tr.rays
+    t0 = time.perf_counter()
     for L in chunks:
         render_chunked(tr, G_f, L, s.r0)
+    wall_f_sample = time.perf_counter() - t0
     rays_f_sample = tr.rays - rr
-    shared_f, scratch_f = alternate(lambda: [render_chunked(tr, G_f, L, s.r0) for L in chunks],
-                                    lambda: render_from_scratch(tr, s.scene, s.camera, 512, 400, Lf, s.r0), a.repeat)
     rr, err = tr.rays, []
     for L in chunks:                                         # the lattice's error: against every pixel traced
         lat, every = render_chunked(tr, G_f, L, s.r0), render_chunked(tr, G_f, L, s.r0, stride=1)
@@ -150,38 +170,32 @@ def main(argv=None):
     print(f"rays: thumbnails {rays_thumb / 1e6:.1f} M ({rays_thumb / tw / 1e6:.2f} M rays/s wall, incl. shading "
           f"and selection), full size {rays_full / 1e6:.1f} M ({rays_full / fw / 1e6:.2f} M rays/s wall, incl. "
           f"shading and writing the media)")
-    sw, sc_ = shared_f
+    sw = wall_f_sample
     print(f"full-size rendering alone, on the sample: {Lf.m * 512 * 400 / 1e3:.0f} k pixels, "
           f"{rays_f_sample / 1e6:.1f} M shadow rays in {sw:.2f} s wall ({rays_f_sample / sw / 1e6:.2f} M rays/s "
           f"incl. shading)")
     print(f"shadow lattice every {auto_stride(512)} pixels at 512x400: {rays_f_sample / 1e6:.1f} M rays where tracing "
           f"every pixel takes {rays_exact / 1e6:.1f} M; image difference |lattice - every pixel| / |every pixel|: "
           f"median {np.median(err):.4f}, max {err.max():.4f} over the {Lf.m} sampled lights")
-    for label, sh, sc, m in (("thumbnail (64x50 rays)", shared_t, scratch_t, len(smp_t)),
-                             ("full size (512x400)", shared_f, scratch_f, len(smp_f))):
-        print(f"per light, {label}: from scratch {sc[0] / m * 1e3:.1f} ms wall / {sc[1] / m * 1e3:.1f} "
-              f"ms cpu; shared {sh[0] / m * 1e3:.1f} / {sh[1] / m * 1e3:.1f} -> ratio "
-              f"{sc[0] / sh[0]:.1f}x wall, {sc[1] / max(sh[1], 1e-9):.1f}x cpu")
+    sh, sc, m = shared_t, scratch_t, len(smp_t)
+    print(f"per light, thumbnail (64x50 rays): from scratch {sc[0] / m * 1e3:.1f} ms wall / {sc[1] / m * 1e3:.1f} "
+          f"ms cpu; shared {sh[0] / m * 1e3:.1f} / {sh[1] / m * 1e3:.1f} -> ratio {sc[0] / sh[0]:.1f}x wall, "
+          f"{sc[1] / max(sh[1], 1e-9):.1f}x cpu")
+    for label, m, count, sh, sc in by_class:
+        print(f"per light, full size, {label} ({count} of the gallery, {m} sampled): from scratch "
+              f"{sc[0] / m * 1e3:.1f} ms wall / {sc[1] / m * 1e3:.1f} cpu, shared {sh[0] / m * 1e3:.1f} / "
+              f"{sh[1] / m * 1e3:.1f} -> {sc[0] / sh[0]:.1f}x wall, {sc[1] / max(sh[1], 1e-9):.1f}x cpu")
+    sh, sc = shared_f, scratch_f
+    print(f"per light, full size (512x400), weighted by class: from scratch {sc[0] * 1e3:.1f} ms wall / "
+          f"{sc[1] * 1e3:.1f} ms cpu; shared {sh[0] * 1e3:.1f} / {sh[1] * 1e3:.1f} -> ratio {sc[0] / sh[0]:.1f}x "
+          f"wall, {sc[1] / max(sh[1], 1e-9):.1f}x cpu")
     nt, nf = len(C), n
     for k, label in ((0, "wall"), (1, "cpu")):
-        base = scratch_t[k] / len(smp_t) * nt + scratch_f[k] / len(smp_f) * nf
-        ours = shared_t[k] / len(smp_t) * nt + shared_f[k] / len(smp_f) * nf
+        base = scratch_t[k] / len(smp_t) * nt + scratch_f[k] * nf
+        ours = shared_t[k] / len(smp_t) * nt + shared_f[k] * nf
         print(f"rendering the whole workload ({nt} thumbnails + {nf} full size), extrapolated from the samples: "
               f"re-tracing primary rays per light {base:.1f} s {label}, shared {ours:.1f} s -> ratio "
               f"{base / ours:.1f}x (goal >= 10x)")
-    # By class: an area light's soft shadows (16 samples) cost more than its primary rays.
-    area = Lf.cls == 2
-    for label, mask in (("point/spot", ~area), ("area", area)):
-        idx = np.flatnonzero(mask)
-        if len(idx) == 0:
-            continue
-        Lc = _take(Lf, idx)
-        cs = [_take(Lc, c) for c in render_chunks(Lc.pos, Lc.cls)]          # as render() chunks them
-        sh, sc = alternate(lambda: [render_chunked(tr, G_f, L, s.r0) for L in cs],
-                           lambda: render_from_scratch(tr, s.scene, s.camera, 512, 400, Lc, s.r0), a.repeat)
-        print(f"full size, {label} lights ({Lc.m} of the sample): from scratch {sc[0] / Lc.m * 1e3:.1f} ms wall / "
-              f"{sc[1] / Lc.m * 1e3:.1f} cpu, shared {sh[0] / Lc.m * 1e3:.1f} / {sh[1] / Lc.m * 1e3:.1f} -> "
-              f"{sc[0] / sh[0]:.1f}x wall, {sc[1] / max(sh[1], 1e-9):.1f}x cpu")
     print(f"load average at the end: {os.getloadavg()[0]:.1f}; media in {out}")
 
 
