@@ -17,7 +17,8 @@ light's pixels on average) — take the same rule composed over k × k sub-squar
 (as many nodes as the light has samples, q² = S), and more right at the emitter, so that
 nodes are no further apart than half the distance to it (1/r² peaks under each node
 otherwise). Over the plane that is within 0.3 % where jittered samples are off by 12 %.
-No jitter enters Σ E, so the unshadowed image is noise-free.
+No jitter enters Σ E, so the unshadowed image is noise-free. A glossy pixel's highlight
+is integrated over the same nodes (q²-node rule where rough, else four).
 """
 from __future__ import annotations
 
@@ -26,7 +27,7 @@ import numpy as np
 
 from ._pool import _FAST
 
-__all__ = ["emitter_sum", "GAUSS", "MAX_SPLIT"]
+__all__ = ["emitter_sum", "nodes", "GAUSS", "MAX_SPLIT"]
 
 #: a node of the 2-point Gauss–Legendre rule on a unit side, from its centre
 GAUSS = 0.5 / np.sqrt(3.0)
@@ -46,11 +47,12 @@ def _sample32(wx, wy, wz, nx, ny, nz, dx, dy, dz, r0, la, lb):
 
 
 @nb.njit(**_FAST)
-def _nodes(k, q, ux, uy, uz, vx, vy, vz):
-    """Offsets ``(3, 4k²)`` float32 from the emitter's centre of the 2-point rule composed
-    over k × k sub-squares of an emitter whose side is q strata U (and V)."""
+def nodes(k, q, ux, uy, uz, vx, vy, vz):
+    """Offsets ``(3, 4k²)`` from the emitter's centre of the 2-point rule composed over
+    k × k sub-squares of an emitter whose side is q strata U (and V); the nodes weigh
+    alike, q²/(4k²) samples each."""
     n = 2 * k
-    out = np.empty((3, n * n), np.float32)
+    out = np.empty((3, n * n))
     for r in range(n):
         a = ((r // 2 + 0.5) / k - 0.5 + (2 * (r % 2) - 1) * GAUSS / k) * q
         for c in range(n):
@@ -61,16 +63,18 @@ def _nodes(k, q, ux, uy, uz, vx, vy, vz):
 
 
 @nb.njit(**_FAST)
-def emitter_sum(Px, Py, Pz, Nx, Ny, Nz, Nx32, Ny32, Nz32, cx, cy, cz, dx, dy, dz, ux, uy, uz, vx, vy, vz, q, r0, la, lb, acc):
-    """``acc[p]``: Σ E at pixels P (float64), normals N (and their float32 copy), in units of the light's samples — the value of the sum over its q² samples,
-    before its gain — for an emitter centred at c, aim d, side q strata U, V.
+def emitter_sum(Px, Py, Pz, Nx, Ny, Nz, Nx32, Ny32, Nz32, cx, cy, cz, dx, dy, dz, ux, uy, uz, vx, vy, vz, q, r0,
+                la, lb, acc, rough):
+    """``acc[p]``: Σ E at pixels P (float64), normals N (and their float32 copy), in units
+    of the light's samples — the value of the sum over its q² samples, before its gain —
+    for an emitter centred at c, aim d, side q strata U, V.
 
     Where a pixel is rough (the emitter near — within three sizes — or straddling its
     horizon; in front of the emitter either way, else the integrand is 0 over all of it)
-    the composed rule is used, else the four-node one (see the module docstring)."""
+    the composed rule is used, else the four-node one (see the module docstring); ``rough``
+    (int8) says which."""
     nt = acc.shape[0]
     fx, fy, fz = np.empty(nt, np.float32), np.empty(nt, np.float32), np.empty(nt, np.float32)
-    rough = np.empty(nt, np.int8)
     h = 0.5 * q
     hux, huy, huz, hvx, hvy, hvz = h * ux, h * uy, h * uz, h * vx, h * vy, h * vz
     near2 = 36.0 * (hux * hux + huy * huy + huz * huz)           # (three sizes)²
@@ -83,7 +87,7 @@ def emitter_sum(Px, Py, Pz, Nx, Ny, Nz, Nx32, Ny32, Nz32, cx, cy, cz, dx, dy, dz
         rough[p] = 1 if front and (abs(nb_) <= lim or (bx * bx + by * by + bz * bz <= near2 and nb_ > -lim)) else 0
     r0f, laf, lbf = np.float32(r0), np.float32(la), np.float32(lb)
     dxf, dyf, dzf = np.float32(dx), np.float32(dy), np.float32(dz)
-    g = _nodes(1, q, ux, uy, uz, vx, vy, vz)
+    g = nodes(1, q, ux, uy, uz, vx, vy, vz)
     g0x, g0y, g0z, g1x, g1y, g1z = g[0, 0], g[1, 0], g[2, 0], g[0, 1], g[1, 1], g[2, 1]
     g2x, g2y, g2z, g3x, g3y, g3z = g[0, 2], g[1, 2], g[2, 2], g[0, 3], g[1, 3], g[2, 3]
     w = np.float32(0.25 * q * q)
@@ -94,7 +98,7 @@ def emitter_sum(Px, Py, Pz, Nx, Ny, Nz, Nx32, Ny32, Nz32, cx, cy, cz, dx, dy, dz
                       + _sample32(x + g2x, y + g2y, z + g2z, nx, ny, nz, dxf, dyf, dzf, r0f, laf, lbf)
                       + _sample32(x + g3x, y + g3y, z + g3z, nx, ny, nz, dxf, dyf, dzf, r0f, laf, lbf))
     k0 = max(q // 2, 1)
-    g = _nodes(k0, q, ux, uy, uz, vx, vy, vz)
+    g = nodes(k0, q, ux, uy, uz, vx, vy, vz).astype(np.float32)
     side = 2.0 * np.sqrt(hux * hux + huy * huy + huz * huz)
     for p in range(nt):
         if rough[p] == 0:
@@ -112,7 +116,7 @@ def emitter_sum(Px, Py, Pz, Nx, Ny, Nz, Nx32, Ny32, Nz32, cx, cy, cz, dx, dy, dz
             for t in range(g.shape[1]):
                 tot += _sample32(x + g[0, t], y + g[1, t], z + g[2, t], nx, ny, nz, dxf, dyf, dzf, r0f, laf, lbf)
         else:
-            gk = _nodes(k, q, ux, uy, uz, vx, vy, vz)
+            gk = nodes(k, q, ux, uy, uz, vx, vy, vz).astype(np.float32)
             for t in range(gk.shape[1]):
                 tot += _sample32(x + gk[0, t], y + gk[1, t], z + gk[2, t], nx, ny, nz, dxf, dyf, dzf, r0f, laf, lbf)
         acc[p] = np.float32(q * q / (4 * k * k)) * tot

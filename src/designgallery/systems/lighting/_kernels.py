@@ -18,7 +18,7 @@ from __future__ import annotations
 import numba as nb
 import numpy as np
 
-from ._emitter import emitter_sum
+from ._emitter import emitter_sum, nodes
 from ._pool import _FAST
 
 #: shininess below this, if whole, is raised by squaring rather than pow()
@@ -145,22 +145,22 @@ def _ray_buffers(cap):
 # -- per tile: shade, and trace what the lattice could not decide ----------------------------------
 
 @nb.njit(**_FAST)
-def _tile_direct(a, vis, soa, soa32, P, N, Ks, sh, V, hit, jitter, pos, dirs, cls, falloff, cos_outer, inv_rng, q, U, Vq,
+def _tile_direct(a, vis, soa, soa32, Ks, sh, V, hit, pos, dirs, cls, falloff, cos_outer, inv_rng, q, U, Vq,
                  gain, colour, r0, group_of, img):
     """Pixels a..a + len(vis): shade every (pixel, light) into ``img``, its unshadowed
     radiance times the visible fraction ``vis`` of its group (unshadowed lights: 1).
 
-    This is the bulk of the arithmetic, so it runs light by light and sample by sample
-    over the tile's pixels, branch-free, on the G-buffer's structure-of-arrays copy
-    ``soa`` (rows Px Py Pz Nx Ny Nz jx jy Ar Ag Ab hit; ``soa32`` the normals in
-    float32), where it vectorises. The specular term is added over the few glossy
-    pixels: for an area light of whole shininess as vector loops over the pixel's
-    samples (the power by squaring then has the pixel's exponent for every lane);
-    otherwise one by one."""
+    This is the bulk of the arithmetic, so it runs light by light over the tile's pixels,
+    branch-free, on the G-buffer's structure-of-arrays copy ``soa`` (rows Px Py Pz Nx Ny
+    Nz jx jy Ar Ag Ab hit; ``soa32`` the normals in float32), where it vectorises; an area
+    light's Σ E by :func:`._emitter.emitter_sum`. The specular term is added over the few
+    glossy pixels, over the nodes that integrate the emitter: for an area light of whole
+    shininess as vector loops over the nodes (the power by squaring then has the pixel's
+    exponent for every lane); otherwise one by one."""
     nt = vis.shape[0]
     b = a + nt
     Px, Py, Pz, Nx, Ny, Nz = soa[0, a:b], soa[1, a:b], soa[2, a:b], soa[3, a:b], soa[4, a:b], soa[5, a:b]
-    jx, jy, Ar, Ag, Ab, H = soa[6, a:b], soa[7, a:b], soa[8, a:b], soa[9, a:b], soa[10, a:b], soa[11, a:b]
+    Ar, Ag, Ab, H = soa[8, a:b], soa[9, a:b], soa[10, a:b], soa[11, a:b]
     acc = np.empty(nt)
     wgt = np.empty(nt)
     sp = np.empty(nt, np.int64)          # the glossy pixels
@@ -176,11 +176,12 @@ def _tile_direct(a, vis, soa, soa32, P, N, Ks, sh, V, hit, jitter, pos, dirs, cl
     for i in range(n_sp):
         s_ = sh[a + sp[i]]
         gk[i] = int(s_) if s_ == int(s_) and s_ < _WHOLE else -1
-    n_s = 0
+    n_s = 4
     for j in range(pos.shape[0]):
         n_s = max(n_s, q[j] * q[j])
-    sox, soy, soz = np.empty(n_s), np.empty(n_s), np.empty(n_s)       # sample offsets from sample 0
     se, snh, spw = np.empty(n_s), np.empty(n_s), np.empty(n_s)
+    rough = np.zeros(nt, np.int8)
+    point = np.zeros((3, 1))             # a point or spot light's one "node": its position
     Nx32, Ny32, Nz32 = soa32[0, a:b], soa32[1, a:b], soa32[2, a:b]
     inv_pi = 1.0 / np.pi
     for j in range(pos.shape[0]):
@@ -195,7 +196,6 @@ def _tile_direct(a, vis, soa, soa32, P, N, Ks, sh, V, hit, jitter, pos, dirs, cl
         lb = 1.0 if fo == 2 else 0.0
         spot = 1.0 if c == 1 else 0.0
         hard = 1.0 if irng <= 0 else 0.0
-        half = 0.5 * qq
         for p in range(nt):
             wgt[p] = max(vis[p, g], 0.0) * H[p] if g >= 0 else H[p]
         if c != 2:
@@ -210,30 +210,30 @@ def _tile_direct(a, vis, soa, soa32, P, N, Ks, sh, V, hit, jitter, pos, dirs, cl
                 acc[p] = max(cos_s, 0.0) * (1.0 + spot * (cone - 1.0)) * (1.0 + la * kk) * (1.0 + lb * kk)
         else:
             emitter_sum(Px, Py, Pz, Nx, Ny, Nz, Nx32, Ny32, Nz32, cx, cy, cz, dx, dy, dz, ux, uy, uz, vx, vy, vz, qq,
-                        r0, la, lb, acc)
+                        r0, la, lb, acc, rough)
         k0, k1, k2 = colour[j, 0] * inv_pi * gj, colour[j, 1] * inv_pi * gj, colour[j, 2] * inv_pi * gj
         for p in range(nt):
             e = acc[p] * wgt[p]
             img[j, a + p, 0] = k0 * e * Ar[p]
             img[j, a + p, 1] = k1 * e * Ag[p]
             img[j, a + p, 2] = k2 * e * Ab[p]
-        # the specular term where the material has one
+        # the specular term where the material has one, over the nodes that integrate the
+        # emitter (:mod:`._emitter`; the q²-node rule where the pixel is rough, else four)
+        smooth, fine = point, point
         if c == 2:
-            ns = qq * qq
-            for row in range(qq):
-                for col in range(qq):
-                    k = row * qq + col
-                    sox[k], soy[k], soz[k] = row * vx + col * ux, row * vy + col * uy, row * vz + col * uz
+            smooth, fine = nodes(1, qq, ux, uy, uz, vx, vy, vz), nodes(max(qq // 2, 1), qq, ux, uy, uz, vx, vy, vz)
         for i in range(n_sp):
             p = sp[i]
             px = a + p
             k = gk[i]
             if c != 2 or k < 0 or wgt[p] <= 0:
                 continue
-            bx, by, bz = _first(True, half, jx[p], jy[p], cx - Px[p], cy - Py[p], cz - Pz[p], ux, uy, uz, vx, vy, vz)
+            nd = fine if rough[p] != 0 else smooth
+            ns = nd.shape[1]
+            bx, by, bz = cx - Px[p], cy - Py[p], cz - Pz[p]
             nx, ny, nz, Vx, Vy, Vz = Nx[p], Ny[p], Nz[p], V[px, 0], V[px, 1], V[px, 2]
             for t in range(ns):
-                wx, wy, wz = bx + sox[t], by + soy[t], bz + soz[t]
+                wx, wy, wz = bx + nd[0, t], by + nd[1, t], bz + nd[2, t]
                 ir = 1.0 / np.sqrt(max(wx * wx + wy * wy + wz * wz, 1e-300))
                 kk = r0 * ir - 1.0
                 se[t] = (max(nx * wx + ny * wy + nz * wz, 0.0) * max(-(wx * dx + wy * dy + wz * dz), 0.0)
@@ -241,7 +241,7 @@ def _tile_direct(a, vis, soa, soa32, P, N, Ks, sh, V, hit, jitter, pos, dirs, cl
                 hx, hy, hz = wx * ir + Vx, wy * ir + Vy, wz * ir + Vz
                 snh[t] = max(nx * hx + ny * hy + nz * hz, 0.0) / np.sqrt(max(hx * hx + hy * hy + hz * hz, 1e-300))
                 spw[t] = 1.0
-            while k:                         # nh ** k by squaring, all samples at once
+            while k:                         # nh ** k by squaring, all nodes at once
                 if k & 1:
                     for t in range(ns):
                         spw[t] *= snh[t]
@@ -251,28 +251,26 @@ def _tile_direct(a, vis, soa, soa32, P, N, Ks, sh, V, hit, jitter, pos, dirs, cl
             tot = 0.0
             for t in range(ns):
                 tot += se[t] * spw[t]
-            v = wgt[p] * gj * (sh[px] + 8.0) / (8.0 * np.pi) * tot
+            v = wgt[p] * gj * (sh[px] + 8.0) / (8.0 * np.pi) * tot * (qq * qq / ns)
             for ch in range(3):
                 img[j, px, ch] += colour[j, ch] * v * Ks[px, ch]
-        for i in range(n_sp):                # the rest, one sample at a time
+        for i in range(n_sp):                # the rest, one node at a time
             p = sp[i]
             px = a + p
             if wgt[p] <= 0 or (c == 2 and gk[i] >= 0):
                 continue
-            bx, by, bz = _first(c == 2, half, jitter[px, 0], jitter[px, 1], cx - P[px, 0], cy - P[px, 1],
-                                cz - P[px, 2], ux, uy, uz, vx, vy, vz)
+            nd = fine if rough[p] != 0 else smooth
+            ns = nd.shape[1]
+            bx, by, bz = cx - Px[p], cy - Py[p], cz - Pz[p]
             Vx, Vy, Vz, s_ = V[px, 0], V[px, 1], V[px, 2], sh[px]
             sv = 0.0
-            for row in range(qq):
-                for col in range(qq):
-                    wx = bx + row * vx + col * ux
-                    wy = by + row * vy + col * uy
-                    wz = bz + row * vz + col * uz
-                    e, ir = _irradiance(wx, wy, wz, Nx[p], Ny[p], Nz[p], c, dx, dy, dz, co, irng, fo, gj, r0)
-                    if e > 0:
-                        sv += _spec(Nx[p], Ny[p], Nz[p], Vx, Vy, Vz, s_, wx * ir, wy * ir, wz * ir, e)
+            for t in range(ns):
+                wx, wy, wz = bx + nd[0, t], by + nd[1, t], bz + nd[2, t]
+                e, ir = _irradiance(wx, wy, wz, Nx[p], Ny[p], Nz[p], c, dx, dy, dz, co, irng, fo, gj, r0)
+                if e > 0:
+                    sv += _spec(Nx[p], Ny[p], Nz[p], Vx, Vy, Vz, s_, wx * ir, wy * ir, wz * ir, e)
             for ch in range(3):
-                img[j, px, ch] += colour[j, ch] * wgt[p] * sv * Ks[px, ch]
+                img[j, px, ch] += colour[j, ch] * wgt[p] * sv * (qq * qq / ns) * Ks[px, ch]
 
 
 @nb.njit(**_FAST)

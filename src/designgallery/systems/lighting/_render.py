@@ -42,8 +42,8 @@ is then only shadow rays and shading (:func:`render_lights`):
    light's Σ E is its integral over the emitter by Gauss–Legendre rules (:mod:`._emitter`:
    four nodes where the integrand is smooth, finer near the emitter or across the
    horizon), more accurate than, and a quarter the cost of, summing its jittered samples;
-   the samples' visible fraction still weighs it. A glossy pixel's highlight sums over the
-   samples, weighted by the same fraction. Radiance is linear.
+   the samples' visible fraction still weighs it. A glossy pixel's highlight is integrated
+   over the same nodes, weighted by the same fraction. Radiance is linear.
 
 :func:`render_from_scratch` re-traces the primary rays for one light, then renders it with
 the same algorithm — the baseline the benchmark compares against, and the second method the
@@ -350,7 +350,7 @@ def render_lights(tracer: Tracer, G: GBuffer, L: LightArrays, r0: float, share: 
             state, n = probe_chunk(scene, G, K, float(r0), group_light, pc, pg, G.eps, origin, adaptive)
             vis[pc - a, pg] = np.maximum(state, 0.0)           # −1: no sample contributes
             counts.append(n)
-        _tile_direct(a, vis, G.soa, G.soa32, G.P, G.N, G.Ks, G.sh, G.V, G.hit, G.jitter, *K, L.colour, float(r0),
+        _tile_direct(a, vis, G.soa, G.soa32, G.Ks, G.sh, G.V, G.hit, *K, L.colour, float(r0),
                      group_of, img)
 
     # at least two tiles per thread, so that small images (thumbnails) use every core too
