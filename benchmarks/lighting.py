@@ -12,8 +12,8 @@ so the same image) — on a sample of the same lights at both resolutions, again
 shared path as the product runs it (the mapping's batches; the media's chunks of 8, by
 class and position), extrapolated to the whole workload. Full-size lights are sampled per
 class (point/spot, area: an area light costs several times a point light) and weighted
-by the class's share of the gallery, so the sample's mix does not move the figure. Shared and from-scratch runs
-alternate (``--repeat``) and the medians are printed. The from-scratch G-buffer is the
+by the class's share of the gallery, so the sample's mix does not move the figure.
+Shared and from-scratch runs alternate (``--repeat``) and the medians are printed. The from-scratch G-buffer is the
 product's own (camera rays, hits and their structure-of-arrays copies, the lattice's
 cells, all in numba over the pool), so the baseline carries no serial overhead a
 from-scratch renderer would not, and the wall and CPU ratios tell the same story. Also

@@ -77,7 +77,8 @@ def emitter_sum(Px, Py, Pz, Nx, Ny, Nz, Nx32, Ny32, Nz32, cx, cy, cz, dx, dy, dz
     fx, fy, fz = np.empty(nt, np.float32), np.empty(nt, np.float32), np.empty(nt, np.float32)
     h = 0.5 * q
     hux, huy, huz, hvx, hvy, hvz = h * ux, h * uy, h * uz, h * vx, h * vy, h * vz
-    near2 = 36.0 * (hux * hux + huy * huy + huz * huz)           # (three sizes)²
+    side = 2.0 * np.sqrt(hux * hux + huy * huy + huz * huz)
+    near2 = (3.0 * side) ** 2
     for p in range(nt):
         bx, by, bz = cx - Px[p], cy - Py[p], cz - Pz[p]
         fx[p], fy[p], fz[p] = bx, by, bz
@@ -98,8 +99,7 @@ def emitter_sum(Px, Py, Pz, Nx, Ny, Nz, Nx32, Ny32, Nz32, cx, cy, cz, dx, dy, dz
                       + _sample32(x + g2x, y + g2y, z + g2z, nx, ny, nz, dxf, dyf, dzf, r0f, laf, lbf)
                       + _sample32(x + g3x, y + g3y, z + g3z, nx, ny, nz, dxf, dyf, dzf, r0f, laf, lbf))
     k0 = max(q // 2, 1)
-    g = nodes(k0, q, ux, uy, uz, vx, vy, vz).astype(np.float32)
-    side = 2.0 * np.sqrt(hux * hux + huy * huy + huz * huz)
+    g0 = nodes(k0, q, ux, uy, uz, vx, vy, vz).astype(np.float32)
     for p in range(nt):
         if rough[p] == 0:
             continue
@@ -111,12 +111,8 @@ def emitter_sum(Px, Py, Pz, Nx, Ny, Nz, Nx32, Ny32, Nz32, cx, cy, cz, dx, dy, dz
         ev = max(abs(bx * hvx + by * hvy + bz * hvz) / (0.5 * side) - 0.5 * side, 0.0)
         ed = bx * dx + by * dy + bz * dz
         k = min(max(k0, int(np.ceil(side / np.sqrt(max(ed * ed + eu * eu + ev * ev, 1e-300))))), MAX_SPLIT)
+        g = g0 if k == k0 else nodes(k, q, ux, uy, uz, vx, vy, vz).astype(np.float32)
         tot = np.float32(0.0)
-        if k == k0:
-            for t in range(g.shape[1]):
-                tot += _sample32(x + g[0, t], y + g[1, t], z + g[2, t], nx, ny, nz, dxf, dyf, dzf, r0f, laf, lbf)
-        else:
-            gk = nodes(k, q, ux, uy, uz, vx, vy, vz).astype(np.float32)
-            for t in range(gk.shape[1]):
-                tot += _sample32(x + gk[0, t], y + gk[1, t], z + gk[2, t], nx, ny, nz, dxf, dyf, dzf, r0f, laf, lbf)
+        for t in range(g.shape[1]):
+            tot += _sample32(x + g[0, t], y + g[1, t], z + g[2, t], nx, ny, nz, dxf, dyf, dzf, r0f, laf, lbf)
         acc[p] = np.float32(q * q / (4 * k * k)) * tot
