@@ -341,11 +341,20 @@ def test_the_fine_level_blends_penumbra_edges_with_fewer_rays_and_no_more_error(
     assert np.all(err(lattice) <= 1.1 * err(every) + 0.002), (err(lattice), err(every))
 
 
-def test_glossy_area_lights_shade_the_same_in_the_vector_and_the_one_sample_paths():
-    """A whole shininess takes the vector loop over an area light's samples; a shininess a
-    hair above it takes the one-sample-at-a-time path with pow(): the images agree."""
+@pytest.mark.parametrize("kind", ["area", "point/spot"])
+def test_glossy_lights_shade_the_same_in_the_vector_and_the_one_node_paths(kind):
+    """A whole shininess takes the vector loops (over the glossy pixels, and over a rough
+    pixel's nodes); a shininess a hair above it takes the one-node-at-a-time path with
+    pow(): the images agree."""
     import dataclasses
-    s, L = _demo_area_lights(3)
+    if kind == "area":
+        s, L = _demo_area_lights(3)
+    else:
+        from designgallery.systems.lighting import LightingSystem
+        s = LightingSystem(positions=3)
+        X = s.candidates()
+        L = light_arrays(X[np.array([s.types[int(t)].kind != "area" for t in X[:, 6]])], s.types, full=True)
+        assert {0, 1} <= set(L.cls.tolist())
     G = s.gbuffer(256, 200)
     glossy = (G.sh > 0) & (G.Ks.max(axis=1) > 0) & G.hit
     assert glossy.sum() > 500 and np.all(G.sh[glossy] == np.round(G.sh[glossy]))

@@ -88,7 +88,7 @@ def emitter_sum(Px, Py, Pz, Nx, Ny, Nz, Nx32, Ny32, Nz32, cx, cy, cz, dx, dy, dz
         rough[p] = 1 if front and (abs(nb_) <= lim or (bx * bx + by * by + bz * bz <= near2 and nb_ > -lim)) else 0
     r0f, laf, lbf = np.float32(r0), np.float32(la), np.float32(lb)
     dxf, dyf, dzf = np.float32(dx), np.float32(dy), np.float32(dz)
-    g = nodes(1, q, ux, uy, uz, vx, vy, vz)
+    g = nodes(1, q, ux, uy, uz, vx, vy, vz).astype(np.float32)    # float64 nodes would make it all float64
     g0x, g0y, g0z, g1x, g1y, g1z = g[0, 0], g[1, 0], g[2, 0], g[0, 1], g[1, 1], g[2, 1]
     g2x, g2y, g2z, g3x, g3y, g3z = g[0, 2], g[1, 2], g[2, 2], g[0, 3], g[1, 3], g[2, 3]
     w = np.float32(0.25 * q * q)
@@ -99,7 +99,10 @@ def emitter_sum(Px, Py, Pz, Nx, Ny, Nz, Nx32, Ny32, Nz32, cx, cy, cz, dx, dy, dz
                       + _sample32(x + g2x, y + g2y, z + g2z, nx, ny, nz, dxf, dyf, dzf, r0f, laf, lbf)
                       + _sample32(x + g3x, y + g3y, z + g3z, nx, ny, nz, dxf, dyf, dzf, r0f, laf, lbf))
     k0 = max(q // 2, 1)
-    g0 = nodes(k0, q, ux, uy, uz, vx, vy, vz).astype(np.float32)
+    # the composed rules' nodes, k × k sub-squares from k0 to MAX_SPLIT in one table, each
+    # made the first time a pixel needs it
+    tab = np.empty((MAX_SPLIT + 1, 3, 4 * MAX_SPLIT * MAX_SPLIT), np.float32)
+    made = np.zeros(MAX_SPLIT + 1, np.bool_)
     for p in range(nt):
         if rough[p] == 0:
             continue
@@ -111,8 +114,12 @@ def emitter_sum(Px, Py, Pz, Nx, Ny, Nz, Nx32, Ny32, Nz32, cx, cy, cz, dx, dy, dz
         ev = max(abs(bx * hvx + by * hvy + bz * hvz) / (0.5 * side) - 0.5 * side, 0.0)
         ed = bx * dx + by * dy + bz * dz
         k = min(max(k0, int(np.ceil(side / np.sqrt(max(ed * ed + eu * eu + ev * ev, 1e-300))))), MAX_SPLIT)
-        g = g0 if k == k0 else nodes(k, q, ux, uy, uz, vx, vy, vz).astype(np.float32)
+        n = 4 * k * k
+        if not made[k]:
+            tab[k, :, :n] = nodes(k, q, ux, uy, uz, vx, vy, vz)
+            made[k] = True
+        g = tab[k]
         tot = np.float32(0.0)
-        for t in range(g.shape[1]):
+        for t in range(n):
             tot += _sample32(x + g[0, t], y + g[1, t], z + g[2, t], nx, ny, nz, dxf, dyf, dzf, r0f, laf, lbf)
         acc[p] = np.float32(q * q / (4 * k * k)) * tot

@@ -154,28 +154,47 @@ def _tile_direct(a, vis, soa, soa32, Ks, sh, V, hit, pos, dirs, cls, falloff, co
     branch-free, on the G-buffer's structure-of-arrays copy ``soa`` (rows Px Py Pz Nx Ny
     Nz jx jy Ar Ag Ab hit; ``soa32`` the normals in float32), where it vectorises; an area
     light's Σ E by :func:`._emitter.emitter_sum`. The specular term is added over the few
-    glossy pixels, over the nodes that integrate the emitter: for an area light of whole
-    shininess as vector loops over the nodes (the power by squaring then has the pixel's
-    exponent for every lane); otherwise one by one."""
+    glossy pixels, over the nodes that integrate the emitter. Where the shininess is whole
+    (the usual case) it runs as vector loops over the tile's glossy pixels, gathered once
+    for all lights, each lane raising to its own exponent by squaring (a point or spot
+    light's one node; an area light's four where the pixel is smooth), or over the nodes
+    of a pixel where the emitter is near (rough); otherwise one node at a time with pow().
+    On the demo room that is a third (point, spot) to a half (area) of the cost of looping
+    over each pixel's nodes."""
     nt = vis.shape[0]
     b = a + nt
     Px, Py, Pz, Nx, Ny, Nz = soa[0, a:b], soa[1, a:b], soa[2, a:b], soa[3, a:b], soa[4, a:b], soa[5, a:b]
     Ar, Ag, Ab, H = soa[8, a:b], soa[9, a:b], soa[10, a:b], soa[11, a:b]
     acc = np.empty(nt)
     wgt = np.empty(nt)
-    sp = np.empty(nt, np.int64)          # the glossy pixels
-    n_sp = 0
-    for p in range(nt):
-        px = a + p
-        if hit[px] and sh[px] > 0 and (Ks[px, 0] > 0 or Ks[px, 1] > 0 or Ks[px, 2] > 0):
-            sp[n_sp] = p
-            n_sp += 1
-    # glossy pixels with a whole shininess (−1 else): an area light's specular samples then
-    # run as vector loops over the pixel's samples, each lane with the same exponent
-    gk = np.empty(n_sp, np.int64)
-    for i in range(n_sp):
-        s_ = sh[a + sp[i]]
-        gk[i] = int(s_) if s_ == int(s_) and s_ < _WHOLE else -1
+    # the glossy pixels: those of a whole shininess first (``nw`` of them), gathered into
+    # contiguous arrays so that the specular term runs as vector loops over them, each lane
+    # raising to its own exponent by squaring; the others (pow()) after, one by one
+    sp = np.empty(nt, np.int64)
+    n_sp, nw = 0, 0
+    for whole in (True, False):
+        for p in range(nt):
+            px = a + p
+            s_ = sh[px]
+            if hit[px] and s_ > 0 and (Ks[px, 0] > 0 or Ks[px, 1] > 0 or Ks[px, 2] > 0) and (
+                    (s_ == int(s_) and s_ < _WHOLE) == whole):
+                sp[n_sp] = p
+                n_sp += 1
+        if whole:
+            nw = n_sp
+    gP, gN, gV = np.empty((3, nw)), np.empty((3, nw)), np.empty((3, nw))
+    gk = np.empty(nw, np.int64)
+    kmax = 0
+    for i in range(nw):
+        p = sp[i]
+        for c in range(3):
+            gP[c, i], gN[c, i], gV[c, i] = soa[c, a + p], soa[3 + c, a + p], V[a + p, c]
+        gk[i] = int(sh[a + p])
+        kmax = max(kmax, gk[i])
+    bits = 0
+    while kmax >> bits:
+        bits += 1
+    gse, gnh, gpw, gtot = np.empty(nw), np.empty(nw), np.empty(nw), np.empty(nw)
     n_s = 4
     for j in range(pos.shape[0]):
         n_s = max(n_s, q[j] * q[j])
@@ -218,46 +237,81 @@ def _tile_direct(a, vis, soa, soa32, Ks, sh, V, hit, pos, dirs, cls, falloff, co
             img[j, a + p, 1] = k1 * e * Ag[p]
             img[j, a + p, 2] = k2 * e * Ab[p]
         # the specular term where the material has one, over the nodes that integrate the
-        # emitter (:mod:`._emitter`; the q²-node rule where the pixel is rough, else four)
+        # emitter (:mod:`._emitter`; the q²-node rule where the pixel is rough, else four).
+        # Whole shininess: a point or spot light's one node, and an area light's four nodes
+        # where the pixel is smooth, as vector loops over the glossy pixels
         smooth, fine = point, point
         if c == 2:
             smooth, fine = nodes(1, qq, ux, uy, uz, vx, vy, vz), nodes(max(qq // 2, 1), qq, ux, uy, uz, vx, vy, vz)
-        for i in range(n_sp):
-            p = sp[i]
-            px = a + p
-            k = gk[i]
-            if c != 2 or k < 0 or wgt[p] <= 0:
-                continue
-            nd = fine if rough[p] != 0 else smooth
-            ns = nd.shape[1]
-            bx, by, bz = cx - Px[p], cy - Py[p], cz - Pz[p]
-            nx, ny, nz, Vx, Vy, Vz = Nx[p], Ny[p], Nz[p], V[px, 0], V[px, 1], V[px, 2]
-            for t in range(ns):
-                wx, wy, wz = bx + nd[0, t], by + nd[1, t], bz + nd[2, t]
+        for i in range(nw):
+            gtot[i] = 0.0
+        for t in range(1 if c != 2 else 4):
+            ox, oy, oz = smooth[0, t], smooth[1, t], smooth[2, t]
+            for i in range(nw):
+                wx, wy, wz = cx + ox - gP[0, i], cy + oy - gP[1, i], cz + oz - gP[2, i]
+                nx, ny, nz = gN[0, i], gN[1, i], gN[2, i]
                 ir = 1.0 / np.sqrt(max(wx * wx + wy * wy + wz * wz, 1e-300))
                 kk = r0 * ir - 1.0
-                se[t] = (max(nx * wx + ny * wy + nz * wz, 0.0) * max(-(wx * dx + wy * dy + wz * dz), 0.0)
-                         * ir * ir * (1.0 + la * kk) * (1.0 + lb * kk))
-                hx, hy, hz = wx * ir + Vx, wy * ir + Vy, wz * ir + Vz
-                snh[t] = max(nx * hx + ny * hy + nz * hz, 0.0) / np.sqrt(max(hx * hx + hy * hy + hz * hz, 1e-300))
-                spw[t] = 1.0
-            while k:                         # nh ** k by squaring, all nodes at once
-                if k & 1:
-                    for t in range(ns):
-                        spw[t] *= snh[t]
-                for t in range(ns):
-                    snh[t] *= snh[t]
-                k >>= 1
-            tot = 0.0
-            for t in range(ns):
-                tot += se[t] * spw[t]
-            v = wgt[p] * gj * (sh[px] + 8.0) / (8.0 * np.pi) * tot * (qq * qq / ns)
-            for ch in range(3):
-                img[j, px, ch] += colour[j, ch] * v * Ks[px, ch]
-        for i in range(n_sp):                # the rest, one node at a time
+                gse[i] = (max(nx * wx + ny * wy + nz * wz, 0.0) * max(-(wx * dx + wy * dy + wz * dz), 0.0)
+                          * ir * ir * (1.0 + la * kk) * (1.0 + lb * kk))
+                hx, hy, hz = wx * ir + gV[0, i], wy * ir + gV[1, i], wz * ir + gV[2, i]
+                gnh[i] = max(nx * hx + ny * hy + nz * hz, 0.0) / np.sqrt(max(hx * hx + hy * hy + hz * hz, 1e-300))
+                gpw[i] = 1.0
+            for bit in range(bits):              # nh ** k by squaring, each lane its own k
+                for i in range(nw):
+                    gpw[i] *= gnh[i] if (gk[i] >> bit) & 1 else 1.0
+                    gnh[i] *= gnh[i]
+            if c == 2:
+                for i in range(nw):
+                    gtot[i] += gse[i] * gpw[i]
+            else:
+                for i in range(nw):
+                    gtot[i] = gpw[i]
+        for i in range(nw):
             p = sp[i]
             px = a + p
-            if wgt[p] <= 0 or (c == 2 and gk[i] >= 0):
+            if wgt[p] <= 0 or (c == 2 and rough[p] != 0):
+                continue
+            # a point or spot light's irradiance is acc (its cone and falloff included)
+            v = wgt[p] * gj * (sh[px] + 8.0) / (8.0 * np.pi) * gtot[i] * (qq * qq / 4.0 if c == 2 else acc[p])
+            for ch in range(3):
+                img[j, px, ch] += colour[j, ch] * v * Ks[px, ch]
+        if c == 2:                                # rough pixels: a vector loop over their nodes
+            for i in range(nw):
+                p = sp[i]
+                px = a + p
+                if wgt[p] <= 0 or rough[p] == 0:
+                    continue
+                ns = fine.shape[1]
+                bx, by, bz = cx - Px[p], cy - Py[p], cz - Pz[p]
+                nx, ny, nz, Vx, Vy, Vz = Nx[p], Ny[p], Nz[p], V[px, 0], V[px, 1], V[px, 2]
+                for t in range(ns):
+                    wx, wy, wz = bx + fine[0, t], by + fine[1, t], bz + fine[2, t]
+                    ir = 1.0 / np.sqrt(max(wx * wx + wy * wy + wz * wz, 1e-300))
+                    kk = r0 * ir - 1.0
+                    se[t] = (max(nx * wx + ny * wy + nz * wz, 0.0) * max(-(wx * dx + wy * dy + wz * dz), 0.0)
+                             * ir * ir * (1.0 + la * kk) * (1.0 + lb * kk))
+                    hx, hy, hz = wx * ir + Vx, wy * ir + Vy, wz * ir + Vz
+                    snh[t] = max(nx * hx + ny * hy + nz * hz, 0.0) / np.sqrt(max(hx * hx + hy * hy + hz * hz, 1e-300))
+                    spw[t] = 1.0
+                k = gk[i]
+                while k:                         # nh ** k by squaring, all nodes at once
+                    if k & 1:
+                        for t in range(ns):
+                            spw[t] *= snh[t]
+                    for t in range(ns):
+                        snh[t] *= snh[t]
+                    k >>= 1
+                tot = 0.0
+                for t in range(ns):
+                    tot += se[t] * spw[t]
+                v = wgt[p] * gj * (sh[px] + 8.0) / (8.0 * np.pi) * tot * (qq * qq / ns)
+                for ch in range(3):
+                    img[j, px, ch] += colour[j, ch] * v * Ks[px, ch]
+        for i in range(nw, n_sp):            # a shininess that is not whole: pow(), one node at a time
+            p = sp[i]
+            px = a + p
+            if wgt[p] <= 0:
                 continue
             nd = fine if rough[p] != 0 else smooth
             ns = nd.shape[1]
