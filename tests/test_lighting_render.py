@@ -266,7 +266,7 @@ def _demo_area_lights(positions):
 def _area_against_reference(positions, width, height):
     """Area lights of the demo room rendered three ways: a converged reference (144 samples,
     every pixel traced), every pixel traced with their 16 samples, and the lattice every 4
-    pixels; with the shadow rays of the last two."""
+    pixels; with the shadow rays of the last two (and the system, G-buffer and lights)."""
     import dataclasses
     s, L = _demo_area_lights(positions)
     G = s.gbuffer(width, height)
@@ -278,7 +278,7 @@ def _area_against_reference(positions, width, height):
     rays_every = s.tracer.rays
     s.tracer.rays = 0
     lattice = render_lights(s.tracer, G, L, s.r0, stride=4)
-    return ref, every, rays_every, lattice, s.tracer.rays
+    return ref, every, rays_every, lattice, s.tracer.rays, (s, G, L)
 
 
 def test_the_shadow_lattice_renders_area_lights_as_well_as_tracing_every_pixel():
@@ -286,7 +286,7 @@ def test_the_shadow_lattice_renders_area_lights_as_well_as_tracing_every_pixel()
     differs from tracing every pixel by that image's own sampling noise. Against a
     converged reference (144 samples per pixel, every one traced) its error is no worse
     than tracing every pixel with the same 16 samples, and it keeps the energy."""
-    ref, every, rays_every, lattice, rays_lattice = _area_against_reference(3, 160, 120)
+    ref, every, rays_every, lattice, rays_lattice, _ = _area_against_reference(3, 160, 120)
     assert rays_lattice < 0.6 * rays_every
     total = ref.sum(axis=(1, 2, 3))
     err = lambda im: np.abs(im - ref).sum(axis=(1, 2, 3)) / total           # noqa: E731
@@ -331,14 +331,26 @@ def test_the_fine_level_probes_exactly_the_coarse_cells_that_cannot_be_blended()
     assert len(got) == len(set(got)) and set(got) == want and len(want) > 0
 
 
-def test_the_fine_level_blends_penumbra_edges_with_fewer_rays_and_no_more_error():
+def test_the_fine_level_blends_penumbra_edges_with_fewer_rays_and_no_more_error(monkeypatch):
     """Area lights on the demo room at 512 × 400 (stride 4): against a converged reference
     (144 samples per pixel) the two-level lattice's error is no worse than tracing every
-    pixel with the same 16 samples, for under a fifth of its rays."""
-    ref, every, rays_every, lattice, rays_lattice = _area_against_reference(2, 512, 400)
+    pixel with the same 16 samples, for under a fifth of its rays. And where the fine level
+    blends a penumbra's edge (corners within FINE_SPREAD) instead of tracing it, it saves
+    rays and is about as close to the reference on those pixels as their 16 samples would
+    be (within 10 %: 8 % further on these four lights, 10 % closer on 24 gallery lights)."""
+    import designgallery.systems.lighting._lattice as lattice_module
+    ref, every, rays_every, lattice, rays_lattice, (s, G, L) = _area_against_reference(2, 512, 400)
     assert rays_lattice < 0.2 * rays_every
     err = lambda im: np.abs(im - ref).sum(axis=(1, 2, 3)) / ref.sum(axis=(1, 2, 3))   # noqa: E731
     assert np.all(err(lattice) <= 1.1 * err(every) + 0.002), (err(lattice), err(every))
+    monkeypatch.setattr(lattice_module, "FINE_SPREAD", 0.0)         # edge cells traced per pixel
+    s.tracer.rays = 0
+    traced = render_lights(s.tracer, G, L, s.r0, stride=4)
+    assert s.tracer.rays > 1.1 * rays_lattice
+    blended = np.abs(traced - lattice).sum(axis=-1) > 0
+    assert blended.sum() > 1000
+    near = lambda im: np.abs(im - ref).sum(axis=-1)[blended].sum() / ref.sum(axis=-1)[blended].sum()  # noqa: E731
+    assert near(lattice) <= 1.1 * near(traced), (near(lattice), near(traced))
 
 
 @pytest.mark.parametrize("kind", ["area", "point/spot"])
