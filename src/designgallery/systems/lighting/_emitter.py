@@ -103,10 +103,11 @@ def emitter_sum(Px, Py, Pz, Nx, Ny, Nz, Nx32, Ny32, Nz32, cx, cy, cz, dx, dy, dz
     # made the first time a pixel needs it
     tab = np.empty((MAX_SPLIT + 1, 3, 4 * MAX_SPLIT * MAX_SPLIT), np.float32)
     made = np.zeros(MAX_SPLIT + 1, np.bool_)
+    plain = np.empty(nt, np.int64)       # the rough pixels that take the k0 rule, for the vector loop below
+    n0 = 0
     for p in range(nt):
         if rough[p] == 0:
             continue
-        x, y, z, nx, ny, nz = fx[p], fy[p], fz[p], Nx32[p], Ny32[p], Nz32[p]
         # nodes no further apart than half the distance to the nearest point of the emitter,
         # which 1/r² makes a spike under each node otherwise
         bx, by, bz = cx - Px[p], cy - Py[p], cz - Pz[p]
@@ -114,12 +115,35 @@ def emitter_sum(Px, Py, Pz, Nx, Ny, Nz, Nx32, Ny32, Nz32, cx, cy, cz, dx, dy, dz
         ev = max(abs(bx * hvx + by * hvy + bz * hvz) / (0.5 * side) - 0.5 * side, 0.0)
         ed = bx * dx + by * dy + bz * dz
         k = min(max(k0, int(np.ceil(side / np.sqrt(max(ed * ed + eu * eu + ev * ev, 1e-300))))), MAX_SPLIT)
+        if k == k0:
+            plain[n0] = p
+            n0 += 1
+            continue
         n = 4 * k * k
         if not made[k]:
             tab[k, :, :n] = nodes(k, q, ux, uy, uz, vx, vy, vz)
             made[k] = True
         g = tab[k]
+        x, y, z, nx, ny, nz = fx[p], fy[p], fz[p], Nx32[p], Ny32[p], Nz32[p]
         tot = np.float32(0.0)
         for t in range(n):
             tot += _sample32(x + g[0, t], y + g[1, t], z + g[2, t], nx, ny, nz, dxf, dyf, dzf, r0f, laf, lbf)
         acc[p] = np.float32(q * q / (4 * k * k)) * tot
+    if n0 == 0:
+        return
+    # most rough pixels take the k0 rule: gathered, node by node over all of them (the loop
+    # over pixels vectorises; a loop over each pixel's nodes ends in a reduction per pixel)
+    g = nodes(k0, q, ux, uy, uz, vx, vy, vz).astype(np.float32)
+    x, y, z = np.empty(n0, np.float32), np.empty(n0, np.float32), np.empty(n0, np.float32)
+    nx, ny, nz = np.empty(n0, np.float32), np.empty(n0, np.float32), np.empty(n0, np.float32)
+    tot = np.zeros(n0, np.float32)
+    for i in range(n0):
+        p = plain[i]
+        x[i], y[i], z[i], nx[i], ny[i], nz[i] = fx[p], fy[p], fz[p], Nx32[p], Ny32[p], Nz32[p]
+    for t in range(g.shape[1]):
+        gx, gy, gz = g[0, t], g[1, t], g[2, t]
+        for i in range(n0):
+            tot[i] += _sample32(x[i] + gx, y[i] + gy, z[i] + gz, nx[i], ny[i], nz[i], dxf, dyf, dzf, r0f, laf, lbf)
+    w0 = np.float32(q * q / (4 * k0 * k0))
+    for i in range(n0):
+        acc[plain[i]] = w0 * tot[i]
