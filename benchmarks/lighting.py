@@ -9,7 +9,7 @@ on a MIPS R10000; the goal here is ≤ 120 s.
 Baseline measured in the same run: rendering each light *from scratch* — re-tracing the
 primary rays for every light and giving it its own shadow rays (the same shadow algorithm,
 so the same image) — on a sample of the same lights at both resolutions, against the
-shared path as the product runs it (the mapping's batches; the media's chunks of 8, by
+shared path as the product runs it (the mapping's batches; the media's chunks of 16, by
 class and position), extrapolated to the whole workload. Full-size lights are sampled per
 class (point/spot, area: an area light costs several times a point light) and weighted
 by the class's share of the gallery, so the sample's mix does not move the figure.

@@ -63,7 +63,7 @@ from ._lattice import _classify, auto_stride, lattice_state, probe_chunk
 from ._pool import each_span, occluded, pool, spans, threads
 
 __all__ = ["Tracer", "GBuffer", "gbuffer", "LightArrays", "render_lights", "render_from_scratch",
-           "render_chunks", "downsample"]
+           "render_chunks", "downsample", "CHUNK"]
 
 CLS = {"point": 0, "spot": 1, "area": 2}
 FALL = {"none": 0, "linear": 1, "quadratic": 2}
@@ -363,7 +363,13 @@ def render_lights(tracer: Tracer, G: GBuffer, L: LightArrays, r0: float, share: 
     return img.reshape(L.m, G.height, G.width, 3)
 
 
-def render_chunks(pos, cls, size: int = 8) -> list[np.ndarray]:
+#: lights rendered together at full size (the media): a chunk's own costs — the lattice's
+#: set-up, the tiles, the pool's hand-offs — are shared by more lights; 16 area lights a
+#: chunk took 5 % less wall time than 8 at 512 × 400 (A/B, eight alternations)
+CHUNK = 16
+
+
+def render_chunks(pos, cls, size: int = CHUNK) -> list[np.ndarray]:
     """Chunks of at most ``size`` lights (indices into positions ``(m, 3)``, classes
     ``(m,)``) to render together: each of one class, by position — only area lights need
     the lattice's fine level, and point/spot lights at one position share their shadow
@@ -385,7 +391,7 @@ def _take(L: LightArrays, idx) -> LightArrays:
     return LightArrays(*(getattr(L, f)[idx] for f in L.__dataclass_fields__))
 
 
-def render_chunked(tracer, G, L: LightArrays, r0, max_samples: int = 128, share: bool = True,
+def render_chunked(tracer, G, L: LightArrays, r0, max_samples: int = 16 * CHUNK, share: bool = True,
                    stride: int | None = None):
     """:func:`render_lights` in chunks of lights of at most ``max_samples`` light-samples
     (bounds the per-tile buffers)."""

@@ -23,7 +23,7 @@ from ...space import Choice, Real, Space
 from ._camera import Camera
 from ._lights import make_candidates, parse_types
 from ._output import mean_luminance_functional, output_vectors
-from ._render import Tracer, downsample, gbuffer, light_arrays, render_chunked, render_chunks
+from ._render import CHUNK, Tracer, downsample, gbuffer, light_arrays, render_chunked, render_chunks
 from ._scene import load_scene, select_faces
 
 __all__ = ["LightingSystem"]
@@ -224,7 +224,7 @@ class LightingSystem(System):
 
     # -- media ------------------------------------------------------------------------------------
     def render(self, X, folder, ids, progress=None):
-        """Media of the gallery lights, rendered in chunks of 8 from the shared 512×400
+        """Media of the gallery lights, rendered in chunks of 16 from the shared 512×400
         G-buffer (:func:`._render.render_chunks`: one class each, by position); files are
         encoded on two writer threads (zlib and PNG encoding release the GIL) while the next
         chunk renders. Records come back in the order of ``X``."""
@@ -233,7 +233,7 @@ class LightingSystem(System):
         folder = Path(folder)
         folder.mkdir(parents=True, exist_ok=True)
         fw, fh = self.FULL
-        chunk = 8
+        chunk = CHUNK
         exposure = self.exposure
         futures = []
         ok = self.space.contains(X)
