@@ -315,7 +315,7 @@ def _groups(L: LightArrays, share: bool = True):
     return group_of, group_light, L.cls[group_light] == 2
 
 
-TILE = 8192
+TILE = 16384
 
 
 def render_lights(tracer: Tracer, G: GBuffer, L: LightArrays, r0: float, share: bool = True,
@@ -354,10 +354,11 @@ def render_lights(tracer: Tracer, G: GBuffer, L: LightArrays, r0: float, share: 
                      group_of, img)
 
     # at least two tiles per thread, so that small images (thumbnails) use every core too;
-    # without area lights a tile's pixels cost a quarter as much, and four times the pixels
-    # per tile then make up for the tiles' own cost (measured: 12 % less wall time for
-    # point lights at 512 x 400; area lights no quicker)
-    size = TILE if group_area.any() else 4 * TILE
+    # without area lights a tile's pixels cost a quarter as much, and twice the pixels per
+    # tile then make up for the tiles' own cost (at 512 x 400, in chunks of 16 lights:
+    # 16,384 pixels a tile took 4 % less wall time than 8,192 or 32,768 for area lights;
+    # point lights 12 % less with 32,768 than with 8,192)
+    size = TILE if group_area.any() else 2 * TILE
     list(pool().map(tile, spans(G.n, max(2 * threads(), -(-G.n // size)))))
     tracer.rays += int(sum(counts))
     return img.reshape(L.m, G.height, G.width, 3)
