@@ -16,13 +16,16 @@ by the class's share of the gallery, so the sample's mix does not move the figur
 Shared and from-scratch runs alternate (``--repeat``) and the medians are printed. The from-scratch G-buffer is the
 product's own (camera rays, hits and their structure-of-arrays copies, the lattice's
 cells, all in numba over the pool), so the baseline carries no serial overhead a
-from-scratch renderer would not, and the wall and CPU ratios tell the same story. Also
+from-scratch renderer would not. The wall-time ratio is the headline (what a user waits
+for, as with the 120 s); the CPU-time ratio is printed beside it and is lower, mostly
+because a 64×50 thumbnail rendered from scratch is too little work to keep two cores busy
+(about 1.1 cores, against 1.7 for the shared path's batches). Also
 printed: the shadow lattice's rays and image error against tracing every pixel; wall and
 CPU time per phase (the machine is shared: CPU time is the steadier figure), rays per
 second, and the ratio baseline / shared.
 
     PYTHONPATH=src python benchmarks/lighting.py [--positions 500] [--n 584] [--sample 32]
-        [--thumb-sample 256] [--repeat 3]
+        [--thumb-sample 256] [--repeat 5]
 """
 from __future__ import annotations
 
@@ -78,7 +81,7 @@ def main(argv=None):
     ap.add_argument("--sample", type=int, default=32,
                     help="full-size lights of each class (point/spot, area) rendered from scratch for the baseline")
     ap.add_argument("--thumb-sample", type=int, default=256, help="thumbnail lights rendered from scratch")
-    ap.add_argument("--repeat", type=int, default=3,
+    ap.add_argument("--repeat", type=int, default=5,
                     help="alternate shared and from-scratch runs this often; medians are printed")
     ap.add_argument("--out", type=Path, default=None, help="keep the media here")
     a = ap.parse_args(argv)
