@@ -125,6 +125,20 @@ def _spec(Nx, Ny, Nz, Vx, Vy, Vz, s, wx, wy, wz, e):
 
 
 @nb.njit(inline="always", **_FAST)
+def _glossy_node(wx, wy, wz, nx, ny, nz, Vx, Vy, Vz, dx, dy, dz, r0, la, lb):
+    """An area light's node at the end of w, for a glossy pixel's highlight: the integrand
+    of :func:`._emitter._sample32` (cos at the surface, normal n · cos at the emitter, aim d
+    · falloff / r², la and lb its factors r0/r) in float64, and N·H, the cosine to the half
+    vector towards the eye V that the highlight raises to the shininess."""
+    ir = 1.0 / np.sqrt(max(wx * wx + wy * wy + wz * wz, 1e-300))
+    kk = r0 * ir - 1.0
+    e = (max(nx * wx + ny * wy + nz * wz, 0.0) * max(-(wx * dx + wy * dy + wz * dz), 0.0) * ir * ir
+         * (1.0 + la * kk) * (1.0 + lb * kk))
+    hx, hy, hz = wx * ir + Vx, wy * ir + Vy, wz * ir + Vz
+    return e, max(nx * hx + ny * hy + nz * hz, 0.0) / np.sqrt(max(hx * hx + hy * hy + hz * hz, 1e-300))
+
+
+@nb.njit(inline="always", **_FAST)
 def _ray(Px, Py, Pz, Nx, Ny, Nz, wx, wy, wz, ir, eps, ox, oy, oz):
     """Shadow ray from the surface point P (offset along its normal N by eps) to P + w
     (``ir`` = 1/|w|), in the Embree scene's frame (origin o): origin, direction, extent.
@@ -249,14 +263,8 @@ def _tile_direct(a, vis, soa, soa32, Ks, sh, V, hit, pos, dirs, cls, falloff, co
         for t in range(1 if c != 2 else 4):
             ox, oy, oz = smooth[0, t], smooth[1, t], smooth[2, t]
             for i in range(nw):
-                wx, wy, wz = cx + ox - gP[0, i], cy + oy - gP[1, i], cz + oz - gP[2, i]
-                nx, ny, nz = gN[0, i], gN[1, i], gN[2, i]
-                ir = 1.0 / np.sqrt(max(wx * wx + wy * wy + wz * wz, 1e-300))
-                kk = r0 * ir - 1.0
-                gse[i] = (max(nx * wx + ny * wy + nz * wz, 0.0) * max(-(wx * dx + wy * dy + wz * dz), 0.0)
-                          * ir * ir * (1.0 + la * kk) * (1.0 + lb * kk))
-                hx, hy, hz = wx * ir + gV[0, i], wy * ir + gV[1, i], wz * ir + gV[2, i]
-                gnh[i] = max(nx * hx + ny * hy + nz * hz, 0.0) / np.sqrt(max(hx * hx + hy * hy + hz * hz, 1e-300))
+                gse[i], gnh[i] = _glossy_node(cx + ox - gP[0, i], cy + oy - gP[1, i], cz + oz - gP[2, i], gN[0, i],
+                                              gN[1, i], gN[2, i], gV[0, i], gV[1, i], gV[2, i], dx, dy, dz, r0, la, lb)
                 gpw[i] = 1.0
             for bit in range(bits):              # nh ** k by squaring, each lane its own k
                 for i in range(nw):
@@ -287,13 +295,8 @@ def _tile_direct(a, vis, soa, soa32, Ks, sh, V, hit, pos, dirs, cls, falloff, co
                 bx, by, bz = cx - Px[p], cy - Py[p], cz - Pz[p]
                 nx, ny, nz, Vx, Vy, Vz = Nx[p], Ny[p], Nz[p], V[px, 0], V[px, 1], V[px, 2]
                 for t in range(ns):
-                    wx, wy, wz = bx + fine[0, t], by + fine[1, t], bz + fine[2, t]
-                    ir = 1.0 / np.sqrt(max(wx * wx + wy * wy + wz * wz, 1e-300))
-                    kk = r0 * ir - 1.0
-                    se[t] = (max(nx * wx + ny * wy + nz * wz, 0.0) * max(-(wx * dx + wy * dy + wz * dz), 0.0)
-                             * ir * ir * (1.0 + la * kk) * (1.0 + lb * kk))
-                    hx, hy, hz = wx * ir + Vx, wy * ir + Vy, wz * ir + Vz
-                    snh[t] = max(nx * hx + ny * hy + nz * hz, 0.0) / np.sqrt(max(hx * hx + hy * hy + hz * hz, 1e-300))
+                    se[t], snh[t] = _glossy_node(bx + fine[0, t], by + fine[1, t], bz + fine[2, t], nx, ny, nz, Vx, Vy,
+                                                 Vz, dx, dy, dz, r0, la, lb)
                     spw[t] = 1.0
                 k = gk[i]
                 while k:                         # nh ** k by squaring, all nodes at once
