@@ -26,11 +26,12 @@ def reference_states(P, T: float = T_ERROR, g: float = 9.81) -> np.ndarray:
     return np.array([reference_solution(p, [0.0, T], g=g)[-1] for p in P])
 
 
-def product_states(P, dt: float, dtheta: float, g: float, T: float = T_ERROR) -> np.ndarray:
+def product_states(P, dt: float, dtheta: float, g: float, T: float = T_ERROR, simulate=simulate_trajectory) -> np.ndarray:
     """The product's integrator (output step ``dt``, largest turn per sub-step ``dtheta``)
-    at ``T``: ``(len(P), 4)``. Rows are bit-identical whatever the batch."""
+    at ``T``: ``(len(P), 4)``. Rows are bit-identical whatever the batch. ``simulate``
+    may name another kernel with the same signature (today's scalar kernel, for instance)."""
     n = int(round(T / dt))
-    return simulate_trajectory(np.ascontiguousarray(P, dtype=np.float64), n, dt, g, n, dtheta, MAX_SUBSTEPS)[:, -1]
+    return simulate(np.ascontiguousarray(P, dtype=np.float64), n, dt, g, n, dtheta, MAX_SUBSTEPS)[:, -1]
 
 
 def state_error(states, refs) -> np.ndarray:

@@ -9,6 +9,14 @@ Prints, in one run:
   (what a dispersion sends); wall and CPU time;
 - the time for 170,000 evaluations (the paper's plateau, 6.5 h on a MIPS R10000)
   extrapolated from that run; goal ≤ 60 s on a 2-core machine;
+- the kernel against today's kernel (``_scalar.simulate_statistics_scalar``: one pendulum
+  per thread, C-library sines; the kernel the product used before the SIMD-lane one), on
+  the same 20,000 inputs, threads and settings, in the same run: CPU seconds per 1,000
+  evaluations of each, their ratio, and how far the outputs of the two differ. Goal
+  (issue 22): ≤ 0.35 core-s per 1,000 on the slower machine of this kind, where today's
+  kernel costs 1.04; machines of this kind differ 1.6× per core, so the script also prints
+  the figure scaled to that machine (1.04 / ratio) and the 0.35 / 1.6 = 0.22 that this
+  machine must reach if it happens to be the fastest kind;
 - the accuracy match: the product's state error at t = 2 s against the independent Cartesian
   reference (the measure of ``pendulum_accuracy.py``'s column A, shared through
   ``_pendulum_error.py``), median over its 24 candidates, and the loosest ``solve_ivp``
@@ -42,6 +50,12 @@ from scipy.integrate import solve_ivp
 
 from _pendulum_error import T_ERROR, error_inputs, product_states, reference_states, state_error
 from designgallery.systems.pendulum import MAX_SUBSTEPS, PendulumSystem, simulate_statistics, trajectory_statistics
+from designgallery.systems.pendulum._scalar import simulate_statistics_scalar
+from designgallery.systems.pendulum._stats import finalize_batch
+
+SLOW_MACHINE_TODAY = 1.04      # core-s per 1,000 evaluations of today's kernel on the slower machine (issue 22)
+GOAL = 0.35                    # core-s per 1,000 evaluations there
+SPREAD = 1.6                   # per-core speed spread between machines of this kind
 
 
 def angle_rhs(t, s, p, g):
@@ -133,6 +147,30 @@ def main():
     print(f"  invalid (NaN) rows: {int(np.isnan(Y[:, 0]).sum())} of {args.n}")
     print(f"  170,000 evaluations of 20 s: {170000 / rate_one:.1f} s in one batch, {170000 / rate_64:.1f} s in "
           f"batches of 64 (goal <= 60 s; the paper: 6.5 h); {170 * c_one / args.n * 1000:.1f} CPU-s")
+
+    # the kernel against today's scalar kernel: same inputs, threads, settings
+    args_k = (system.n_steps, system.dt, g, system.dtheta, MAX_SUBSTEPS)
+    simulate_statistics_scalar(X[:8], *args_k)          # compile / load the cache
+    t0, c0 = time.perf_counter(), time.process_time()
+    acc_s = simulate_statistics_scalar(X, *args_k)
+    Ys = finalize_batch(acc_s, X)
+    t_s, c_s = time.perf_counter() - t0, time.process_time() - c0
+    k_new, k_old = 1000 * c_one / args.n, 1000 * c_s / args.n
+    ratio = k_old / k_new
+    print(f"\nkernel: SIMD lanes (_lanes) against today's scalar kernel (_scalar), {args.n} evaluations, "
+          f"{threads} threads, CPU time")
+    print(f"  today's kernel: {t_s:.2f} s wall, {c_s:.2f} s CPU = {k_old:.3f} core-s per 1,000 evaluations "
+          f"({np.nanmean(acc_s[:, -1]) * args.n / c_s / 1e6:.1f} M RK4 sub-steps per CPU-second)")
+    print(f"  product:        {t_one:.2f} s wall, {c_one:.2f} s CPU = {k_new:.3f} core-s per 1,000 evaluations")
+    print(f"  ratio {ratio:.2f}x CPU ({t_s / t_one:.2f}x wall); on the slower machine (today's kernel "
+          f"{SLOW_MACHINE_TODAY} core-s) that is {SLOW_MACHINE_TODAY / ratio:.3f} core-s per 1,000 "
+          f"(goal <= {GOAL}); here {k_new:.3f} (<= {GOAL / SPREAD:.2f} meets the goal even if this machine is "
+          f"{SPREAD}x faster per core than the slowest)")
+    d = np.abs(Y - Ys)
+    print(f"  outputs, product vs today's kernel: identical NaN rows: {bool(np.array_equal(np.isnan(Y), np.isnan(Ys)))}; "
+          f"median |difference| per dimension {np.array2string(np.nanmedian(d, axis=0), precision=1)}; "
+          f"rows within 1e-6 in every dimension: {np.mean(np.nanmax(d, axis=1) <= 1e-6):.0%} (the rest are "
+          f"chaotic: rounding of sin/cos grows over 20 s)")
 
     # accuracy match, on pendulum_accuracy.py's candidates and measure
     P = error_inputs(system, args.n_ref)

@@ -2,8 +2,10 @@
 
 Truth used here: an independent Cartesian constraint-force solution (``_reference``) at
 rtol 1e-10, conservation of energy, the analytic normal modes of the linearised
-pendulum, the analytic static equilibrium under constant torques, and hand-built
-trajectories whose statistics are known by construction.
+pendulum, the analytic static equilibrium under constant torques, hand-built
+trajectories whose statistics are known by construction, numpy's ``sin``/``cos`` for the
+kernel's own polynomial ones, and the previous scalar kernel (``_scalar``: one pendulum
+per thread, C-library sines) as a second implementation of the same method.
 """
 from __future__ import annotations
 
@@ -15,7 +17,9 @@ import numpy as np
 import pytest
 
 from designgallery.systems.pendulum import (MAX_SUBSTEPS, PendulumSystem, cartesian_rhs, deriv, energy,
-                                            reference_solution, simulate_trajectory, trajectory_statistics)
+                                            reference_solution, simulate_statistics, simulate_trajectory,
+                                            trajectory_statistics)
+from designgallery.systems.pendulum._scalar import simulate_statistics_scalar, simulate_trajectory_scalar
 
 G = 9.81
 
@@ -65,6 +69,63 @@ def test_trajectories_agree_with_tight_solve_ivp(system):
         ref = reference_solution(x, t_eval)
         got = _traj(x, duration=2.0, dtheta=0.025)[0]
         assert np.abs(got - ref)[:, :2].max() < 1e-3, x
+
+
+def test_default_step_meets_its_documented_accuracy_against_the_reference(system):
+    """At the default step (0.01 s, dθ 0.1) the state error at 2 s, driven, over the first
+    8 candidates of ``benchmarks/pendulum_accuracy.py`` has a median of a few 1e-5
+    (docs/systems/pendulum.md: 3.0e-5 over 24); 1e-4 allows for the smaller sample,
+    while a kernel one order less accurate (RK4 at a fixed 0.02 s: 1.8e-3) fails."""
+    P = system.space.sample(8, rng=12345)
+    refs = np.array([reference_solution(p, [0.0, 2.0])[-1] for p in P])
+    got = simulate_trajectory(P, 200, 0.01, G, 200, 0.1, MAX_SUBSTEPS)[:, -1]
+    assert np.median(np.abs(got - refs).max(axis=1)) < 1e-4
+
+
+def test_the_lane_kernel_follows_the_scalar_kernel(system):
+    """The SIMD-lane kernel and the previous scalar kernel implement the same method and
+    differ only in the rounding of sin/cos (polynomial vs C library, ~1e-16): over 2 s of
+    256 random driven pendulums the states agree to 1e-8 (measured: ≤ 3e-11), while a
+    stage evaluated at the wrong time or a lost sub-step moves them by ≥ 1e-4. The batch
+    (256 rows in chunks of 32 through 8 refilled lanes) exercises refill and dropping."""
+    X = system.space.sample(256, rng=99)
+    for every in (1, 7):
+        a = simulate_trajectory(X, 200, 0.01, G, every, 0.1, MAX_SUBSTEPS)
+        b = simulate_trajectory_scalar(X, 200, 0.01, G, every, 0.1, MAX_SUBSTEPS)
+        assert a.shape == b.shape == (256, 200 // every + 1, 4)
+        assert np.abs(a - b).max() < 1e-8
+    # the statistics over 2 s: counts equal, averages to rounding
+    acc = simulate_statistics(X, 200, 0.01, G, 0.1, MAX_SUBSTEPS)
+    ref = simulate_statistics_scalar(X, 200, 0.01, G, 0.1, MAX_SUBSTEPS)
+    np.testing.assert_array_equal(acc[:, 15], ref[:, 15])           # RK4 sub-steps taken
+    np.testing.assert_array_equal(acc[:, 14], ref[:, 14])           # samples
+    np.testing.assert_allclose(acc[:, :6], ref[:, :6], rtol=0, atol=1e-7)
+
+
+def test_polynomial_sincos_matches_numpy():
+    """The kernel's vectorisable sincos is within ~1 ulp of numpy's on the angles a
+    pendulum reaches (unwrapped, |θ| ≤ 1e5), at quadrant boundaries, and gives NaN for
+    non-finite input."""
+    from numba import njit
+    from designgallery.systems.pendulum._sincos import sincos
+
+    @njit
+    def both(x):
+        s = np.empty_like(x)
+        c = np.empty_like(x)
+        for i in range(x.size):
+            s[i], c[i] = sincos(x[i])
+        return s, c
+
+    rng = np.random.default_rng(3)
+    k = np.arange(-2000, 2001)
+    x = np.concatenate([rng.uniform(-4, 4, 100_000), rng.uniform(-1e5, 1e5, 100_000),
+                        k * (math.pi / 4), k * (math.pi / 2), np.nextafter(k * (math.pi / 4), np.inf),
+                        [0.0, -0.0, 1e-300, -1e-300]])
+    s, c = both(x)
+    assert np.abs(s - np.sin(x)).max() <= 2.3e-16 and np.abs(c - np.cos(x)).max() <= 2.3e-16
+    s, c = both(np.array([np.nan, np.inf, -np.inf]))
+    assert np.isnan(s).all() and np.isnan(c).all()
 
 
 def test_rk4_converges_at_fourth_order():
@@ -229,6 +290,19 @@ def test_same_row_same_output_whatever_the_batch(system):
     np.testing.assert_array_equal(system.map(X[perm]), Y[perm])
     np.testing.assert_array_equal(system.map(X[7:8]), Y[7:8])
     np.testing.assert_array_equal(system.map(X[3:23]), Y[3:23])
+
+
+def test_same_output_whatever_the_thread_count(system):
+    """Lanes and chunks are scheduling only: one thread or two, the rows are bit-identical."""
+    import numba
+    X = system.space.sample(100, rng=12)
+    n0 = numba.get_num_threads()
+    try:
+        numba.set_num_threads(1)
+        Y1 = system.map(X)
+    finally:
+        numba.set_num_threads(n0)
+    np.testing.assert_array_equal(system.map(X), Y1)
 
 
 def test_invalid_rows_become_nan_and_others_survive(system):

@@ -26,6 +26,8 @@ import math
 import numpy as np
 from numba import njit, prange
 
+from ._sincos import sincos
+
 __all__ = ["N_ACC", "OUTPUT_NAMES", "init_acc", "accumulate", "finalize", "trajectory_statistics",
            "finalize_batch"]
 
@@ -49,20 +51,24 @@ def init_acc(a, th1, th2, w1, w2, r1, r2):
         a[j] = 0.0
     a[6] = _sign(w1)
     a[7] = _sign(w2)
-    a[10] = math.floor((th1 + math.pi) / TWO_PI)
-    a[11] = math.floor((th2 + math.pi) / TWO_PI)
+    a[10] = np.floor((th1 + math.pi) / TWO_PI)
+    a[11] = np.floor((th2 + math.pi) / TWO_PI)
     accumulate(a, th1, th2, w1, w2, r1, r2)
 
 
 @njit(cache=True, inline="always")
 def accumulate(a, th1, th2, w1, w2, r1, r2):
     """Add one sample to the accumulator ``a``."""
-    x1 = r1 * math.sin(th1)
-    y1 = -r1 * math.cos(th1)
+    # the kernel's own sincos, so that statistics of a recorded trajectory equal the
+    # on-the-fly ones bit for bit (_lanes reuses these sines for its next RK4 stage)
+    s1, c1 = sincos(th1)
+    s2, c2 = sincos(th2)
+    x1 = r1 * s1
+    y1 = -r1 * c1
     a[0] += x1
     a[1] += y1
-    a[2] += x1 + r2 * math.sin(th2)
-    a[3] += y1 - r2 * math.cos(th2)
+    a[2] += x1 + r2 * s2
+    a[3] += y1 - r2 * c2
     a[4] += abs(w1)
     a[5] += abs(w2)
     s = _sign(w1)
@@ -75,10 +81,10 @@ def accumulate(a, th1, th2, w1, w2, r1, r2):
         if a[7] != 0.0 and s != a[7]:
             a[9] += 1.0
         a[7] = s
-    k = math.floor((th1 + math.pi) / TWO_PI)
+    k = np.floor((th1 + math.pi) / TWO_PI)
     a[12] += abs(k - a[10])
     a[10] = k
-    k = math.floor((th2 + math.pi) / TWO_PI)
+    k = np.floor((th2 + math.pi) / TWO_PI)
     a[13] += abs(k - a[11])
     a[11] = k
     a[14] += 1.0
