@@ -245,8 +245,10 @@ def test_motorcycle_demo_needs_no_network(monkeypatch):
         raise AssertionError("the photo system tried to use the network")
     monkeypatch.setattr(socket.socket, "connect", no_network)
     monkeypatch.setattr(socket, "create_connection", no_network)
-    s = PhotoLightingSystem(positions=2)
-    assert s.palette is True and s.name == "photo"
+    # the ground-truth proxy (the yardstick; the default reconstructs it from the two views,
+    # tests/test_photo_stereo.py), whose geometry this test can derive independently
+    s = PhotoLightingSystem(positions=2, disparity="ground-truth")
+    assert s.palette is True and s.name == "photo" and s.geometry == "ground-truth disparity"
     # The photograph: scikit-image's left view, its 741 columns cropped to the gallery's 512:400
     # (640, centred: 50 off the left), linear.
     import skimage

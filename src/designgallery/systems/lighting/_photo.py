@@ -3,10 +3,19 @@
 A photograph plus proxy geometry registered to its camera is lit by the same light
 machinery as a 3-D scene; the proxy's illumination *modulates the photograph's
 intensity*: each pixel's radiance is (photo pixel, linear) × E / π, i.e. the photograph is
-the proxy's albedo texture, seen through the photo's own camera. The paper recovered planes
-from three views; here the proxy comes from a depth or disparity map (a grid mesh, one
-vertex every ``step`` pixels, depth smoothed, holes filled from the nearest valid pixel),
-or from a mesh file given in the photo's camera coordinates.
+the proxy's albedo texture, seen through the photo's own camera.
+
+Where the proxy comes from, as a user has it:
+
+- a rectified **stereo pair** with its calibration (the photo is the left view, ``right=`` the
+  right one; a calibration dict or a Middlebury ``calib.txt``): the proxy is *reconstructed*,
+  as the paper's was from its views — disparity by semi-global matching with a left-right
+  check (:mod:`._stereo`), aggregated into planes by sequential RANSAC (:mod:`._planes`);
+- a **depth map** or **disparity map** of the photo's own (``depth=``, ``disparity=``);
+- a **mesh** in the photo's camera coordinates (``proxy=``).
+
+A depth map (given, or the reconstruction's) becomes a grid mesh, one vertex every ``step``
+pixels, depth smoothed, holes filled from the nearest valid pixel.
 
 Light hooks are the proxy's surfaces (``proxy``; lights sit ``hook_offset`` in front of
 them, as the paper's lights sat on its recovered planes) and a virtual plane between the
@@ -16,7 +25,9 @@ they cast shadows but hold no lights. The target is ``proxy``.
 
 World coordinates are the photo camera's: x right, y down, z forward, metres.
 The demo photograph is the Middlebury 2014 "motorcycle" pair (Scharstein et al., GCPR 2014)
-that scikit-image ships (read from the installed package's files, never fetched).
+that scikit-image ships (read from the installed package's files, never fetched); its
+proxy is reconstructed from the two views, and its ground-truth disparity serves only as the
+yardstick (``disparity="ground-truth"`` builds the proxy from it, for comparison).
 """
 from __future__ import annotations
 
@@ -28,24 +39,59 @@ from ._camera import Camera
 from ._scene import Part, Scene, load_scene, select_faces
 from ._systems import LightingSystem
 
-__all__ = ["PhotoLightingSystem", "motorcycle", "depth_mesh"]
+__all__ = ["PhotoLightingSystem", "motorcycle", "depth_mesh", "reconstruct"]
 
-#: Calibration of scikit-image's downsampled motorcycle pair (its docstring).
-MOTORCYCLE = {"f": 994.978, "cx": 311.193, "cy": 254.877, "doffs": 31.086, "baseline": 0.193001}
+#: Calibration of scikit-image's motorcycle pair, downsampled 4× from Middlebury's: f, cx, cy,
+#: doffs and baseline from scikit-image's ``stereo_motorcycle`` docstring; ndisp, the largest
+#: disparity to search, Middlebury's calib.txt ``ndisp=270`` / 4.
+MOTORCYCLE = {"f": 994.978, "cx": 311.193, "cy": 254.877, "doffs": 31.086, "baseline": 0.193001,
+              "width": 741, "height": 500, "ndisp": 68}
 
 
-def motorcycle():
-    """(left image uint8 (500, 741, 3), disparity float (500, 741), calibration) from the
-    installed scikit-image package, without any network access."""
+def motorcycle(views: bool = False):
+    """(left image uint8 (500, 741, 3), ground-truth disparity float (500, 741), calibration)
+    from the installed scikit-image package, without any network access; with ``views`` the
+    right image too: (left, right, disparity, calibration)."""
     import skimage
     from PIL import Image
     root = Path(skimage.__file__).parent / "data"
-    left, disp = root / "motorcycle_left.png", root / "motorcycle_disp.npz"
-    if not (left.exists() and disp.exists()):
+    left, right, disp = root / "motorcycle_left.png", root / "motorcycle_right.png", root / "motorcycle_disp.npz"
+    if not all(p.exists() for p in (left, right, disp)):
         raise FileNotFoundError(f"scikit-image's bundled motorcycle files are missing from {root}")
     with np.load(disp) as d:
         disparity = d["arr_0"].astype(float)
-    return np.asarray(Image.open(left).convert("RGB")), disparity, dict(MOTORCYCLE)
+    L = np.asarray(Image.open(left).convert("RGB"))
+    if views:
+        return L, np.asarray(Image.open(right).convert("RGB")), disparity, dict(MOTORCYCLE)
+    return L, disparity, dict(MOTORCYCLE)
+
+
+#: the smallest share of the photo's pixels the left-right check must keep
+MIN_KEPT = 0.10
+
+
+def reconstruct(left, right, cal, *, planes: bool = True, block_size: int = 3, plane_tolerance: float = 0.5,
+                seed: int = 0):
+    """Disparity of the left view reconstructed from a rectified pair (:func:`._stereo.sgbm_disparity`,
+    searching up to ``cal["ndisp"]`` px when given) and, with ``planes``, aggregated into planes
+    (:func:`._planes.fit_planes`). Returns ``(dense disparity (h, w), PlaneFit or None)``."""
+    from ._planes import fit_planes
+    from ._stereo import fill_holes, sgbm_disparity
+    if not (isinstance(block_size, int) and 1 <= block_size <= 11 and block_size % 2):
+        raise ValueError(f"block_size must be an odd number of pixels from 1 to 11, got {block_size!r}")
+    if not plane_tolerance > 0:
+        raise ValueError(f"plane_tolerance must be a positive number of pixels, got {plane_tolerance!r}")
+    disp = sgbm_disparity(left, right, max_disparity=cal.get("ndisp"), block_size=block_size)
+    kept = float(np.isfinite(disp).mean())
+    # a real pair keeps most pixels (the motorcycle 88 %); unrelated images keep a few
+    if kept < MIN_KEPT:
+        raise ValueError(f"the stereo matcher found a reliable disparity for only {kept:.1%} of the photo's pixels "
+                         f"(at least {MIN_KEPT:.0%} needed): are the photo and right view a rectified stereo "
+                         f"pair of one scene, the photo the left view?")
+    if not planes:
+        return fill_holes(disp), None
+    fit = fit_planes(disp, tolerance=plane_tolerance, seed=seed)
+    return fit.disparity, fit
 
 
 def _srgb_to_linear(u8):
@@ -111,15 +157,28 @@ class PhotoLightingSystem(LightingSystem):
     Parameters
     ----------
     photo : "motorcycle" or path
-        The photograph (any image Pillow reads).
+        The photograph (any image Pillow reads); of a stereo pair, the left view.
+        ``"motorcycle"``: scikit-image's Middlebury pair, its proxy reconstructed from both views.
+    right : path, optional
+        The right view of a rectified stereo pair (the photo's size): the proxy is reconstructed
+        by semi-global matching and aggregated into planes. Needs ``calibration`` with
+        ``baseline`` (and ``doffs``; ``ndisp``, the largest disparity, is read when given).
     depth : path, optional
         A depth map (``.npy``/``.npz``, metres, the photo's size); or give ``disparity``
-        (``.npy``/``.npz``, pixels) with ``calibration``.
-    calibration : dict
-        ``f``, ``cx``, ``cy`` in pixels (and ``baseline`` metres, ``doffs`` pixels for a
-        disparity map: Z = f · baseline / (d + doffs)).
+        (``.npy``/``.npz``, pixels) with ``calibration``. For the motorcycle,
+        ``disparity="ground-truth"`` takes the data set's ground truth (the yardstick).
+    calibration : dict or path
+        ``f``, ``cx``, ``cy`` in pixels (and ``baseline`` metres, ``doffs`` pixels for a stereo
+        pair or disparity map: Z = f · baseline / (d + doffs)); or a Middlebury ``calib.txt``.
     proxy : path, optional
         A mesh in the photo's camera coordinates (instead of a depth map).
+    planes : bool
+        Aggregate the stereo reconstruction into planes (sequential RANSAC; off: the matcher's
+        dense disparity, holes filled).
+    block_size : int
+        Matching window of the stereo matcher, pixels (odd).
+    plane_tolerance : float
+        Inlier residual of the plane fit, pixels of disparity.
     step : int
         Grid step of the depth-map mesh, pixels.
     smooth : float
@@ -134,16 +193,22 @@ class PhotoLightingSystem(LightingSystem):
     #: a depth-map proxy is bumpy at the pixel scale: a larger shadow offset avoids acne
     shadow_bias = 2e-3
 
-    def __init__(self, *, photo="motorcycle", depth=None, disparity=None, calibration=None, proxy=None,
+    def __init__(self, *, photo="motorcycle", right=None, depth=None, disparity=None, calibration=None, proxy=None,
+                 planes: bool = True, block_size: int = 3, plane_tolerance: float = 0.5,
                  step: int = 4, smooth: float = 2.0, hooks=None, targets=None, types=None, positions: int = 500,
                  reference_distance=None, exposure="auto", cutoff: float = 0.02, supersample: int = 2,
                  hook_offset: float = 0.02, seed: int = 0):
-        self._options = {"photo": str(photo), "depth": depth and str(depth), "disparity": disparity and str(disparity),
-                         "calibration": calibration, "proxy": proxy and str(proxy), "step": step, "smooth": smooth,
+        self._options = {"photo": str(photo), "right": right and str(right), "depth": depth and str(depth),
+                         "disparity": disparity and str(disparity),
+                         "calibration": str(calibration) if isinstance(calibration, Path) else calibration,
+                         "proxy": proxy and str(proxy), "planes": bool(planes), "block_size": block_size,
+                         "plane_tolerance": plane_tolerance, "step": step, "smooth": smooth,
                          "hooks": hooks, "targets": targets, "types": types, "positions": positions,
                          "reference_distance": reference_distance, "exposure": exposure, "cutoff": cutoff,
                          "supersample": supersample, "hook_offset": hook_offset, "seed": seed}
-        image, Z, cal = self._load(photo, depth, disparity, calibration, proxy, smooth)
+        image, Z, cal = self._load(photo, right, depth, disparity, calibration, proxy, smooth,
+                                   dict(planes=bool(planes), block_size=block_size,
+                                        plane_tolerance=float(plane_tolerance)))
         # Crop to the gallery's 512 : 400 aspect, centred.
         h, w = image.shape[:2]
         fw, fh = self.FULL
@@ -156,7 +221,7 @@ class PhotoLightingSystem(LightingSystem):
             self.scene = load_scene(str(proxy))
         else:
             V, F = depth_mesh(Z[y0:y0 + ch, x0:x0 + cw], f, cx, cy, int(step))
-            self.scene = proxy_scene(V, F, f"depth proxy of {photo}")
+            self.scene = proxy_scene(V, F, f"{self.geometry} of {photo}")
         # Hooks: the proxy's own surfaces (lights sit just in front of them, like the paper's
         # recovered planes) plus a virtual plane in front; the virtual plane casts no shadow.
         fv, ff = _front_plane(self.scene.bounds)
@@ -168,41 +233,71 @@ class PhotoLightingSystem(LightingSystem):
         self.target_mask = select_faces(self.scene, targets or ["proxy"], "targets")
         self._setup(types, positions, reference_distance, exposure, cutoff, supersample, hook_offset, seed)
 
-    @staticmethod
-    def _load(photo, depth, disparity, calibration, proxy, smooth):
+    def _load(self, photo, right, depth, disparity, calibration, proxy, smooth, stereo):
+        """The photo, its depth map (filled and smoothed; None with a proxy mesh) and calibration.
+        Sets ``self.geometry`` (what the proxy was made from), ``self.disparity`` (the proxy's
+        dense disparity, where it came from one) and ``self.planes`` (the plane fit, or None)."""
         from PIL import Image
-        if photo == "motorcycle" and depth is None and disparity is None and proxy is None:
-            image, disp, cal = motorcycle()
-            if calibration:
-                cal.update(calibration)
+        from ._stereo import check_calibration, check_pair, read_calibration
+        self.disparity, self.planes = None, None
+        gt = isinstance(disparity, str) and disparity.replace("_", "-") == "ground-truth"
+        if isinstance(calibration, (str, Path)):
+            calibration = read_calibration(calibration)
+        if str(photo) == "motorcycle":
+            image, right_img, truth, cal = motorcycle(views=True)
+            cal.update(calibration or {})
+            if right is not None:
+                raise ValueError("right is for a photo of your own; the motorcycle's right view is bundled")
+            if depth is None and disparity is None and proxy is None:
+                right = "the bundled right view"
         else:
+            if gt:
+                raise ValueError("disparity = 'ground-truth' is only for photo = 'motorcycle' (the data set's own "
+                                 "ground truth); give a disparity map's path")
             p = Path(photo)
             if not p.exists():
                 raise FileNotFoundError(f"photo {p} does not exist")
             image = np.asarray(Image.open(p).convert("RGB"))
             cal = dict(calibration or {})
-            missing = [k for k in ("f", "cx", "cy") if k not in cal]
-            if missing:
-                raise ValueError(f"photo {p}: calibration needs {', '.join(missing)} (pixels)")
-            disp = None
-            if disparity is not None:
-                disp = _read_array(disparity)
-                for k in ("baseline", "doffs"):
-                    cal.setdefault(k, None)
-                if cal["baseline"] is None:
-                    raise ValueError("a disparity map needs calibration.baseline (metres)")
-                cal["doffs"] = cal["doffs"] or 0.0
+            right_img = None
+            if right is not None:
+                if not Path(right).exists():
+                    raise FileNotFoundError(f"right view {right} does not exist")
+                right_img = np.asarray(Image.open(right).convert("RGB"))
+                check_pair(image, right_img, f"right view {right}")
+        stereo_input = right is not None or disparity is not None
+        cal = check_calibration(cal, image.shape, stereo=stereo_input)
+        cal.setdefault("doffs", 0.0)
         if proxy is not None:
+            self.geometry = "proxy mesh"
             return image, None, cal
-        if disp is not None:
-            Z = cal["f"] * cal["baseline"] / (disp + cal["doffs"])
+        if right is not None:
+            disp, self.planes = reconstruct(image, right_img, cal, seed=0, **stereo)
+            self.geometry = (f"stereo reconstruction ({self.planes.count} planes)" if self.planes
+                             else "stereo reconstruction")
+        elif gt:
+            disp, self.geometry = truth, "ground-truth disparity"
+        elif disparity is not None:
+            disp, self.geometry = _read_array(disparity), "disparity map"
         elif depth is not None:
-            Z = _read_array(depth)
+            disp, self.geometry = None, "depth map"
         else:
-            raise ValueError("the photo system needs depth=, disparity= or proxy=")
+            raise ValueError("the photo system needs right= (a stereo pair), depth=, disparity= or proxy=")
+        if disp is not None:
+            self.disparity = np.asarray(disp, float)
+            Z = cal["f"] * cal["baseline"] / (self.disparity + cal["doffs"])
+        else:
+            Z = _read_array(depth)
         if Z.shape != image.shape[:2]:
             raise ValueError(f"depth/disparity map is {Z.shape}, the photo is {image.shape[:2]}")
         return image, _fill_and_smooth(np.asarray(Z, float), smooth), cal
+
+    def describe(self) -> dict:
+        d = super().describe()
+        d["geometry"] = self.geometry
+        if self.planes is not None:
+            d["planes"] = self.planes.count
+        return d
 
     def _albedo_image(self, width, height):
         from PIL import Image
