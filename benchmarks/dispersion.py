@@ -191,6 +191,67 @@ def bench_bookkeeping(n=256, d=24, trials=20000, brute_trials=300, seed=0, block
 
 
 # ----------------------------------------------------------------------------------------
+# part 1b: whole runs, outside the mapping
+# ----------------------------------------------------------------------------------------
+class _Timed:
+    """A near-free mapping ``tanh(X W)`` that adds up the CPU time spent inside it."""
+
+    def __init__(self, d_in, d_out, seed=0):
+        self.W = np.random.default_rng(seed).normal(size=(d_in, d_out)) / np.sqrt(d_in)
+        self.cpu = 0.0
+
+    def __call__(self, X):
+        c = time.process_time()
+        Y = np.tanh(X @ self.W)
+        self.cpu += time.process_time() - c
+        return Y
+
+
+def numpy_fig4(space, mapping, *, n, trials, seed, sigma0=0.25):
+    """The baseline: fig. 4 at batch 1 as a competent person writes it in numpy, with the
+    same perturbation (reflected Gaussian steps, σ₀·n/(n+i)) and :class:`MatrixFig4`'s
+    rules; one mapping call per trial."""
+    rng = np.random.default_rng(seed)
+    X = rng.random((n, space.d))
+    B = MatrixFig4(mapping(X))
+    for i in range(1, trials + 1):
+        j = int(rng.integers(n))
+        u = X[j] + sigma0 * n / (n + i) * rng.standard_normal(space.d)
+        u = np.mod(u, 2.0)
+        u = np.where(u > 1.0, 2.0 - u, u)
+        v = mapping(u[None])[0]
+        action, slot = B.trial(v, j)
+        if action:
+            X[slot] = u
+    return B
+
+
+def bench_runs(n=256, trials=20000):
+    """CPU µs per evaluation outside a near-free mapping: fig. 4 (batch 1) through
+    ``dg.disperse`` against :func:`numpy_fig4`, and the default method at d_out 12 and 1,040."""
+    rows = []
+    space24 = dg.Space([dg.Real(f"x{i}", 0.0, 1.0) for i in range(24)])
+    for label, fn in (("product: dg.disperse(method='evolution'), batch 1", lambda f: dg.disperse(
+            space24, f, n=n, method="evolution", trials=trials, seed=0)),
+                      ("baseline: the same loop in numpy (numpy_fig4)", lambda f: numpy_fig4(
+                          space24, f, n=n, trials=trials, seed=0))):
+        f = _Timed(24, 24)
+        fn(_Timed(24, 24))  # compile / warm up
+        c0 = time.process_time()
+        fn(f)
+        rows.append((label, (time.process_time() - c0 - f.cpu) / (n + trials) * 1e6))
+    space12 = dg.Space([dg.Real(f"x{i}", 0.0, 1.0) for i in range(12)])
+    for d_out, budget, goal in ((12, 20000, 100.0), (1040, 4000, 1000.0)):
+        f = _Timed(12, d_out)
+        dg.disperse(space12, _Timed(12, d_out), n=n, trials=600, seed=1)
+        c0 = time.process_time()
+        dg.disperse(space12, f, n=n, trials=budget - n, seed=0)
+        rows.append((f"product: default method ({dg.dispersion.DEFAULT_METHOD}), d_out = {d_out}, "
+                     f"{budget} evaluations", (time.process_time() - c0 - f.cpu) / budget * 1e6, goal))
+    return rows
+
+
+# ----------------------------------------------------------------------------------------
 # part 2: methods
 # ----------------------------------------------------------------------------------------
 def _final(Z, metric: Metric):
@@ -310,6 +371,7 @@ def main(argv=None):
     ap.add_argument("--ribs-thresholds", type=float, nargs="+", default=[1.5, 2.0],
                     help="pyribs novelty thresholds, as fractions of the initial random set's mean NN "
                          "distance, each reported (default 1.5 2.0, the best of 0.25-3 measured)")
+    ap.add_argument("--runs-only", action="store_true", help="stop after the whole-run bookkeeping figures")
     args = ap.parse_args(argv)
 
     print(f"machine: {os.cpu_count()} cores, load average {os.getloadavg()[0]:.2f} (shared machine: wall "
@@ -324,6 +386,16 @@ def main(argv=None):
           f"   (same decision at every trial, same final set: asserted)")
     print(f"  {'from scratch, O(n²·d) per trial (for scale)':44s} {brute[0] * 1e6:9.1f} {brute[1] * 1e6:9.1f}"
           f"   → {brute[0] / ours[0]:.0f}× the product's wall time")
+
+    print(f"\n== whole runs: CPU µs per evaluation outside a near-free mapping (tanh(X W)), n = 256, one core")
+    rows = bench_runs()
+    for row in rows:
+        label, us = row[:2]
+        goal = f"goal ≤ {row[2]:g} µs" if len(row) > 2 else ("goal ≤ 20 µs" if "product" in label else "")
+        print(f"  {label:66s} {us:9.1f}   {goal}")
+    print(f"  {'ratio baseline / product (fig. 4)':66s} {rows[1][1] / rows[0][1]:8.1f}×")
+    if args.runs_only:
+        return
 
     have_ribs = not args.no_ribs
     if have_ribs:

@@ -174,7 +174,7 @@ def build(system, *, out, n=None, method=None, trials=None, samples=None, batch=
         The gallery (and run) folder.
     n, method, trials, samples, batch : optional
         Dispersion settings (see :func:`designgallery.disperse`); ``None`` takes
-        ``system.defaults`` (then n = 64, method "evolution", trials = 20 n or
+        ``system.defaults`` (then n = 64, method "packing", trials = 20 n or
         samples = 10 n, batch = 8).
     inflight : int, optional
         Evaluations kept in flight at once (see :func:`designgallery.disperse`; default one
@@ -218,7 +218,7 @@ def build(system, *, out, n=None, method=None, trials=None, samples=None, batch=
     from .config import ConfigError
     out = Path(out)
     d = dict(getattr(system, "defaults", {}) or {})
-    method = method if method is not None else d.get("method", "evolution")
+    method = method if method is not None else d.get("method", "packing")
     from .config import _methods
     if method not in _methods():
         raise ConfigError(f"method {method!r} is not a dispersion method; expected one of "

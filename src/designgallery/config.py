@@ -9,9 +9,9 @@ A configuration names everything a run needs::
                           # every other key is one of the system's keyword options
 
     [dispersion]
-    method = "evolution"  # "selection", "evolution", or another method dg.disperse knows
+    method = "packing"    # the default; "selection" (fig. 1), "evolution" (fig. 4), "hybrid"
     n = 64                # entries to choose
-    trials = 2000         # evolution: perturbation trials after the n initial inputs
+    trials = 2000         # packing, evolution: evaluations after the n initial inputs
     # samples = 4000      # selection: random candidates to choose from
     batch = 8             # candidates mapped together
     # inflight = 64       # evaluations in flight at once (a cluster: about its worker threads)
@@ -49,7 +49,7 @@ from pathlib import Path
 __all__ = ["ConfigError", "RunConfig", "load_config", "parse_config", "resolve_system_class", "KNOWN_METHODS"]
 
 #: used when the dispersion package does not say which methods it has
-KNOWN_METHODS = ("selection", "evolution", "hybrid")
+KNOWN_METHODS = ("packing", "selection", "evolution", "hybrid")
 
 _TABLES = {
     "title": None,
@@ -259,7 +259,7 @@ def parse_config(data: dict, *, where: str = "<config>", path: Path | None = Non
     methods = _methods()
     if "method" in disp:
         c.choice("dispersion", "method", disp["method"], methods)
-    method = disp.get("method") or (getattr(cls, "defaults", {}) or {}).get("method", "evolution")
+    method = disp.get("method") or (getattr(cls, "defaults", {}) or {}).get("method", "packing")
     if "n" in disp:
         c.integer("dispersion", "n", 2, disp["n"])
     if "batch" in disp:

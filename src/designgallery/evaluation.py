@@ -229,6 +229,47 @@ class Evaluator:
     def __call__(self, X) -> np.ndarray:
         return self.collect(self.submit(X))
 
+    def map_direct(self, X) -> np.ndarray:
+        """``self(X)`` by a plain call of the mapping when nothing else can intervene (serial,
+        no store, no timeout, nothing pending, the output width known): the per-trial loops'
+        path, a few microseconds instead of a ticket's tens. Counts and marks invalid rows
+        as :meth:`__call__` does; a mapping that raises or returns a wrong shape goes the
+        full way (the mapping is then called again on the batch, to isolate its rows)."""
+        if self.kind != "serial" or self.store is not None or self.timeout is not None or self._pending \
+                or self.d_out is None:
+            return self(X)
+        try:
+            Y = np.asarray(self.mapping(X), float)
+        except Exception:
+            return self(X)
+        if Y.shape != (len(X), self.d_out):
+            return self(X)
+        self.n_batches += 1
+        if np.isfinite(Y).all():
+            self.n_evaluations += len(X)
+            return Y
+        ok = np.isfinite(Y).all(axis=1)
+        Y = Y.copy()
+        Y[~ok] = np.nan
+        self._account(X, np.where(ok, OK, NONFINITE).astype(np.int8), [])
+        return Y
+
+    def direct_mapping(self):
+        """The mapping itself when :meth:`map_direct`'s conditions hold, else None; whoever
+        calls it counts each row with :meth:`count_direct`."""
+        if self.kind != "serial" or self.store is not None or self.timeout is not None or self._pending \
+                or self.d_out is None:
+            return None
+        return self.mapping
+
+    def count_direct(self, valid: int, invalid_rows=()) -> None:
+        """Count ``valid`` one-row batches mapped through :meth:`direct_mapping` and the
+        invalid ones, ``invalid_rows`` (each ``(1, d_in)``)."""
+        self.n_batches += valid + len(invalid_rows)
+        self.n_evaluations += valid
+        for X in invalid_rows:
+            self._account(X, np.full(len(X), NONFINITE, np.int8), [])
+
     def submit(self, X) -> Ticket:
         """Start mapping the batch ``X``; returns the ticket :meth:`collect` takes."""
         X = np.ascontiguousarray(np.atleast_2d(np.asarray(X, float)))

@@ -226,7 +226,7 @@ class Space:
         rng = np.random.default_rng(rng)
         return self.from_unit(rng.random((int(n), self.d)))
 
-    def perturb(self, X, scale, rng=None) -> np.ndarray:
+    def perturb(self, X, scale, rng=None, *, edges: str = "reflect") -> np.ndarray:
         """Perturb each row of ``X`` with Gaussian noise of relative size ``scale``.
 
         Parameters
@@ -238,7 +238,13 @@ class Space:
             dimensions are thus perturbed in log space. Out-of-range values are
             reflected back inside; a ``Choice`` switches to another option with
             probability ``min(scale, 1)``.
+        edges : {"reflect", "clip"}
+            What happens to a value pushed past a bound: mirrored back inside (the default),
+            or set to the bound (which puts a share of the perturbations exactly on the
+            bounds, where spread-out sets tend to have members).
         """
+        if edges not in ("reflect", "clip"):
+            raise ValueError(f"edges must be 'reflect' or 'clip', got {edges!r}")
         rng = np.random.default_rng(rng)
         X = self._as_batch(X)
         b = X.shape[0]
@@ -248,7 +254,7 @@ class Space:
         noise = rng.standard_normal((b, self.d))
         flip = rng.random((b, self.d))
         pick = rng.random((b, self.d))
-        V = _reflect(U + s * noise)
+        V = _reflect(U + s * noise) if edges == "reflect" else np.clip(U + s * noise, 0.0, 1.0)
         if self._choice.any():
             for i in np.flatnonzero(self._choice):
                 k = len(self.dimensions[i].allowed)

@@ -7,15 +7,18 @@ from ..metrics import OutputScaling, as_metric
 from ..space import Space
 from ._run import DispersionResult, Run
 
-__all__ = ["disperse", "METHODS"]
+__all__ = ["disperse", "METHODS", "DEFAULT_METHOD"]
 
-METHODS = ("evolution", "selection", "hybrid", "random")
+METHODS = ("packing", "evolution", "selection", "hybrid", "random")
+#: the method used when none is named (see :mod:`.packing` for why)
+DEFAULT_METHOD = "packing"
 
 _OPTIONS = {
     "evolution": {"sigma0", "schedule"},
     "hybrid": {"explore", "sigma0", "max_swaps", "crowd", "polish", "sampler", "novel_sigma",
                "novelty", "novelty_k", "archive", "archive_max", "sources", "restarts",
                "pool_bytes"},
+    "packing": {"explore", "sigma", "crowded", "late", "polish", "pool_bytes", "adapt_steps"},
     "selection": set(),
     "random": set(),
 }
@@ -40,7 +43,7 @@ def _positive_int(name, v, minimum=1):
     return int(v)
 
 
-def disperse(space: Space, mapping, *, n: int, method: str = "evolution", trials: int | None = None,
+def disperse(space: Space, mapping, *, n: int, method: str = DEFAULT_METHOD, trials: int | None = None,
              samples: int | None = None, candidates=None, batch: int = 1, seed: int = 0,
              metric="euclidean", scale=None, reject=None, progress=False, inflight: int | None = None,
              **options) -> DispersionResult:
@@ -56,15 +59,16 @@ def disperse(space: Space, mapping, *, n: int, method: str = "evolution", trials
         map on processes or a Dask cluster, or through a run store.
     n : int
         How many input vectors to choose (≥ 2).
-    method : {"evolution", "selection", "hybrid", "random"}
-        ``"evolution"``: fig. 4 (n random inputs, then ``trials`` perturbation trials; n +
+    method : {"packing", "evolution", "selection", "hybrid", "random"}
+        ``"packing"`` (the default): explore, fig. 1, fig. 4 with steps of every scale,
+        repack (:mod:`.packing`; ``n + trials`` evaluations in all). ``"evolution"``: fig. 4 (n random inputs, then ``trials`` perturbation trials; n +
         trials evaluations). ``"selection"``: fig. 1 (greedy farthest-point choice among
         ``samples`` random inputs, or among ``candidates``). ``"hybrid"``: the improved method
         of :mod:`.hybrid`, ``n + trials`` (or ``samples``) evaluations in all. ``"random"``:
         the first n valid random inputs (the baseline).
     trials, samples : int
-        The evaluation budget (see ``method``). Defaults: ``trials = 100 n`` for evolution and
-        hybrid, ``samples = 16 n`` for selection.
+        The evaluation budget (see ``method``). Defaults: ``trials = 100 n`` for packing,
+        evolution and hybrid, ``samples = 16 n`` for selection.
     candidates : array (N, d_in), optional
         Selection only: map and select among these instead of random samples.
     batch : int
@@ -90,7 +94,9 @@ def disperse(space: Space, mapping, *, n: int, method: str = "evolution", trials
         executor; selection's candidates are known up front, so its result does not depend
         on it at all.
     **options
-        Method options: evolution ``sigma0`` (0.25), ``schedule`` ("hyperbolic" | "paper" |
+        Method options: packing ``explore`` (None: 10 %, at least min(4 n, half the budget)),
+        ``sigma`` ((0.01, 0.5)), ``crowded`` (0.5), ``late`` (0.5), ``polish`` (True),
+        ``pool_bytes`` (2.5e8); evolution ``sigma0`` (0.25), ``schedule`` ("hyperbolic" | "paper" |
         "constant"); hybrid ``explore`` (0.03), ``sources`` ({"novel": 1.0}; None adapts
         them), ``novelty`` (1.5), ``archive`` (1/6 of the evaluations; None: fixed threshold),
         ``archive_max`` (4096), ``novelty_k`` (5),
@@ -140,7 +146,7 @@ def disperse(space: Space, mapping, *, n: int, method: str = "evolution", trials
     elif method == "random":
         total = n
     else:
-        if trials is None and samples is not None and method == "hybrid":
+        if trials is None and samples is not None and method in ("hybrid", "packing"):
             trials = samples - n
         trials = trials if trials is not None else 100 * n
         total = n + trials
@@ -157,6 +163,9 @@ def disperse(space: Space, mapping, *, n: int, method: str = "evolution", trials
             from .selection import selection
             X, Y, info = selection(space, run, n=n, samples=samples, candidates=candidates, batch=batch, rng=rng,
                                    inflight=inflight)
+        elif method == "packing":
+            from .packing import packing
+            X, Y, info = packing(space, run, n=n, budget=total, batch=batch, rng=rng, inflight=inflight, **options)
         elif method == "hybrid":
             from .hybrid import hybrid
             X, Y, info = hybrid(space, run, n=n, budget=total, batch=batch, rng=rng, inflight=inflight, **options)

@@ -160,7 +160,7 @@ class Run:
     # -- evaluation -------------------------------------------------------------------
     def _call(self, X: np.ndarray) -> np.ndarray:
         try:
-            return np.asarray(self.ev(X), float)
+            return np.asarray(getattr(self.ev, "map_direct", self.ev)(X), float)
         except Exception as e:
             return self._bisect(X, e)
 
@@ -215,18 +215,61 @@ class Run:
         self.n_submitted += len(X)
         return self._finish(X, self._call(X))
 
+    def direct(self):
+        """``(mapping, transform arrays)`` when one-row trials may call the mapping directly
+        (a serial evaluator with no store, timeout or batch pending, its output width known,
+        no ``reject``), else None. The caller then counts each row with :meth:`count_direct`."""
+        call = getattr(self.ev, "direct_mapping", lambda: None)()
+        if call is None or self.reject is not None:
+            return None
+        d = self.ev.d_out
+        sc = self.scaling
+        center = np.zeros(d) if sc is None else np.asarray(sc.center, float)
+        spread = np.ones(d) if sc is None else np.asarray(sc.spread, float)
+        weights = np.ones(d) if self.metric.weights is None else np.asarray(self.metric.weights, float)
+        logs = np.zeros(d, np.bool_)
+        if sc is not None and sc.log:
+            logs[list(sc.log)] = True
+        floor = 0.0 if sc is None else float(sc.log_floor)
+        return call, (center, spread, weights, logs, floor)
+
+    def count_direct(self, valid: int, invalid_rows=()) -> None:
+        """Account for ``valid`` directly mapped valid rows and the invalid rows
+        ``invalid_rows`` (each ``(1, d_in)``), as :meth:`evaluate` would have."""
+        k = valid + len(invalid_rows)
+        self.n_submitted += k
+        self.n_evaluations += k
+        self.ev.count_direct(valid, invalid_rows)
+        if invalid_rows:
+            self.n_invalid += len(invalid_rows)
+            if self.first_error is None:
+                self.first_error = self.ev.first_error
+        self._tick(k)
+
+    def next_mark(self) -> float:
+        """The evaluation count at which :meth:`record` next records (inf when none is left)."""
+        return float(self._marks[self._next_mark]) if self._next_mark < len(self._marks) else np.inf
+
+    def evaluate_batch(self, X: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """:meth:`evaluate` for ``X`` that is already a float ``(b, d_in)`` array."""
+        self.n_submitted += len(X)
+        return self._finish(X, self._call(X))
+
     def _finish(self, X: np.ndarray, Y: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         if Y.ndim == 1:
             Y = Y[:, None]
         if Y.shape[0] != X.shape[0]:
             raise ValueError(f"the mapping returned {Y.shape[0]} rows for a batch of {X.shape[0]} inputs")
-        ok = np.all(np.isfinite(Y), axis=1)
-        Y = np.where(ok[:, None], Y, np.nan)
+        if np.isfinite(Y).all():  # the common case, without per-row work
+            ok = np.ones(len(Y), np.bool_)
+        else:
+            ok = np.all(np.isfinite(Y), axis=1)
+            Y = np.where(ok[:, None], Y, np.nan)
+            self.n_invalid += int((~ok).sum())
         self.n_evaluations += len(X)
-        self.n_invalid += int((~ok).sum())
         if self.first_error is None:
             self.first_error = getattr(self.ev, "first_error", None)
-        if (~ok).any() and self.first_error is None:
+        if self.first_error is None and not ok.all():
             self.first_error = f"mapping returned a non-finite output for input {X[np.argmax(~ok)].tolist()}"
         if self.reject is not None and ok.any():
             rej = np.zeros(len(X), bool)

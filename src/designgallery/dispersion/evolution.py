@@ -65,7 +65,8 @@ from collections import deque
 
 import numpy as np
 
-from .neighbors import NeighborSet
+from ._steps import RowTrials
+from .neighbors import NeighborSet, trial
 
 __all__ = ["evolution", "step_sizes", "in_flight_batches", "ramped"]
 
@@ -96,6 +97,36 @@ def step_sizes(i, *, n: int, sigma0: float, schedule: str) -> np.ndarray:
     raise ValueError(f"unknown step schedule {schedule!r}; expected 'hyperbolic', 'paper' or 'constant'")
 
 
+def _one_by_one(space, run, S, X, Y, *, n, trials, rng, sigma0, schedule, counts, block=1024):
+    """Fig. 4 at batch 1 with nothing in flight: one trial per mapping call, the parent
+    indices and the perturbations' random numbers drawn ``block`` trials at a time, the
+    perturbation compiled (:mod:`._steps`); the rules are those of the loop below."""
+    d = space.d
+    Z, D, nn, nn_idx, sums, kind = S.Z, S.D, S.nn, S.nn_idx, S.sums, S.kind
+    rows = RowTrials(space, run, Z.shape[1])
+    i = 0
+    while i < trials:
+        m = min(block, trials - i)
+        J = rng.integers(0, n, size=m)
+        noise, flip, pick = rng.standard_normal((m, d)), rng.random((m, d)), rng.random((m, d))
+        sig = step_sizes(np.arange(i + 1, i + m + 1), n=n, sigma0=sigma0, schedule=schedule)
+        for t in range(m):
+            j = int(J[t])
+            valid, u, y, z = rows.map(X[j], sig[t], noise[t], flip[t], pick[t])
+            if not valid:
+                counts["invalid_trials"] += 1
+            else:
+                action, slot = trial(Z, D, nn, nn_idx, sums, z, j, kind)
+                if action:
+                    X[slot], Y[slot] = u, y
+                    counts["replaced_worst" if action == 1 else "replaced_parent"] += 1
+                else:
+                    counts["rejected_trials"] += 1
+            rows.record(S)
+        i += m
+    rows.flush()
+
+
 def evolution(space, run, *, n: int, trials: int, batch: int, rng, sigma0: float = 0.25,
               schedule: str = "hyperbolic", inflight: int | None = None):
     """Run fig. 4; returns ``(inputs, outputs, info)``. ``run`` is a :class:`._run.Run`.
@@ -112,9 +143,15 @@ def evolution(space, run, *, n: int, trials: int, batch: int, rng, sigma0: float
     run.record(S, force=True)
     counts = {"replaced_worst": 0, "replaced_parent": 0, "rejected_trials": 0, "invalid_trials": 0}
     depth = in_flight_batches(inflight, batch)
+    if depth == 1 and batch == 1:
+        _one_by_one(space, run, S, X, Y, n=n, trials=trials, rng=rng, sigma0=sigma0, schedule=schedule,
+                    counts=counts)
+        trials_done = trials
+    else:
+        trials_done = 0
     busy = np.zeros(n, np.int64)  # children in flight per member
     pending = deque()
-    i = 0
+    i = trials_done
     while i < trials or pending:
         while i < trials and len(pending) < depth and (not pending or ramped(len(pending) + 1, batch, i)):
             b = min(batch, trials - i)

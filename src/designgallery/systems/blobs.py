@@ -62,7 +62,7 @@ class BlobsSystem(System):
         self._mr = MultiResolution(levels=self.levels)
         self.output_names = [f"L{lv}_{k}" for lv, (h, w) in enumerate(self._mr.shapes(self.height, self.width))
                              for k in range(h * w)]
-        self.defaults = {"method": "hybrid", "n": 64, "trials": 2000, "batch": 8,
+        self.defaults = {"method": "packing", "n": 64, "trials": 2000, "batch": 8,
                          "arrangement": "map", "arrange_on": "outputs", "branching": 4, "height": 2}
 
     # -- rendering ---------------------------------------------------------------------

@@ -168,7 +168,7 @@ class CommandSystem(System):
         self.metric = metric
         self.scale = scale
         self.output_format = output_format
-        self.defaults = {"method": "evolution", "n": 32, "trials": 96, "batch": 8, "arrangement": "map",
+        self.defaults = {"method": "packing", "n": 32, "trials": 96, "batch": 8, "arrangement": "map",
                          **(defaults or {})}
         self._options = {"command": command, "space": self.space.as_dicts(), "outputs": outputs,
                          "workdir": str(workdir), "cwd": str(cwd), "timeout": self.timeout, "parallel": self.parallel,

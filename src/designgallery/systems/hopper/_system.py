@@ -91,7 +91,7 @@ class HopperSystem(System):
         # 1e-6, a millimetre or milliradian squared: below that is simulation noise)
         self.scale = {"log": list(range(1, 14, 2)), "equalize": True, "log_floor": 1e-6}
         self.duration, self.fps, self.size, self.renderer = float(duration), float(fps), tuple(size), renderer
-        self.defaults = {"method": "evolution", "n": n, "trials": trials, "batch": batch,
+        self.defaults = {"method": "packing", "n": n, "trials": trials, "batch": batch,
                          "arrangement": "map", "arrange_on": "outputs"}
         self._options = {"neighbourhood": neighbourhood, "center": center or {}, "duration": duration,
                          "fps": fps, "size": list(size), "renderer": renderer,

@@ -192,7 +192,7 @@ class ParticleSystem(System):
         # and the log distances (≈ 0.7); see docs/systems/particles.md for the measurement.
         self.scale = {"equalize": True} if equalize else None
         self.media_kinds = ("thumb", "animation") + (("full",) if self.still_time is not None else ())
-        self.defaults = {"method": "evolution", "n": 256, "trials": 100_000, "batch": 16,
+        self.defaults = {"method": "packing", "n": 256, "trials": 100_000, "batch": 16,
                          "arrangement": "map", "arrange_on": "outputs"}
         self.js = np.array([self.steps // 2, self.steps])
 

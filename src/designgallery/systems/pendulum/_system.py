@@ -107,7 +107,7 @@ class PendulumSystem(System):
         self.metric = "euclidean"
         # The logs are already in the output vector; equalise the dynamic ranges (§5).
         self.scale = {"log": [], "equalize": True}
-        self.defaults = {"method": "evolution", "n": 256, "trials": 80000, "batch": 64,
+        self.defaults = {"method": "packing", "n": 256, "trials": 80000, "batch": 64,
                          "arrangement": "map", "arrange_on": "outputs"}
 
     # -- the mapping ----------------------------------------------------------------

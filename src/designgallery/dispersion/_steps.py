@@ -1,0 +1,181 @@
+"""Compiled one-row steps for the per-trial loops (fig. 4 at batch 1): perturbing one input
+vector exactly as :meth:`designgallery.Space.perturb` does, from random numbers drawn in
+blocks, so that a trial costs a few microseconds outside the mapping instead of the
+hundreds that per-dimension numpy calls cost on a single row.
+"""
+from __future__ import annotations
+
+import numpy as np
+from numba import njit
+
+__all__ = ["UnitCodec"]
+
+REAL, LOG, INTEGER, CHOICE = 0, 1, 2, 3
+
+
+@njit(cache=True)
+def _to_unit(x, kind, lo, hi, allowed, k):
+    if kind == REAL:
+        return (x - lo) / (hi - lo)
+    if kind == LOG:
+        return (np.log(x) - np.log(lo)) / (np.log(hi) - np.log(lo))
+    if kind == INTEGER:
+        return (x - lo + 0.5) / (hi - lo + 1)
+    pos = 0  # choice: position of x among the allowed options (searchsorted, left)
+    while pos < k and allowed[pos] < x:
+        pos += 1
+    if pos > k - 1:
+        pos = k - 1
+    return (pos + 0.5) / k
+
+
+@njit(cache=True)
+def _from_unit(u, kind, lo, hi, allowed, k):
+    if kind == REAL:
+        return lo + u * (hi - lo)
+    if kind == LOG:
+        return np.exp(np.log(lo) + u * (np.log(hi) - np.log(lo)))
+    if kind == INTEGER:
+        c = np.floor(u * (hi - lo + 1))
+        return lo + min(max(c, 0.0), hi - lo)
+    c = np.floor(u * k)
+    i = int(min(max(c, 0.0), k - 1))
+    return allowed[i]
+
+
+@njit(cache=True)
+def _reflect(u):
+    u = u % 2.0
+    return 2.0 - u if u > 1.0 else u
+
+
+@njit(cache=True)
+def _clip(u):
+    return min(max(u, 0.0), 1.0)
+
+
+@njit(cache=True)
+def perturb_row(x, s, noise, flip, pick, kinds, lo, hi, allowed, nallowed, out, clip=False):
+    """``out`` ← ``x`` perturbed by relative step ``s`` with the given standard normals
+    ``noise`` and uniforms ``flip``, ``pick`` (the draws :meth:`Space.perturb` makes)."""
+    for i in range(x.shape[0]):
+        kind = kinds[i]
+        k = nallowed[i]
+        u = _to_unit(x[i], kind, lo[i], hi[i], allowed[i], k)
+        if kind == CHOICE:
+            cur = int(np.floor(u * k))
+            if k > 1 and flip[i] < min(s, 1.0):
+                cur = (cur + 1 + int(np.floor(pick[i] * (k - 1)))) % k
+            v = (cur + 0.5) / k
+        else:
+            v = _clip(u + s * noise[i]) if clip else _reflect(u + s * noise[i])
+        out[i] = _from_unit(v, kind, lo[i], hi[i], allowed[i], k)
+
+
+class UnitCodec:
+    """A :class:`~designgallery.Space` as flat arrays for the compiled steps."""
+
+    def __init__(self, space):
+        dims = space.dimensions
+        d = len(dims)
+        self.kinds = np.array([{"real": LOG if getattr(dm, "log", False) else REAL, "integer": INTEGER,
+                                "choice": CHOICE}[dm.kind] for dm in dims], np.int64)
+        self.lo = np.array([float(dm.low) for dm in dims])
+        self.hi = np.array([float(dm.high) for dm in dims])
+        width = max([len(dm.allowed) for dm in dims if dm.kind == "choice"] or [1])
+        self.allowed = np.zeros((d, width))
+        self.nallowed = np.ones(d, np.int64)
+        for i, dm in enumerate(dims):
+            if dm.kind == "choice":
+                self.allowed[i, :len(dm.allowed)] = dm.allowed
+                self.nallowed[i] = len(dm.allowed)
+        self.d = d
+
+    def perturb(self, x, s, noise, flip, pick, out):
+        perturb_row(x, float(s), noise, flip, pick, self.kinds, self.lo, self.hi, self.allowed,
+                    self.nallowed, out)
+        return out
+
+
+@njit(cache=True)
+def transform_row(y, center, spread, weights, logs, floor, z):
+    """``z`` ← the output row ``y`` as the metric measures it (the run's scaling, then the
+    metric's weights; see :meth:`._run.Run.transform`). Returns False when ``y`` is not
+    finite (an invalid output)."""
+    for t in range(y.shape[0]):
+        v = y[t]
+        if not np.isfinite(v):
+            return False
+        if logs[t]:
+            v = np.log(max(v, floor))
+        z[t] = (v - center[t]) / spread[t] * weights[t]
+    return True
+
+
+class RowTrials:
+    """One-row trials for a :class:`._run.Run`: perturb a member, map the row, measure it.
+
+    Maps through the mapping itself when the run allows it (:meth:`._run.Run.direct`),
+    else through the run's evaluator; either way every row is counted, in order, as
+    :meth:`._run.Run.evaluate` counts it. ``map(x, s, noise, flip, pick)`` returns
+    ``(valid, u, y, z)``: the perturbed input, the raw output and the measured output
+    (buffers reused by the next call: copy what you keep).
+    """
+
+    def __init__(self, space, run, d_out: int, clip: bool = False):
+        self.clip = bool(clip)
+        codec = UnitCodec(space)
+        self._args = (codec.kinds, codec.lo, codec.hi, codec.allowed, codec.nallowed)
+        self.run = run
+        self.u = np.empty(space.d)
+        self.U = self.u[None]  # the one-row batch the mapping sees (refilled in place)
+        self.z = np.empty(d_out)
+        direct = run.direct()
+        self._call, self._tf = direct if direct is not None else (None, None)
+        self._shape = (1, d_out)
+        self.pending = 0  # valid rows mapped directly, not yet counted by the run
+        self.evaluations = run.n_evaluations  # counted + pending
+        self._mark = run.next_mark()
+
+    def map(self, x, s, noise, flip, pick):
+        perturb_row(x, s, noise, flip, pick, *self._args, self.u, self.clip)
+        run, U, z = self.run, self.U, self.z
+        V = None
+        if self._call is not None:
+            try:
+                V = self._call(U)
+                if type(V) is not np.ndarray or V.dtype != np.float64:
+                    V = np.asarray(V, float)
+            except Exception:  # the evaluator's way below isolates and reports it
+                V = None
+            if V is not None and V.shape == self._shape:
+                valid = transform_row(V[0], *self._tf, z)
+                if valid:
+                    self.pending += 1
+                else:
+                    self.flush()
+                    run.count_direct(0, [U.copy()])
+                self.evaluations += 1
+                return valid, self.u, V[0], z
+            V = None
+        self.flush()
+        V, ok = run.evaluate_batch(U)
+        self.evaluations = run.n_evaluations
+        valid = bool(ok[0])
+        if valid:
+            z[:] = run.transform(V)[0]
+        return valid, self.u, V[0], z
+
+    def flush(self) -> None:
+        """Count the rows mapped directly so far (before anything reads the run's counts)."""
+        if self.pending:
+            self.run.count_direct(self.pending)
+            self.pending = 0
+
+    def record(self, S) -> None:
+        """The run's trace, when a mark was passed."""
+        if self.evaluations >= self._mark:
+            self.flush()
+            self.run.record(S)
+            self._mark = self.run.next_mark()
+
