@@ -4,7 +4,10 @@
    navigation start to the ``dg-first-paint`` mark (gallery.json parsed, the first row decoded,
    one animation frame later). Goal ≤ 1 s. Baseline in the same run: a page that only fetches and
    parses the same gallery.json (what any viewer must pay). Also the map interface with 256
-   entries (the paper's volume-rendering count), where first paint waits for every thumbnail.
+   entries (the paper's volume-rendering count), where first paint waits for every thumbnail:
+   drawn from the one thumbnail sheet a build writes (gallery.json ``atlas``), against the
+   same gallery without the sheet (256 thumbnail files, as before) as the baseline, with where
+   the time goes (fetching the thumbnails, decoding them, the rest: script and layout).
 2. Palette recomposite rate with 8 full-size 512×400 linear lights, every weight changing every
    frame (intensity and temperature of all 8 slots), composite + tone map + read back from the
    canvas. Goal ≥ 30 frames/s. Both back ends are measured side by side (WebGL2 and the JS float
@@ -16,6 +19,10 @@ Usage::
 
     PYTHONPATH=src python benchmarks/viewer.py [--frames 60] [--repeats 5]
     PYTHONPATH=src python benchmarks/viewer.py --screenshots docs/images   # README pictures
+    PYTHONPATH=src python benchmarks/viewer.py --map-only                  # only the 256-entry map
+    PYTHONPATH=src python benchmarks/viewer.py --layouts GALLERY --screenshots docs/images
+        # the map of a built gallery in both layouts (docs/images/map-mds.png, map-grid.png,
+        # and map-grid-stage.png: the grid at the first thumbnail stage)
 """
 from __future__ import annotations
 
@@ -76,8 +83,62 @@ def make_bench_gallery(root: Path) -> Path:
     return g
 
 
-def bench(frames: int, repeats: int) -> None:
+MAP_TIMES = """() => {
+  const res = performance.getEntriesByType('resource').filter(r => /thumb\.png$/.test(r.name));
+  const fp = performance.getEntriesByName('dg-first-paint')[0].startTime;
+  const json = performance.getEntriesByType('resource').find(r => r.name.endsWith('gallery.json'));
+  const parsed = performance.getEntriesByName('dg-gallery-parsed')[0];
+  return {fp, n: res.length, json_end: json ? json.responseEnd : null,
+          parsed: parsed ? parsed.startTime : null,
+          fetch: res.length ? Math.max(...res.map(r => r.responseEnd)) - Math.min(...res.map(r => r.startTime)) : 0,
+          last_fetch: res.length ? Math.max(...res.map(r => r.responseEnd)) : 0};
+}"""
+
+
+def bench_map(browser, tmp: Path, repeats: int) -> None:
+    """First paint of the 256-entry map: one thumbnail sheet against 256 thumbnail files."""
+    rows = {}
+    for name, atlas in (("256 files (baseline)", False), ("one sheet", True)):
+        g = map_gallery(tmp / f"m256-{atlas}", n=256, frames=8, atlas=atlas, grid=True)
+        srv = start_server(g)
+        runs = []
+        for _ in range(repeats):
+            ctx = browser.new_context(viewport={"width": 1400, "height": 900})
+            pg = ctx.new_page()
+            pg.add_init_script("performance.setResourceTimingBufferSize(1000)")
+            pg.goto(srv.url)
+            pg.wait_for_selector("body[data-ready='1']", timeout=60000)
+            runs.append(pg.evaluate(MAP_TIMES))
+            ctx.close()
+        srv.shutdown()
+        rows[name] = runs
+        fp = statistics.median(r["fp"] for r in runs)
+        fetch = statistics.median(r["fetch"] for r in runs)
+        after = statistics.median(r["fp"] - r["last_fetch"] for r in runs)
+        parsed = statistics.median(r["parsed"] for r in runs)
+        print(f"first paint, 256-entry map, {name}: median {fp:.0f} ms over {repeats} loads "
+              f"(min {min(r['fp'] for r in runs):.0f}, max {max(r['fp'] for r in runs):.0f}); goal "
+              f"1000 ms → ratio {1000 / fp:.2f}")
+        print(f"  where the time goes: page, scripts and gallery.json parsed at {parsed:.0f} ms; "
+              f"{runs[0]['n']} thumbnail request(s) spanning {fetch:.0f} ms; then {after:.0f} ms from "
+              f"the last thumbnail to the paint (decode, 256 elements placed, one frame)")
+    base, new = (statistics.median(r["fp"] for r in rows[k]) for k in rows)
+    print(f"  256 files / one sheet = {base / new:.2f}")
+
+
+def bench(frames: int, repeats: int, map_only: bool = False) -> None:
     from playwright.sync_api import sync_playwright
+    c0 = time.process_time()
+    if map_only:
+        with tempfile.TemporaryDirectory() as tmp, sync_playwright() as p:
+            browser = p.chromium.launch(executable_path=CHROMIUM, args=ARGS)
+            try:
+                bench_map(browser, Path(tmp), repeats)
+            finally:
+                browser.close()
+        print(f"(headless Chromium on a shared 2-core machine; this process's CPU "
+              f"{time.process_time() - c0:.1f} s, the browser's not counted)")
+        return
     with tempfile.TemporaryDirectory() as tmp, sync_playwright() as p:
         g = make_bench_gallery(Path(tmp))
         srv = start_server(g)
@@ -100,21 +161,7 @@ def bench(frames: int, repeats: int) -> None:
                   f"ratio goal/measured = {1000 / fp:.2f}")
             print(f"  baseline (fetch + parse gallery.json only): {fb:.0f} ms → viewer/baseline "
                   f"= {fp / fb:.2f}")
-            mg = map_gallery(Path(tmp) / "m256", n=256, frames=8)
-            msrv = start_server(mg)
-            mp = []
-            for _ in range(repeats):
-                ctx = browser.new_context(viewport={"width": 1400, "height": 900})
-                pg = ctx.new_page()
-                pg.goto(msrv.url)
-                pg.wait_for_selector("body[data-ready='1']", timeout=60000)
-                mp.append(pg.evaluate(
-                    "performance.getEntriesByName('dg-first-paint')[0].startTime"))
-                ctx.close()
-            msrv.shutdown()
-            print(f"first paint, 256-entry map (all thumbnails decoded): median "
-                  f"{statistics.median(mp):.0f} ms; goal 1000 ms → ratio "
-                  f"{1000 / statistics.median(mp):.2f}")
+            bench_map(browser, Path(tmp), repeats)
             rates = {}
             for backend in ("gl", "js", "auto"):
                 ctx = browser.new_context(viewport={"width": 1400, "height": 900})
@@ -134,7 +181,7 @@ def bench(frames: int, repeats: int) -> None:
             browser.close()
             srv.shutdown()
     print("(headless Chromium, software GL (SwiftShader), on a shared 2-core machine: "
-          "figures vary with load)")
+          f"figures vary with load; this process's CPU {time.process_time() - c0:.1f} s)")
 
 
 def screenshots(out: Path) -> None:
@@ -184,14 +231,54 @@ def screenshots(out: Path) -> None:
                              ("hierarchy.png", "palette.png", "map.png", "popup.png")))
 
 
+def layouts(gallery: Path, out: Path) -> None:
+    """The map of a built gallery in both layouts, and the share of thumbnails fully visible."""
+    from playwright.sync_api import sync_playwright
+    out.mkdir(parents=True, exist_ok=True)
+    visible = """() => { const ts = [...document.querySelectorAll('.dg-thumb')];
+      return [ts.filter(t => { const r = t.getBoundingClientRect(), e = 1.5;
+        return [[(r.left + r.right) / 2, (r.top + r.bottom) / 2], [r.left + e, r.top + e],
+                [r.right - e, r.top + e], [r.left + e, r.bottom - e], [r.right - e, r.bottom - e]]
+          .every(([x, y]) => document.elementFromPoint(x, y) === t); }).length, ts.length]; }"""
+    with sync_playwright() as p:
+        browser = p.chromium.launch(executable_path=CHROMIUM, args=ARGS)
+        pg = browser.new_page(viewport={"width": 1400, "height": 900})
+        srv = start_server(gallery)
+        for layout in ("mds", "grid"):
+            pg.goto(srv.url + f"?layout={layout}")
+            pg.wait_for_selector("body[data-ready='1']")
+            pg.wait_for_timeout(300)
+            seen, n = pg.evaluate(visible)
+            print(f"{layout}: {seen} of {n} thumbnails fully visible at the initial zoom "
+                  f"({100 * seen / n:.0f} %)")
+            pg.locator("#dg-panel").screenshot(path=str(out / f"map-{layout}.png"))
+        if pg.locator("#dg-stage").count():          # the grid at the first stage
+            pg.select_option("#dg-stage", pg.eval_on_selector("#dg-stage option:nth-child(2)", "o => o.value"))
+            pg.wait_for_function("() => !('busy' in document.getElementById('dg-view-ctl').dataset)")
+            pg.wait_for_timeout(300)
+            pg.locator("#dg-panel").screenshot(path=str(out / "map-grid-stage.png"))
+        srv.shutdown()
+        browser.close()
+    from PIL import Image
+    for f in sorted(out.glob("map-*.png")):      # 192 colours: a third of the bytes, same look
+        Image.open(f).convert("RGB").quantize(192, method=Image.Quantize.MEDIANCUT,
+                                              dither=Image.Dither.NONE).save(f, optimize=True)
+    print("wrote", ", ".join(str(p) for p in sorted(out.glob("map-*.png"))))
+
+
 if __name__ == "__main__":
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--frames", type=int, default=60)
     ap.add_argument("--repeats", type=int, default=5)
     ap.add_argument("--screenshots", type=Path, default=None,
                     help="write README pictures to this folder instead of benchmarking")
+    ap.add_argument("--map-only", action="store_true", help="only the 256-entry map's first paint")
+    ap.add_argument("--layouts", type=Path, default=None, metavar="GALLERY",
+                    help="with --screenshots: the map of this gallery in both layouts")
     a = ap.parse_args()
-    if a.screenshots:
+    if a.layouts:
+        layouts(a.layouts, a.screenshots or Path("docs/images"))
+    elif a.screenshots:
         screenshots(a.screenshots)
     else:
-        bench(a.frames, a.repeats)
+        bench(a.frames, a.repeats, a.map_only)

@@ -87,10 +87,10 @@ def _resolve_arrangement(arrangement, defaults):
     if isinstance(arrangement, str):
         a["kind"] = arrangement
     elif isinstance(arrangement, dict):
-        unknown = set(arrangement) - set(a)
+        unknown = set(arrangement) - set(a) - {"layout"}
         if unknown:
             raise ValueError(f"arrangement: unknown key(s) {', '.join(sorted(unknown))}; "
-                             f"expected kind, branching, height, on")
+                             f"expected kind, branching, height, on, layout")
         a.update({k: v for k, v in arrangement.items() if v is not None})
     elif arrangement is not None:
         raise ValueError(f"arrangement must be 'map', 'hierarchy' or a dict, got {arrangement!r}")
@@ -98,6 +98,10 @@ def _resolve_arrangement(arrangement, defaults):
         raise ValueError(f"arrangement kind must be 'map' or 'hierarchy', got {a['kind']!r}")
     if a["on"] not in ("outputs", "media"):
         raise ValueError(f"arrangement 'on' must be 'outputs' or 'media', got {a['on']!r}")
+    if a.get("layout") is not None and a["layout"] not in ("mds", "grid"):
+        raise ValueError(f"arrangement layout must be 'mds' or 'grid', got {a['layout']!r}")
+    if a.get("layout") is not None and a["kind"] != "map":
+        raise ValueError(f"arrangement layout {a['layout']!r} belongs to kind 'map', not {a['kind']!r}")
     if a["kind"] == "map":
         a.pop("branching"), a.pop("height")
     return a
@@ -182,9 +186,12 @@ def build(system, *, out, n=None, method=None, trials=None, samples=None, batch=
     seed : int
         Seed of the dispersion and of the arrangement.
     arrangement : {"map", "hierarchy"} or dict, optional
-        Or a dict with ``kind``, ``branching``, ``height`` and ``on``
+        Or a dict with ``kind``, ``branching``, ``height``, ``on``
         (``"outputs"``: the dispersion's scaled output vectors; ``"media"``: the system's
-        ``arrangement_features`` of the rendered media, paper §3.3).
+        ``arrangement_features`` of the rendered media, paper §3.3) and, for a map,
+        ``layout`` (``"mds"`` or ``"grid"``: the viewer's first layout). A map always
+        stores its grid layout too (``arrangement.grid``) and thumbnail sheets (``atlas``,
+        one per stage of a system with ``stages``).
     executor, workers, cluster, timeout, chunk :
         Where the mapping and the rendering run (:class:`~designgallery.evaluation.Evaluator`).
     progress : bool
@@ -311,9 +318,17 @@ def build(system, *, out, n=None, method=None, trials=None, samples=None, batch=
                     **({"branching": arr["branching"], "height": arr["height"]} if arr["kind"] == "hierarchy" else {}),
                     seed=seed)
         arr_json = A.to_json(ids, on=on) if arr["kind"] == "map" else A.to_json(ids)
-        timings["arrangement_s"] = time.perf_counter() - t0
-
         entries = make_entries(system.space, res.inputs, res.outputs, [records[eid] for eid in ids], ids)
+        if arr["kind"] == "map":      # the non-overlapping layout beside the raw positions
+            from .arrangement import grid_json
+            arr_json["grid"] = grid_json(ids, [arr_json["coords"][i] for i in ids])
+            if arr.get("layout"):
+                arr_json["layout"] = arr["layout"]
+        timings["arrangement_s"] = time.perf_counter() - t0
+        from ._atlas import write_atlases   # one file for all thumbnails: the map's first paint
+        atlas = (write_atlases(out, entries, getattr(system, "stages", None) or (), claim=store.claim)
+                 if arr["kind"] == "map" else None)
+
         timings["total_s"] = time.perf_counter() - t_start
         provenance = {
             "config": config if config is not None else run_def, "seed": int(seed),
@@ -331,7 +346,7 @@ def build(system, *, out, n=None, method=None, trials=None, samples=None, batch=
         store.claim(["gallery.json"])
         store.claim([tmp], kind="temp")
         Gallery.write(out, title=title, system=system, entries=entries, arrangement=arr_json,
-                      trace=res.trace, provenance=provenance)
+                      trace=res.trace, provenance=provenance, atlas=atlas)
         store.release([tmp])
         store.set_state("done")
         if res.n_invalid:          # said even with --quiet: counted once, the cause first
@@ -365,6 +380,10 @@ def _media_present(folder: Path, record: dict) -> bool:
     for kind, v in record.items():
         if kind == "detail" and isinstance(v, dict) and "path" not in v:
             continue  # pop-up key/values, not a file
+        if kind == "stages" and isinstance(v, dict):
+            if not all(isinstance(p, str) and (folder / p).is_file() for p in v.values()):
+                return False
+            continue
         path = v.get("path") if isinstance(v, dict) else v
         if isinstance(path, str) and not (folder / path).is_file():
             return False

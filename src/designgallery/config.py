@@ -29,6 +29,7 @@ A configuration names everything a run needs::
     branching = 8            # hierarchy: w
     height = 3               # hierarchy: h
     on = "outputs"           # "outputs" or "media" (the full-size images, paper §3.3)
+    layout = "grid"          # map: the viewer starts with "mds" (raw positions) or "grid" (no overlap)
 
     [output]
     folder = "galleries/blobs"   # relative to the current directory
@@ -56,7 +57,7 @@ _TABLES = {
     "system": None,  # free keys: the system's options
     "dispersion": {"method", "n", "trials", "samples", "batch", "seed", "inflight"},
     "evaluation": {"executor", "workers", "cluster", "timeout", "chunk"},
-    "arrangement": {"kind", "branching", "height", "on"},
+    "arrangement": {"kind", "branching", "height", "on", "layout"},
     "output": {"folder"},
 }
 
@@ -310,6 +311,8 @@ def parse_config(data: dict, *, where: str = "<config>", path: Path | None = Non
         c.integer("arrangement", "height", 1, arr["height"])
     if "on" in arr:
         c.choice("arrangement", "on", arr["on"], ("outputs", "media"))
+    if "layout" in arr:
+        c.choice("arrangement", "layout", arr["layout"], ("mds", "grid"))
 
     out = dict(data.get("output") or {})
     if "folder" in out:

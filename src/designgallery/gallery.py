@@ -38,6 +38,7 @@ _PATH_KINDS = ("thumb", "medium", "full", "detail")
 _RECORD_KINDS = {"linear": ("width", "height"),
                  "animation": ("frames", "fps", "columns", "width", "height")}
 _TRACE_KEYS = ("evaluations", "min_nn", "mean_nn")
+_ATLAS_KEYS = ("columns", "width", "height")
 _OUTPUT_DIGITS = 8
 _NUM_TYPES = (int, float)
 _MISSING = object()
@@ -88,6 +89,12 @@ class Gallery:
     arrangement: dict
     trace: dict = field(default_factory=dict)
     provenance: dict = field(default_factory=dict)
+    atlas: dict = field(default_factory=dict)
+
+    @property
+    def stages(self) -> list[str]:
+        """Names of the thumbnail stages (``system.stages``; empty when the gallery has none)."""
+        return list(self.system.get("stages") or [])
 
     @property
     def path(self) -> Path:
@@ -150,7 +157,8 @@ class Gallery:
     # -- writing ---------------------------------------------------------------------
     @classmethod
     def write(cls, folder, *, title: str, system, entries: Sequence[dict], arrangement,
-              trace: dict | None = None, provenance: dict | None = None) -> "Gallery":
+              trace: dict | None = None, provenance: dict | None = None,
+              atlas: dict | None = None) -> "Gallery":
         """Validate and write ``<folder>/gallery.json`` atomically; return the :class:`Gallery`.
 
         Parameters
@@ -171,6 +179,9 @@ class Gallery:
             Lists of numbers; non-finite values are stored as ``null``.
         provenance : dict, optional
             ``created`` and ``versions`` are filled in when missing.
+        atlas : dict, optional
+            Thumbnail sheets (one image holding every thumbnail, so a viewer loads one file
+            instead of n; see :mod:`designgallery._atlas`), by picture name.
         """
         folder = Path(folder)
         sysd = system_dict(system)
@@ -207,6 +218,8 @@ class Gallery:
         data = {"schema": SCHEMA, "version": VERSION, "title": title, "system": sysd,
                 "entries": ents, "arrangement": _plain(arrangement),
                 "trace": _plain(tr), "provenance": _plain(prov)}
+        if atlas:
+            data["atlas"] = _plain(atlas)
         path = folder / GALLERY_FILE
         _Validator(path, folder).gallery(data)
         folder.mkdir(parents=True, exist_ok=True)
@@ -221,7 +234,7 @@ class Gallery:
             if tmp.exists():
                 tmp.unlink()
         return cls(folder=folder, title=title, system=sysd, entries=ents, arrangement=data["arrangement"],
-                   trace=data["trace"], provenance=data["provenance"])
+                   trace=data["trace"], provenance=data["provenance"], atlas=data.get("atlas") or {})
 
 
 def write_gallery(folder, **kwargs) -> Gallery:
@@ -256,7 +269,7 @@ def read_gallery(folder, *, check_media: bool = True) -> Gallery:
     _Validator(path, folder, check_media=check_media).gallery(data)
     return Gallery(folder=folder, title=data["title"], system=data["system"], entries=data["entries"],
                    arrangement=data["arrangement"], trace=data.get("trace") or {},
-                   provenance=data.get("provenance") or {})
+                   provenance=data.get("provenance") or {}, atlas=data.get("atlas") or {})
 
 
 def make_entries(space: Space, inputs, outputs, media: Sequence[dict] | None = None,
@@ -303,7 +316,7 @@ def system_dict(system) -> dict:
     metric = getattr(system, "metric", "euclidean")
     if not isinstance(metric, str):
         metric = metric.to_dict() if hasattr(metric, "to_dict") else {"kind": str(getattr(metric, "kind", metric))}
-    return _plain({
+    out = {
         "name": system.name,
         "options": system.options() if hasattr(system, "options") else {},
         "space": system.space.as_dicts(),
@@ -311,7 +324,11 @@ def system_dict(system) -> dict:
         "metric": metric,
         "media_kinds": list(getattr(system, "media_kinds", ("thumb",))),
         "palette": bool(getattr(system, "palette", False)),
-    })
+    }
+    stages = list(getattr(system, "stages", None) or ())
+    if stages:                       # thumbnails at several instants (paper §4.3)
+        out["stages"] = stages
+    return _plain(out)
 
 
 # -- validation ------------------------------------------------------------------------
@@ -388,6 +405,9 @@ class _Validator:
             self.trace(self.need(data, "trace", "", (dict,), "an object"))
         if data.get("provenance") is not None:
             self.provenance(self.need(data, "provenance", "", (dict,), "an object"))
+        if data.get("atlas") is not None:
+            self.atlas(self.need(data, "atlas", "", (dict,), "an object of thumbnail sheets"), ids,
+                       data["system"].get("stages") or [])
         self.finite_everywhere(data, "")
 
     def system(self, s: dict) -> Space:
@@ -424,7 +444,22 @@ class _Validator:
                     self.fail(f"system.media_kinds[{i}]", f"must be a string, got {_kind_name(k)}")
         if "palette" in s:
             self.need(s, "palette", "system", (bool,), "true or false")
+        if "stages" in s:
+            self.stages(self.need(s, "stages", "system", (list,), "a list of stage names"))
         return space
+
+    def stages(self, names: list):
+        """``system.stages``: the instants at which every entry has a thumbnail (§4.3)."""
+        if not names:
+            self.fail("system.stages", "is empty; leave it out when the thumbnails have no stages")
+        for i, n in enumerate(names):
+            key = f"system.stages[{i}]"
+            if not isinstance(n, str):
+                self.fail(key, f"must be a string, got {_kind_name(n)}")
+            if not _ID.match(n) or n == "thumb":
+                self.fail(key, f"{n!r} must be made of letters, digits, '_' and '-', and not 'thumb'")
+            if n in names[:i]:
+                self.fail(key, f"{n!r} is already the name of system.stages[{names.index(n)}]")
 
     # -- entries ----------------------------------------------------------------------
     def entries(self, entries: list, space: Space, system: dict) -> set:
@@ -448,7 +483,8 @@ class _Validator:
             if not (all(type(v) in _NUM_TYPES for v in out) and np.isfinite(np.asarray(out, float)).all()):
                 for j, v in enumerate(out):
                     self.number(v, f"{where}.output[{j}]")
-            self.media(self.need(e, "media", where, (dict,), "an object of media paths"), f"{where}.media")
+            self.media(self.need(e, "media", where, (dict,), "an object of media paths"), f"{where}.media",
+                       system.get("stages") or [])
             if "detail" in e and e["detail"] is not None:
                 self.need(e, "detail", where, (dict,), "an object of key/values for the pop-up")
         return set(seen)
@@ -474,12 +510,17 @@ class _Validator:
             if not (dim.low - tol <= v <= dim.high + tol):
                 self.fail(key, f"{v} is outside the dimension's range [{dim.low}, {dim.high}]")
 
-    def media(self, m: dict, where: str):
+    def media(self, m: dict, where: str, stages: list = ()):
         if "thumb" not in m:
             self.fail(f"{where}.thumb", "is missing: every entry needs a thumbnail")
+        if stages and "stages" not in m:
+            self.fail(f"{where}.stages", f"is missing: system.stages names {', '.join(stages)}, so every "
+                                         f"entry needs a thumbnail of each")
         for kind, v in m.items():
             key = f"{where}.{kind}"
-            if kind in _PATH_KINDS:
+            if kind == "stages":
+                self.stage_thumbs(v, key, stages)
+            elif kind in _PATH_KINDS:
                 if not isinstance(v, str):
                     self.fail(key, f"must be a path string, got {_kind_name(v)}")
                 self.media_file(v, key)
@@ -498,6 +539,52 @@ class _Validator:
                 self.media_file(v, key)
             else:
                 self.fail(key, f"must be a path string or an object with 'path', got {_kind_name(v)}")
+
+    def stage_thumbs(self, v, key: str, stages: list):
+        """``media.stages``: one thumbnail path for each name of ``system.stages``."""
+        if not stages:
+            self.fail(key, "needs system.stages, the list of stage names, which is missing")
+        if not isinstance(v, dict):
+            self.fail(key, f"must be an object {{stage name: path}}, got {_kind_name(v)}")
+        if set(v) != set(stages):
+            extra, missing = sorted(set(v) - set(stages)), [s for s in stages if s not in v]
+            self.fail(key, (f"has no thumbnail for stage {', '.join(map(repr, missing))}" if missing else
+                            f"names {', '.join(map(repr, extra))}, not in system.stages") +
+                      f"; expected exactly {', '.join(map(repr, stages))}")
+        for name in stages:
+            if not isinstance(v[name], str):
+                self.fail(f"{key}.{name}", f"must be a path string, got {_kind_name(v[name])}")
+            self.media_file(v[name], f"{key}.{name}")
+
+    def atlas(self, a: dict, ids: set, stages: list):
+        """``atlas``: sheets of every thumbnail (``thumb``) or stage thumbnail, by name."""
+        for name, rec in a.items():
+            key = f"atlas.{name}"
+            if name != "thumb" and name not in stages:
+                self.fail(key, "must be named 'thumb' or a name in system.stages")
+            if not isinstance(rec, dict):
+                self.fail(key, f"must be an object with path, columns, width, height, entries, got {_kind_name(rec)}")
+            path = self.need(rec, "path", key, (str,), "a path string")
+            self.media_file(path, f"{key}.path")
+            for k in _ATLAS_KEYS:
+                if k not in rec:
+                    self.fail(f"{key}.{k}", "is missing")
+                self.posint(rec[k], f"{key}.{k}")
+            listed = self.need(rec, "entries", key, (list,), "a list of entry ids")
+            for i, eid in enumerate(listed):
+                if eid not in ids:
+                    self.fail(f"{key}.entries[{i}]", f"{eid!r} is not the id of any entry")
+            if len(set(listed)) != len(listed):
+                self.fail(f"{key}.entries", "lists an entry twice")
+            if self.check_media and listed:
+                from PIL import Image                # the header only: cheap
+                with Image.open(self.folder / path) as im:
+                    size = im.size
+                cols, w, h = rec["columns"], rec["width"], rec["height"]
+                rows = -(-len(listed) // cols)
+                if size[0] < min(cols, len(listed)) * w or size[1] < rows * h:
+                    self.fail(f"{key}.path", f"{path!r} is {size[0]}x{size[1]} pixels, too small for "
+                                             f"{len(listed)} tiles of {w}x{h} in {cols} columns")
 
     def media_file(self, p: str, key: str):
         if not p:
@@ -564,8 +651,37 @@ class _Validator:
                 self.number(xy[1], f"{key}[1]")
             if "stress" in a:
                 self.number(a["stress"], "arrangement.stress", allow_none=True)
+            if "grid" in a:
+                self.grid(self.need(a, "grid", "arrangement", (dict,), "an object {columns, rows, cells}"), coords)
+            if "layout" in a and a["layout"] not in ("mds", "grid"):
+                self.fail("arrangement.layout", f"must be 'mds' or 'grid', got {_kind_name(a['layout'])}")
+            if a.get("layout") == "grid" and "grid" not in a:
+                self.fail("arrangement.layout", "is 'grid' but arrangement.grid is missing")
         else:
             self.fail("arrangement.kind", f"must be 'hierarchy' or 'map', got {kind!r}")
+
+    def grid(self, g: dict, coords: dict):
+        """``arrangement.grid``: a non-overlapping layout, one distinct cell per mapped entry."""
+        cols = self.need(g, "columns", "arrangement.grid", (int,), "an integer")
+        rows = self.need(g, "rows", "arrangement.grid", (int,), "an integer")
+        self.posint(cols, "arrangement.grid.columns")
+        self.posint(rows, "arrangement.grid.rows")
+        cells = self.need(g, "cells", "arrangement.grid", (dict,), "an object {entry id: [column, row]}")
+        if set(cells) != set(coords):
+            odd = sorted(set(cells) ^ set(coords))[0]
+            self.fail("arrangement.grid.cells", f"must place exactly the entries of arrangement.coords "
+                                                f"({odd!r} is in one but not the other)")
+        taken: dict = {}
+        for eid, cr in cells.items():
+            key = f"arrangement.grid.cells.{eid}"
+            if (not isinstance(cr, list) or len(cr) != 2 or not all(_is_int(v) for v in cr)
+                    or not (0 <= cr[0] < cols and 0 <= cr[1] < rows)):
+                self.fail(key, f"must be [column, row], integers in [0, {cols}) and [0, {rows}), got {cr!r}")
+            if tuple(cr) in taken:
+                self.fail(key, f"cell {cr} is already the cell of {taken[tuple(cr)]!r}; cells must differ")
+            taken[tuple(cr)] = eid
+        if "preservation" in g:
+            self.number(g["preservation"], "arrangement.grid.preservation", allow_none=True)
 
     def trace(self, t: dict):
         lengths = {}

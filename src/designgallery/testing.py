@@ -17,7 +17,7 @@ determinism   the same inputs map to the same outputs, and a row's output does n
 bounds        inputs at the corners of the space map without raising.
 picklable     the system pickles, and the copy maps the same (processes, Dask).
 defaults      ``defaults`` names a known method and arrangement.
-media         ``render`` of one entry returns a media record whose files exist inside the
+media         ``render`` of one entry returns a media record whose files (each stage's too) exist inside the
               gallery folder, with the shapes the gallery format documents.
 export        ``export(x, "json")`` gives JSON that names the input vector.
 """
@@ -151,17 +151,25 @@ def _check_media(system, ctx):
         rec = records[0]
         if "thumb" not in rec:
             raise AssertionError(f"media record has no 'thumb' (keys: {sorted(rec)})")
+        files = []
         for key, val in rec.items():
             if key == "detail" and isinstance(val, dict) and "path" not in val:
                 continue  # pop-up key/values
-            path = val["path"] if isinstance(val, dict) else val
+            if key == "stages":  # one thumbnail path per stage name
+                if not isinstance(val, dict) or not val:
+                    raise AssertionError(f"media['stages'] is {val!r}, expected an object of stage name -> path")
+                files += [(f"stages.{name}", p) for name, p in val.items()]
+                continue
+            files.append((key, val["path"] if isinstance(val, dict) else val))
+        for key, path in files:
             if not isinstance(path, str):
-                raise AssertionError(f"media[{key!r}] is {val!r}, expected a relative path or a record with 'path'")
+                raise AssertionError(f"media[{key!r}] is {path!r}, expected a relative path or a record with 'path'")
             full = (root / path).resolve()
             if root.resolve() not in full.parents:
                 raise AssertionError(f"media[{key!r}] = {path!r} is outside the gallery folder")
             if not full.is_file() or full.stat().st_size == 0:
                 raise AssertionError(f"media[{key!r}] = {path!r} was not written")
+        for key, val in rec.items():
             if key == "animation":
                 missing = {"frames", "fps", "columns", "width", "height"} - set(val)
                 if missing:

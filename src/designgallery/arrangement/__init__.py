@@ -6,14 +6,17 @@ points with a metric):
 - ``kind="hierarchy"``: a balanced tree by recursive graph partitioning with METIS
   (:class:`Hierarchy`, the interface of the paper's fig. 2);
 - ``kind="map"``: a 2-D layout by Torgerson's classical scaling (:class:`MDSMap`, the
-  interface of fig. 5).
+  interface of fig. 5), and its non-overlapping variant, the MDS positions assigned to
+  grid cells (:func:`assign_grid`).
 """
 from __future__ import annotations
 
+from ._grid import assign_grid, grid_json, grid_shape, neighbourhood_preservation
 from .hierarchy import Hierarchy
 from .mds import MDSMap
 
-__all__ = ["arrange", "Hierarchy", "MDSMap"]
+__all__ = ["arrange", "Hierarchy", "MDSMap", "assign_grid", "grid_json", "grid_shape",
+           "neighbourhood_preservation"]
 
 
 def arrange(points=None, *, kind="map", distances=None, metric="euclidean",

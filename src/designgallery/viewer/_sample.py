@@ -9,7 +9,9 @@ arrangement code. Pictures are analytic, so what the browser shows can be predic
   near their parent; every entry has linear-light media for the palette.
 - :func:`map_gallery`: swinging pendulums (§4.1) at 2-D map coordinates, with sprite-sheet
   animations, full-size images, a detail picture (a transfer-function-like plot, fig. 3) and
-  detail key/values.
+  detail key/values; optionally thumbnails at three stages of the swing (start, middle,
+  end), the grid layout (cells from :func:`designgallery.arrangement.grid_json`) and, by
+  default, the thumbnail sheets a build writes (:mod:`designgallery._atlas`).
 """
 from __future__ import annotations
 
@@ -51,7 +53,7 @@ def _write_json(folder: Path, doc: dict) -> None:
     """Write through the format's own writer (it validates), as any producer should."""
     from ..gallery import Gallery
     Gallery.write(folder, **{k: doc[k] for k in ("title", "system", "entries", "arrangement",
-                                                 "trace", "provenance")})
+                                                 "trace", "provenance") + ("atlas",) * ("atlas" in doc)})
 
 
 def _trace(n: int, rng) -> dict:
@@ -193,9 +195,19 @@ def _detail_picture(a: float, b: float, w: int = 160, h: int = 80) -> np.ndarray
     return img
 
 
+STAGES = ("start", "middle", "end")
+
+
 def map_gallery(folder, *, n: int = 40, size=(128, 100), thumb=(64, 50), frames: int = 24,
-                fps: float = 12.0, seed: int = 1, title: str = "Pendulums (synthetic)") -> Path:
-    """Write a map gallery of ``n`` animated pendulums; returns the folder."""
+                fps: float = 12.0, seed: int = 1, title: str = "Pendulums (synthetic)",
+                stages: bool = False, grid: bool = False, layout: str | None = None,
+                atlas: bool = True) -> Path:
+    """Write a map gallery of ``n`` animated pendulums; returns the folder.
+
+    ``stages``: also thumbnails of the first, middle and last frame (:data:`STAGES`);
+    ``grid``: also ``arrangement.grid``; ``layout``: the arrangement's initial layout;
+    ``atlas``: write the thumbnail sheets (as a build does).
+    """
     folder = Path(folder)
     md = folder / "media"
     md.mkdir(parents=True, exist_ok=True)
@@ -216,6 +228,10 @@ def map_gallery(folder, *, n: int = 40, size=(128, 100), thumb=(64, 50), frames:
             still[max(0, yi - 1):yi + 1, max(0, xi - 1):xi + 1] = (255, 220, 80)
         media.write_png(md / f"{eid}.full.png", still)
         media.write_png(md / f"{eid}.thumb.png", still[::h // th, ::w // tw][:th, :tw])
+        stage_rec = {}
+        for name, k in zip(STAGES, (0, frames // 2, frames - 1)) if stages else ():
+            stage_rec[name] = f"media/{eid}.{name}.png"
+            media.write_png(md / f"{eid}.{name}.png", fr[k][::h // th, ::w // tw][:th, :tw])
         media.write_png(md / f"{eid}.detail.png", _detail_picture(theta0 / 1.4, 0.5 + damping))
         anim = media.write_animation(md / f"{eid}.anim.png", fr, fps=fps, columns=8)
         entries.append({
@@ -225,7 +241,8 @@ def map_gallery(folder, *, n: int = 40, size=(128, 100), thumb=(64, 50), frames:
             "output": [round(length, 4), round(theta0, 4), round(damping, 4)],
             "media": {"thumb": f"media/{eid}.thumb.png", "full": f"media/{eid}.full.png",
                       "animation": {"path": f"media/{eid}.anim.png", **anim},
-                      "detail": f"media/{eid}.detail.png"},
+                      "detail": f"media/{eid}.detail.png",
+                      **({"stages": stage_rec} if stages else {})},
             "detail": {"energy": round(9.81 * length * (1 - np.cos(theta0)), 4),
                        "period_s": round(2 * np.pi * np.sqrt(length / 9.81), 4)},
         })
@@ -242,7 +259,8 @@ def map_gallery(folder, *, n: int = 40, size=(128, 100), thumb=(64, 50), frames:
                               "log": False},
                              {"name": "bob", "kind": "choice", "options": ["small", "large"]}],
                    "output_names": ["length", "theta0", "damping"], "metric": "euclidean",
-                   "media_kinds": ["thumb", "full", "animation", "detail"], "palette": False},
+                   "media_kinds": ["thumb", "full", "animation", "detail"], "palette": False,
+                   **({"stages": list(STAGES)} if stages else {})},
         "entries": entries,
         "arrangement": {"kind": "map", "on": "outputs", "coords": coords, "stress": 0.05},
         "trace": _trace(n, rng),
@@ -250,5 +268,13 @@ def map_gallery(folder, *, n: int = 40, size=(128, 100), thumb=(64, 50), frames:
                        "versions": {}, "timings": {}, "created": "2026-12-12T00:00:00Z",
                        "parent": None},
     }
+    if grid:
+        from ..arrangement import grid_json
+        doc["arrangement"]["grid"] = grid_json(list(coords), list(coords.values()))
+    if layout:
+        doc["arrangement"]["layout"] = layout
+    if atlas:
+        from .._atlas import write_atlases
+        doc["atlas"] = write_atlases(folder, entries, STAGES if stages else ())
     _write_json(folder, doc)
     return folder

@@ -103,6 +103,9 @@ class HopperSystem(System):
         X = np.atleast_2d(np.asarray(X, float))
         return np.array([statistics(simulate(x, duration=self.duration)) for x in X]).reshape(len(X), 14)
 
+    #: thumbnail stages: the pose at T/8, T/2 (the thumbnail) and at the end of the run
+    stages = ("start", "middle", "end")
+
     def render(self, X, folder, ids, progress=None):
         from ._render import FrameRenderer
         folder = Path(folder)
@@ -116,13 +119,18 @@ class HopperSystem(System):
                 frames = small.render_many(run.frames)
                 mid = run.frames[len(run.frames) // 2]
                 write_png(folder / f"{i}.thumb.png", small.render(mid))
+                stages = {"middle": f"media/{i}.thumb.png"}
+                for name, k in (("start", len(run.frames) // 8), ("end", len(run.frames) - 1)):
+                    write_png(folder / f"{i}.{name}.png", frames[k])
+                    stages[name] = f"media/{i}.{name}.png"
                 write_png(folder / f"{i}.full.png", large.render(mid))
                 anim = write_animation(folder / f"{i}.anim.png", frames, fps=self.fps)
                 stats = statistics(run)
                 detail = {"renderer": small.backend, "hops": int(len(run.apex_heights))}
                 detail.update({n: round(float(v), 4) for n, v in zip(self.output_names, stats) if np.isfinite(v)})
                 out.append({"thumb": f"media/{i}.thumb.png", "full": f"media/{i}.full.png",
-                            "animation": {"path": f"media/{i}.anim.png", **anim}, "detail": detail})
+                            "animation": {"path": f"media/{i}.anim.png", **anim}, "detail": detail,
+                            "stages": {s: stages[s] for s in self.stages}})
                 if progress:
                     progress(1)
         finally:

@@ -276,14 +276,36 @@ class ParticleSystem(System):
     def animation_steps(self) -> np.ndarray:
         return np.arange(self.frame_step, self.steps + 1, self.frame_step)
 
+    #: thumbnail stages (paper §4.3: "thumbnails from different stages" of the animation), as
+    #: fractions of the duration: "start" at T/8, when the beam has just formed (at the first
+    #: frames it is a dot at the nozzle), the midway instant the mapping examines, and the end
+    stages = ("start", "middle", "end")
+    stage_fractions = (0.125, 0.5, 1.0)
+
+    def stage_steps(self) -> list[int]:
+        """Simulation step of each stage (see :attr:`stages`), on an animation frame when one is near."""
+        js = self.animation_steps()
+        out = []
+        for f in self.stage_fractions:
+            j = max(1, int(round(f * self.steps)))
+            if j == self.steps // 2:              # the thumbnail's own instant
+                out.append(j)
+                continue
+            near = js[np.argmin(np.abs(js - j))]
+            out.append(int(near) if abs(near - j) <= self.frame_step // 2 else j)
+        return out
+
     def render(self, X, folder: Path, ids: Sequence[str], progress=None, chunk: int = 8) -> list[dict]:
-        """Thumbnail (midway still), animation sprite sheet and optional still, every particle."""
+        """Thumbnail (midway still), stage thumbnails (start, middle, end; the middle one is the
+        thumbnail), animation sprite sheet and optional still, every particle."""
         X = np.atleast_2d(np.asarray(X, float))
         folder = Path(folder)
         folder.mkdir(parents=True, exist_ok=True)
         js = self.animation_steps()
         mid = self.steps // 2
         mid_in = int(np.flatnonzero(js == mid)[0]) if mid in js else None
+        sj = self.stage_steps()
+        extra = [j for j in sj if j not in js and j != mid]        # stages between frames
         out = []
         pool = ThreadPoolExecutor(max_workers=2)   # PNG encoding releases the GIL
         pending = []
@@ -291,14 +313,24 @@ class ParticleSystem(System):
             Xc = X[a:a + chunk]
             anim = self.frames(Xc, js)
             thumbs = anim[:, mid_in] if mid_in is not None else self.frames(Xc, [mid])[:, 0]
+            more = dict(zip(extra, np.moveaxis(self.frames(Xc, extra), 1, 0))) if extra else {}
+            staged = [thumbs if j == mid else anim[:, int(np.flatnonzero(js == j)[0])] if j in js else more[j]
+                      for j in sj]
             stills = (self.frames(Xc, [int(round(self.still_time / self.dt))], size=self.still_size)[:, 0]
                       if self.still_time is not None else None)
             M = self.measures(Xc)   # what the (subsampled) mapping saw
+            first = len(pending)
             for i in range(len(Xc)):
                 eid = ids[a + i]
                 pending.append(pool.submit(write_png, folder / f"{eid}.thumb.png", thumbs[i]))
                 pending.append(pool.submit(write_animation, folder / f"{eid}.anim.png", anim[i], self.fps))
-                media = {"thumb": f"media/{eid}.thumb.png", "animation": pending[-1]}
+                media = {"thumb": f"media/{eid}.thumb.png", "animation": pending[-1], "stages": {}}
+                for name, j, pics in zip(self.stages, sj, staged):
+                    if j == mid:                  # the thumbnail itself: no second file
+                        media["stages"][name] = media["thumb"]
+                        continue
+                    pending.append(pool.submit(write_png, folder / f"{eid}.{name}.png", pics[i]))
+                    media["stages"][name] = f"media/{eid}.{name}.png"
                 if stills is not None:
                     pending.append(pool.submit(write_png, folder / f"{eid}.full.png", stills[i]))
                     media["full"] = f"media/{eid}.full.png"
@@ -308,7 +340,7 @@ class ParticleSystem(System):
                                    "spread_end_m": round(float(m[1, 3]), 3)}
                 out.append(media)
             # keep at most two chunks of frames in memory: finish the previous chunk's writes
-            n_now = 2 * len(Xc) + (len(Xc) if stills is not None else 0)
+            n_now = len(pending) - first
             for f in pending[:-n_now]:
                 f.result()
             pending = pending[-n_now:]

@@ -4,7 +4,9 @@ A *thumbnail* (128×100) and a *full* image (256×200) show the final state of t
 pendulum with the trail of the lower bob over the last ``trail`` seconds, fading towards
 the past; the *animation* is the whole run at ``fps`` frames per second, 128×100 per
 frame, with a one-second trail, stored as one sprite sheet per entry
-(``designgallery.media.write_animation``).
+(``designgallery.media.write_animation``). *Stage* thumbnails (paper §4.3's "thumbnails from
+different stages") are the thumbnail drawn at :data:`STAGE_FRACTIONS` of the run: ``start``
+(T/8), ``middle`` (T/2) and ``end`` (the thumbnail itself), each with its own trail.
 
 Drawing is a small compiled rasteriser: every primitive (rod, trail segment, bob, pivot)
 is drawn with analytic coverage ``clip(half_width + ½ − distance, 0, 1)`` from each pixel
@@ -24,7 +26,10 @@ from numba import njit, prange
 
 from ...media import write_animation, write_png
 
-__all__ = ["render_media", "draw_frames", "world_to_pixel"]
+__all__ = ["render_media", "draw_frames", "world_to_pixel", "STAGES", "STAGE_FRACTIONS"]
+
+STAGES = ("start", "middle", "end")
+STAGE_FRACTIONS = (0.125, 0.5, 1.0)
 
 # A dark ground like the viewer's (overlapping thumbnails on the map stay legible).
 BACKGROUND = np.array([24.0, 26.0, 31.0])
@@ -150,6 +155,20 @@ def _radii(m1, m2, h):
     return k * (1.1 + 0.9 * m1 ** (1 / 3)), k * (1.1 + 0.9 * m2 ** (1 / 3)), 0.6 * k
 
 
+def _stages(pool, pending, folder, eid, pts, n_frames, draw, cols, thumb_path) -> dict:
+    """Write the stage thumbnails other than the last (which is the thumbnail); their records."""
+    ends = [min(n_frames - 1, max(0, int(round(f * (n_frames - 1))))) for f in STAGE_FRACTIONS]
+    n_trail, a, b, lw, h, w = draw
+    imgs = draw_frames(pts, np.array(ends[:-1]), n_trail, a, b, lw, h, w, *cols)
+    out = {}
+    for name, img in zip(STAGES[:-1], imgs):
+        path = folder / f"{eid}.{name}.png"
+        pending.append(pool.submit(write_png, path, img))
+        out[name] = f"media/{path.name}"
+    out[STAGES[-1]] = thumb_path
+    return out
+
+
 def render_media(system, X, folder: Path, ids, progress=None, thumb=(128, 100), full=(256, 200),
                  anim=(128, 100)) -> list[dict]:
     """Write ``<id>.thumb.png``, ``<id>.full.png`` and ``<id>.anim.png`` for each row of ``X``.
@@ -187,6 +206,9 @@ def render_media(system, X, folder: Path, ids, progress=None, thumb=(128, 100), 
                 path = folder / f"{eid}.{kind}.png"
                 pending.append(pool.submit(write_png, path, img))
                 rec[kind] = f"media/{path.name}"
+                if kind == "thumb":
+                    rec["stages"] = _stages(pool, pending, folder, eid, pts, T.shape[0],
+                                            (n_trail, a, b, lw, h, w), cols, rec["thumb"])
             w, h = anim
             pts = world_to_pixel(T, r1, r2, reach, h, w)
             a, b, lw = _radii(m1, m2, h)

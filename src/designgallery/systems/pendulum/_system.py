@@ -140,6 +140,9 @@ class PendulumSystem(System):
         return traj, t
 
     # -- media ------------------------------------------------------------------------
+    #: thumbnail stages: the state and trail at T/8, T/2 and T (the thumbnail); see ._render
+    stages = ("start", "middle", "end")
+
     def render(self, X: np.ndarray, folder: Path, ids: Sequence[str], progress=None) -> list[dict]:
         from ._render import render_media
         return render_media(self, self._check(X), Path(folder), list(ids), progress=progress)

@@ -1,8 +1,10 @@
 // The hierarchy interface of §2.3 / fig. 2: a row of w medium-size images; clicking one shows
 // its w children in the next row, down to level h. Clicking a chosen image again (or a double
 // click) shows it full-size. Images can be dragged to the palette when the gallery has one.
+// setStage() shows every image at one stage of its animation (system.stages; "" for the
+// medium images themselves).
 
-import { draggable, el, picture } from "./util.js";
+import { draggable, el, mediaUrl, picture } from "./util.js";
 
 export class HierarchyView {
   constructor(gallery, { palette = null, onChoose = () => {}, onLarge = () => {} } = {}) {
@@ -15,6 +17,7 @@ export class HierarchyView {
     this.rows = Array.from({ length: this.height }, (_, level) =>
       el("div", { class: "dg-row", dataset: { level: String(level) } }));
     this.path = [];                                      // chosen node per level
+    this.stage = "";
     this.root = el("section", { id: "dg-hierarchy" }, ...this.rows);
   }
 
@@ -27,8 +30,8 @@ export class HierarchyView {
 
   _cell(node, level) {
     const entry = this.gallery.byId.get(node.entry);
-    const img = el("img", { src: picture(entry, "medium"), alt: node.entry, draggable: "false",
-      decoding: "async", dataset: { entry: node.entry } });
+    const img = el("img", { src: this._src(entry), alt: node.entry, draggable: "false",
+      decoding: "async", dataset: { entry: node.entry, stage: this.stage } });
     const cell = el("figure", { class: "dg-cell", tabindex: "0",
       dataset: { entry: node.entry, level: String(level), hover: "" },
       title: `${node.entry}${node.children.length ? ` · ${node.children.length} below` : ""}` },
@@ -43,6 +46,23 @@ export class HierarchyView {
       draggable(cell, () => node.entry, () => picture(entry, "thumb"));
     }
     return cell;
+  }
+
+  _src(entry) {
+    const st = this.stage && entry.media && entry.media.stages;
+    return st ? mediaUrl(st[this.stage]) : picture(entry, "medium");
+  }
+
+  /** Show every image, in every row shown now or later, at `stage`; resolves when decoded. */
+  setStage(stage) {
+    this.stage = stage || "";
+    this.root.dataset.stage = this.stage;
+    const imgs = [...this.root.querySelectorAll(".dg-cell img")];
+    for (const img of imgs) {
+      img.src = this._src(this.gallery.byId.get(img.dataset.entry));
+      img.dataset.stage = this.stage;
+    }
+    return Promise.all(imgs.map((i) => i.decode().catch(() => null)));
   }
 
   _fill(level, nodes) {

@@ -1,9 +1,10 @@
 // Entry point: load gallery/gallery.json (docs/gallery-format.md), show the hierarchy interface
 // (fig. 2) or the map interface (fig. 5), the palette when the media are additive lights, the
 // convergence trace (fig. 6), the export of the chosen entry's input vector and, in the
-// pop-up, the command that refines around it (run from the page with --allow-runs).
-// Test hooks: window.dg (gallery, palette, view, animator, firstPaint ms), performance mark
-// "dg-first-paint", and data-entry on every element that shows an entry.
+// pop-up, the command that refines around it (run from the page with --allow-runs), and the
+// view controls: the stage every thumbnail shows (system.stages) and the map's layout.
+// Test hooks: window.dg (gallery, palette, view, animator, firstPaint ms), performance marks
+// "dg-gallery-parsed" and "dg-first-paint", and data-entry on every element that shows an entry.
 
 import { Animator } from "./anim.js";
 import { HierarchyView } from "./hierarchy.js";
@@ -12,7 +13,7 @@ import { Palette } from "./palette.js";
 import { copy, download, large, popup } from "./popup.js";
 import { loadInfo, parentLink } from "./refine.js";
 import { drawTrace } from "./trace.js";
-import { GALLERY, linkHover, showError } from "./util.js";
+import { GALLERY, el, linkHover, showError } from "./util.js";
 
 const dg = (window.dg = { ready: null });
 
@@ -77,12 +78,39 @@ function header(gallery) {
   };
 }
 
+/** The header's "stage" and "layout" selects (only those the gallery has a use for). */
+function controls(gallery, view, params) {
+  const box = document.getElementById("dg-view-ctl");
+  const select = (id, label, options, value, onChange) => {
+    const s = el("select", { id }, ...options.map(([v, text]) =>
+      el("option", { value: v, text, selected: v === value })));
+    s.addEventListener("change", () => {
+      box.dataset.busy = "1";
+      Promise.resolve(onChange(s.value)).finally(() => { delete box.dataset.busy; });
+    });
+    box.append(el("label", { class: "dg-quiet" }, `${label} `, s));
+  };
+  const stages = gallery.system.stages || [];
+  if (stages.length) {
+    select("dg-stage", "stage", [["", "thumbnail"], ...stages.map((s) => [s, s])], "",
+      (v) => view.setStage(v));
+  }
+  const arr = gallery.arrangement;
+  if (arr.kind === "map") {
+    select("dg-layout", "layout", [["mds", "MDS map"], ["grid", "grid (no overlap)"]],
+      view.layout, (v) => view.setLayout(v));
+    const want = params.get("layout");
+    if (want) { view.setLayout(want); document.getElementById("dg-layout").value = view.layout; }
+  }
+}
+
 async function start() {
   const params = new URLSearchParams(location.search);
   const infoP = loadInfo();                              // folder for the refine command
   const resp = await fetch(GALLERY + "gallery.json");    // preloaded by index.html
   if (!resp.ok) throw new Error(`gallery/gallery.json: HTTP ${resp.status}`);
   const gallery = check(await resp.json());
+  performance.mark("dg-gallery-parsed");
   dg.info = await infoP;
   dg.gallery = gallery;
   const onChoose = header(gallery);
@@ -99,6 +127,7 @@ async function start() {
   const View = gallery.arrangement.kind === "hierarchy" ? HierarchyView : MapView;
   dg.view = new View(gallery, { palette, animator: dg.animator, onChoose, onLarge, onPopup });
   await dg.view.mount(app);
+  controls(gallery, dg.view, params);
   await new Promise((r) => requestAnimationFrame(() => r()));
   performance.mark("dg-first-paint");
   dg.firstPaint = performance.now();

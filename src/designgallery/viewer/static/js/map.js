@@ -2,11 +2,27 @@
 // that pans (drag) and zooms (wheel); clicking a thumbnail brings up its full-size image, which
 // can be dragged into one of the gallery slots around the panel. Hovering a slot highlights its
 // thumbnail and vice versa (util.linkHover); lines from slots to thumbnails can be switched on.
+// Two layouts: "mds", the raw classical-scaling positions (thumbnails may overlap), and "grid",
+// the same positions assigned to distinct grid cells at build time (arrangement.grid; computed
+// here by grid.js for galleries written without one), sized so that every thumbnail fits the
+// panel. Thumbnails come from one sheet per picture (gallery.atlas: one request instead of n)
+// or, without one, from their own files; setStage() shows every thumbnail at one stage of its
+// animation (system.stages).
 
-import { draggable, dropTarget, el, picture, svgEl } from "./util.js";
+import { gridLayout } from "./grid.js";
+import { draggable, dropTarget, el, mediaUrl, picture, svgEl } from "./util.js";
 
 const SLOTS = { top: 6, left: 3, right: 3, bottom: 6 };
 const THUMB_W = 64;
+const GRID_MARGIN = { x: 8, top: 8, bottom: 24 };      // bottom: clear of the "lines" toggle
+const GRID_FILL = 0.94;                                // thumbnail / cell pitch: a thin gap
+
+/** Load and decode an image; resolves to it (or null when it cannot be had). */
+function loaded(url) {
+  const im = new Image();
+  im.src = url;
+  return im.decode().then(() => im, () => null);
+}
 
 export class MapView {
   constructor(gallery, { palette = null, animator, onChoose = () => {}, onPopup = () => {},
@@ -18,6 +34,9 @@ export class MapView {
     this.onPopup = onPopup;
     this.onLarge = onLarge;
     this.hasAnim = gallery.entries.some((e) => e.media && e.media.animation);
+    const arr = gallery.arrangement;
+    this.layout = arr.grid && arr.layout === "grid" ? "grid" : "mds";
+    this.stage = "";                                     // "": the thumbnail; else a stage name
     this.view = { s: 1, tx: 0, ty: 0 };
     this.world = el("div", { id: "dg-world" });
     this.preview = el("div", { id: "dg-preview", hidden: true });
@@ -45,32 +64,129 @@ export class MapView {
     return done;
   }
 
-  _layout() {
+  /** Make one element per mapped entry, load the pictures, place them; resolves when drawn. */
+  async _layout() {
     const coords = this.gallery.arrangement.coords;
-    const ids = this.gallery.entries.map((e) => e.id).filter((id) => coords[id]);
-    const xs = ids.map((id) => coords[id][0]), ys = ids.map((id) => coords[id][1]);
-    const x0 = Math.min(...xs), x1 = Math.max(...xs);
-    const y0 = Math.min(...ys), y1 = Math.max(...ys);
-    const W = this.panel.clientWidth || 800, H = this.panel.clientHeight || 500, m = 50;
-    const k = Math.min((W - 2 * m) / (x1 - x0 || 1), (H - 2 * m) / (y1 - y0 || 1));
-    const ox = (W - k * (x1 - x0)) / 2, oy = (H - k * (y1 - y0)) / 2;
-    const imgs = ids.map((id) => {
+    this.ids = this.gallery.entries.map((e) => e.id).filter((id) => coords[id]);
+    this.thumbs = new Map(this.ids.map((id) => {
       const entry = this.gallery.byId.get(id);
-      const x = ox + k * (coords[id][0] - x0), y = oy + k * (y1 - coords[id][1]);  // y up
-      const img = el("img", { class: "dg-thumb", src: picture(entry, "thumb"), alt: id,
-        draggable: "false", decoding: "async", title: id,
-        dataset: { entry: id, hover: "", x: x.toFixed(2), y: y.toFixed(2) } });
-      img.style.left = `${x - THUMB_W / 2}px`;
-      img.style.top = `${y - THUMB_W * 0.39}px`;
-      img.style.width = `${THUMB_W}px`;
-      img.addEventListener("click", () => this.show(id));
-      img.addEventListener("dblclick", () => this.onLarge(id));
-      draggable(img, () => id, () => picture(entry, "thumb"));
-      return img;
+      const t = el("div", { class: "dg-thumb", role: "img", "aria-label": id, title: id,
+        dataset: { entry: id, hover: "" } });
+      t.addEventListener("click", () => this.show(id));
+      t.addEventListener("dblclick", () => this.onLarge(id));
+      draggable(t, () => id, () => picture(entry, "thumb"));
+      return [id, t];
+    }));
+    this.world.replaceChildren(...this.thumbs.values());
+    await this._paint();
+    this._place();
+  }
+
+  /** Pictures of the current stage: from its sheet when there is one, else file by file. */
+  async _paint() {
+    const name = this.stage || "thumb";
+    const url = (id) => {
+      const m = this.gallery.byId.get(id).media || {};
+      return this.stage ? mediaUrl(m.stages && m.stages[this.stage]) : picture({ media: m }, "thumb");
+    };
+    const sheet = (this.gallery.atlas || {})[name];
+    const index = sheet ? new Map(sheet.entries.map((id, k) => [id, k])) : new Map();
+    const img = sheet ? await loaded(mediaUrl(sheet.path)) : null;
+    const single = img ? [] : await Promise.all(this.ids.map((id) => loaded(url(id))));
+    this.aspect = new Map();
+    this.ids.forEach((id, k) => {
+      const t = this.thumbs.get(id), st = t.style, src = url(id);
+      t.dataset.src = src || "";
+      t.dataset.stage = this.stage;
+      if (img && index.has(id)) {              // a tile of the sheet, scaled in _place()
+        const q = index.get(id);
+        t.dataset.tile = `${q % sheet.columns},${Math.floor(q / sheet.columns)}`;
+        st.backgroundImage = `url("${img.src}")`;
+        this.aspect.set(id, sheet.height / sheet.width);
+      } else {
+        delete t.dataset.tile;
+        st.backgroundImage = src ? `url("${src}")` : "none";
+        st.backgroundSize = "100% 100%";
+        st.backgroundPosition = "0 0";
+        const im = single[k];
+        this.aspect.set(id, im && im.naturalWidth ? im.naturalHeight / im.naturalWidth : 0.78);
+      }
     });
-    this.world.replaceChildren(...imgs);
+    this.sheet = img ? sheet : null;
+    this.world.dataset.stage = this.stage;
+    this.world.dataset.sheet = img ? sheet.path : "";
+  }
+
+  /** Position and size every thumbnail for the current layout, at zoom 1. */
+  _place() {
+    const arr = this.gallery.arrangement, coords = arr.coords;
+    const W = this.panel.clientWidth || 800, H = this.panel.clientHeight || 500;
+    const pos = new Map();
+    let w = THUMB_W;
+    if (this.layout === "grid") {
+      const { columns: C, rows: R, cells } = this.grid();
+      const maxA = Math.max(...this.aspect.values());
+      const pw = (W - 2 * GRID_MARGIN.x) / C, ph = (H - GRID_MARGIN.top - GRID_MARGIN.bottom) / R;
+      const pitch = Math.min(pw, ph / maxA);     // square-ish cells of the thumbnails' shape
+      w = Math.floor(pitch * GRID_FILL);
+      const gx = (W - C * pitch) / 2;
+      const gy = GRID_MARGIN.top + (H - GRID_MARGIN.top - GRID_MARGIN.bottom - R * pitch * maxA) / 2;
+      for (const id of this.ids) {
+        const [c, r] = cells[id];
+        pos.set(id, [gx + (c + 0.5) * pitch, gy + (r + 0.5) * pitch * maxA]);
+      }
+    } else {
+      const xs = this.ids.map((id) => coords[id][0]), ys = this.ids.map((id) => coords[id][1]);
+      const x0 = Math.min(...xs), x1 = Math.max(...xs);
+      const y0 = Math.min(...ys), y1 = Math.max(...ys);
+      const m = 50;
+      const k = Math.min((W - 2 * m) / (x1 - x0 || 1), (H - 2 * m) / (y1 - y0 || 1));
+      const ox = (W - k * (x1 - x0)) / 2, oy = (H - k * (y1 - y0)) / 2;
+      for (const id of this.ids) {
+        pos.set(id, [ox + k * (coords[id][0] - x0), oy + k * (y1 - coords[id][1])]);  // y up
+      }
+    }
+    const sheet = this.sheet;
+    for (const id of this.ids) {
+      const t = this.thumbs.get(id), st = t.style, [x, y] = pos.get(id);
+      const h = w * this.aspect.get(id);
+      t.dataset.x = x.toFixed(2);
+      t.dataset.y = y.toFixed(2);
+      Object.assign(st, { left: `${x - w / 2}px`, top: `${y - h / 2}px`, width: `${w}px`,
+        height: `${h}px` });
+      if (sheet && t.dataset.tile) {
+        const [q, r] = t.dataset.tile.split(",").map(Number), f = w / sheet.width;
+        st.backgroundSize = `${sheet.columns * w}px auto`;
+        st.backgroundPosition = `${-q * w}px ${-r * sheet.height * f}px`;
+      }
+    }
+    this.world.dataset.layout = this.layout;
+    this.view = { s: 1, tx: 0, ty: 0 };
     this._apply();
-    return Promise.all(imgs.map((i) => i.decode().catch(() => null)));
+  }
+
+  /** The grid: the gallery's own (arrangement.grid), else computed here once. */
+  grid() {
+    const arr = this.gallery.arrangement;
+    if (!this._grid) {
+      this._grid = arr.grid ? { ...arr.grid, source: "gallery" }
+        : gridLayout(arr.coords, this.ids);
+      this.world.dataset.gridSource = this._grid.source;
+    }
+    return this._grid;
+  }
+
+  /** Switch between the raw MDS positions ("mds") and the grid cells ("grid"). */
+  setLayout(layout) {
+    this.layout = layout === "grid" ? "grid" : "mds";
+    this._place();
+  }
+
+  /** Show every thumbnail at `stage` (a name in system.stages; "" for the thumbnail itself). */
+  async setStage(stage) {
+    this.stage = stage || "";
+    await this._paint();
+    this._place();
   }
 
   /** Bring up the full-size image of `id` over the panel, ready to be dragged to a slot. */
