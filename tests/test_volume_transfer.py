@@ -97,32 +97,64 @@ def ct():
     return dg.system("ct", data="synthetic:ct-phantom", width=48, height=48)
 
 
+def _table_opacity(system, x):
+    """The per-unit opacity the renderer's table holds at every bin (step correction undone)."""
+    a = system.tables(x[None])[0, :, 3].astype(np.float64)
+    r = system._prepare()["params"].step_ratio
+    return 1 - (1 - a) ** (1 / r)
+
+
 def test_paraview_round_trip_protein(protein):
+    """The preset, read back and evaluated at the table's bin values in file units, gives the
+    opacity and colours the renderer's own table holds there (independent of how the system
+    places its curve on the data axis)."""
     x = protein.space.sample(1, rng=11)[0]
     suffix, content = protein.export(x, "paraview")
     preset = json.loads(content)
     assert suffix.endswith(".json") and isinstance(preset, list) and len(preset) == 1
     assert {"ColorSpace", "Name", "RGBPoints", "Points"} <= set(preset[0])
     back = read_paraview(content)
-    v255 = np.arange(256.0)
-    vfile = v255 * 4.0 / 255  # window [0, 4] → [0, 255]
+    p = protein._prepare()["params"]
+    u = np.arange(p.n_bins) * 255.0 / (p.n_bins - 1)
+    vfile = u * 4.0 / 255  # window [0, 4] → [0, 255]
     rgb, op = evaluate_paraview(back, vfile)
-    np.testing.assert_allclose(op, TF.protein_opacity(x, 6), atol=1e-12)
-    bps = np.sort(x[18:23])
-    away = np.min(np.abs(v255[:, None] - bps[None]), axis=1) > 1e-3
-    np.testing.assert_allclose(rgb[away], TF.PROTEIN_COLOURS[TF.protein_bands(x, v255)][away], atol=1e-9)
+    want = _table_opacity(protein, x)
+    fog = u <= protein.floor
+    assert fog.any() and np.all(op[fog] == 0) and np.all(want[fog] == 0)  # the background, transparent
+    # above the floor: the preset's 256 points interpolate in value, the table in the warped
+    # axis, so they differ by the curvature between neighbouring points only
+    np.testing.assert_allclose(op[~fog], want[~fog], atol=0.02)
+    tab = protein.tables(x[None])[0]
+    lit = tab[:, 3] > 1e-3
+    bps = [b["from"] for b in back_bands(protein, x)[1:]]
+    away = lit & (np.min(np.abs(vfile[:, None] - np.array(bps)[None]), axis=1) > 0.02)
+    np.testing.assert_allclose(rgb[away], tab[away, :3] / tab[away, 3:], atol=1e-5)
+
+
+def back_bands(system, x):
+    return system.transfer_function(x)["colour_bands"]
 
 
 def test_paraview_round_trip_ct(ct):
     x = ct.space.sample(1, rng=12)[0]
     back = read_paraview(ct.export(x, "paraview")[1])
-    off = ct._offset(ct.volume)
-    assert off == 0.0  # the phantom is in HU already
-    np.testing.assert_allclose(back["opacity_x"], ct.control_x - off)
-    np.testing.assert_allclose(back["opacity"], x)
+    cl = ct.classes_used()
+    assert cl["method"] == "hu" and ct.to_file_units(0.0) == 0.0  # the phantom is in HU already
+    fl = cl["floor"]
+    assert -1000 < fl < -900  # just above the phantom's air at -1000 HU
+    keep = ct.control_x > fl
+    np.testing.assert_allclose(back["opacity_x"][-keep.sum():], ct.control_x[keep])
+    np.testing.assert_allclose(back["opacity"][-keep.sum():], x[keep])
+    hu = np.array([-1000.0, -995, fl])
+    np.testing.assert_array_equal(evaluate_paraview(back, hu)[1], 0.0)  # outside air: transparent
     hu = np.array([-900.0, -100, 40, 800])
-    rgb, _ = evaluate_paraview(back, hu - off)
+    rgb, op = evaluate_paraview(back, hu)
     np.testing.assert_allclose(rgb, TF.CT_COLOURS, atol=1e-12)
+    np.testing.assert_allclose(op, np.interp(hu, ct.control_x, x), atol=1e-12)
+    # and the renderer's table agrees with the preset at its bins
+    p = ct._prepare()["params"]
+    v = p.lo + np.arange(p.n_bins) * (p.hi - p.lo) / (p.n_bins - 1)
+    np.testing.assert_allclose(evaluate_paraview(back, v)[1], _table_opacity(ct, x), atol=2e-3)
 
 
 def test_json_export_and_bad_presets(protein):

@@ -1,8 +1,10 @@
 """The pop-up picture of an entry (paper fig. 3): its opacity curve over the colour bands.
 
-Drawn with Pillow: the data histogram (log counts, grey) behind the plot, the opacity as a
+Drawn with Pillow: the data histogram (log counts, grey) behind the plot, the background
+(at or below the floor, always transparent) as a blue bar on the axis, the opacity as a
 function of data value (white; for the protein the unfiltered polyline and its control
-points in grey, the low-pass-filtered curve in white), and under it the strip of colour
+points in grey, the low-pass-filtered curve in white, both placed at the data values their
+histogram-warped axis reaches), and under it the strip of colour
 subranges (protein: red … magenta between the sorted breakpoints; CT: the four tissue
 classes, labelled). The x axis is labelled in the data file's units.
 """
@@ -55,29 +57,36 @@ def detail_image(system, x) -> Image.Image:
     d.text((4, T + ph - 10), "0", fill=(180, 180, 190))
     d.text((2, T + ph / 2 - 6), "op", fill=(180, 180, 190))
 
+    floor = system._prepare()["floor"]
+    if floor is not None:  # the background: transparent whatever the input vector
+        d.rectangle([L, T + ph - 3, sx(floor), T + ph], fill=(90, 90, 150))
     if system.name == "protein":
+        # the curve lives on the histogram-warped axis: drawn at the data values it reaches
         xs, ys = x[0:16:2], x[1:16:2]
         o = np.argsort(xs, kind="mergesort")
-        xs, ys = xs[o], ys[o]
-        raw_x = np.concatenate([[lo], xs, [hi]])
+        xs, ys = system.curve_values(xs[o]), ys[o]
+        raw_x = np.concatenate([system.curve_values([0.0]), xs, [hi]])
         raw_y = np.concatenate([[x[16]], ys, [x[17]]])
         d.line(list(zip(sx(raw_x), sy(raw_y))), fill=(130, 130, 140), width=1)
         for u, v in zip(sx(xs), sy(ys)):
             d.ellipse([u - 3, v - 3, u + 3, v + 3], outline=(200, 200, 210))
-        vals = np.arange(256.0)
+        vals = system.curve_values()
         curve = TF.protein_opacity(x, system._options["lowpass"])
         d.line(list(zip(sx(vals), sy(curve))), fill=(255, 255, 255), width=2)
-        edges = np.concatenate([[lo], np.sort(x[18:23]), [hi]])
+        edges = np.concatenate([[lo], system.curve_values(np.sort(x[18:23])), [hi]])
         colours, names = TF.PROTEIN_COLOURS, TF.PROTEIN_COLOUR_NAMES
         label = False
     else:
         xs = system.control_x
         ys = np.clip(x, 0, 1)
         vals = np.linspace(lo, hi, 600)
-        d.line(list(zip(sx(vals), sy(TF.ct_opacity(ys, xs, vals)))), fill=(255, 255, 255), width=2)
+        op = TF.ct_opacity(ys, xs, vals)
+        if floor is not None:
+            op[vals <= floor] = 0.0
+        d.line(list(zip(sx(vals), sy(op))), fill=(255, 255, 255), width=2)
         for u, v in zip(sx(xs), sy(ys)):
             d.ellipse([u - 3, v - 3, u + 3, v + 3], outline=(200, 200, 210))
-        edges = np.concatenate([[lo], system._options["thresholds"], [hi]])
+        edges = np.concatenate([[lo], system.boundaries, [hi]])
         colours, names = TF.CT_COLOURS, TF.CT_CLASSES
         label = True
     y0 = T + ph + 6

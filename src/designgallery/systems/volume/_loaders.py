@@ -277,8 +277,25 @@ def _load_dicom(path: Path, **_) -> Volume:
         dz = float(getattr(first, "SpacingBetweenSlices", 0) or getattr(first, "SliceThickness", 1) or 1)
     origin = tuple(float(v) for v in getattr(slices[0][1], "ImagePositionPatient", (0, 0, 0)))
     return Volume(np.stack(images), spacing=(dx, dy, dz), origin=origin, source=str(path),
-                  units="HU" if getattr(first, "Modality", "") == "CT" else "",
-                  meta={"format": "dicom", "slices": len(images)})
+                  units=_dicom_units(first), meta={"format": "dicom", "slices": len(images),
+                                                   "rescale": _dicom_rescale(first)})
+
+
+def _dicom_rescale(ds):
+    """``[slope, intercept]`` as the file states them, or None when it has no rescale tags."""
+    if not hasattr(ds, "RescaleIntercept") and not hasattr(ds, "RescaleSlope"):
+        return None
+    return [float(getattr(ds, "RescaleSlope", 1) or 1), float(getattr(ds, "RescaleIntercept", 0) or 0)]
+
+
+def _dicom_units(ds) -> str:
+    # a CT's stored values are Hounsfield units only through its rescale (or a RescaleType
+    # saying so); without the tags they are the scanner's raw numbers, so claim nothing
+    if getattr(ds, "Modality", "") != "CT":
+        return ""
+    if str(getattr(ds, "RescaleType", "")).upper() == "HU" or _dicom_rescale(ds) is not None:
+        return "HU"
+    return ""
 
 
 def _dicom_multiframe(ds, path: Path) -> Volume:
@@ -286,7 +303,8 @@ def _dicom_multiframe(ds, path: Path) -> Volume:
     a = a * float(getattr(ds, "RescaleSlope", 1) or 1) + float(getattr(ds, "RescaleIntercept", 0) or 0)
     dy, dx = (float(v) for v in getattr(ds, "PixelSpacing", [1, 1]))
     dz = float(getattr(ds, "SpacingBetweenSlices", 0) or getattr(ds, "SliceThickness", 1) or 1)
-    return Volume(a, spacing=(dx, dy, dz), source=str(path), meta={"format": "dicom-multiframe"})
+    return Volume(a, spacing=(dx, dy, dz), source=str(path), units=_dicom_units(ds),
+                  meta={"format": "dicom-multiframe", "rescale": _dicom_rescale(ds)})
 
 
 # -- MRC / CCP4 -------------------------------------------------------------------------

@@ -17,13 +17,11 @@ One call per batch does everything, with no Python, allocation or array view per
 """
 from __future__ import annotations
 
-import math
-
 import numpy as np
 from numba import njit
 
 from ._render import _cast_ray, over
-from ._transfer import _protein_curve_into, ct_rows_into, protein_rows_into
+from ._transfer import _WORK, _protein_curve_into, ct_rows_into, halvings, protein_rows_into, step_alpha
 
 __all__ = ["protein_map_fast", "protein_map_plain", "ct_map_fast", "ct_map_plain"]
 
@@ -62,6 +60,7 @@ def _pixels_lazy(A, bounds, pv, pj, pf, r, colours, tab, stamp, i, starts, bins,
     index: views and calls per ray cost more than the rays here.
     """
     nb = bounds.shape[0]
+    kh = halvings(r)
     for p in range(starts.shape[0] - 1):
         red = 0.0
         g = 0.0
@@ -73,12 +72,7 @@ def _pixels_lazy(A, bounds, pv, pj, pf, r, colours, tab, stamp, i, starts, bins,
                 j = pj[b]
                 c0 = A[j]
                 y = min(max(c0 + pf[b] * (A[j + 1] - c0), 0.0), 1.0)
-                if r == 0.5:
-                    a = 1.0 - math.sqrt(1.0 - y)
-                elif r == 1.0:
-                    a = y
-                else:
-                    a = 1.0 - (1.0 - y) ** r
+                a = step_alpha(y, r, kh)
                 v = pv[b]
                 k = 0
                 for q in range(nb):
@@ -111,7 +105,7 @@ def protein_map_fast(X, pv, pj, pf, w, step_ratio, colours, starts, bins, dif, s
     stamp = np.full(pv.shape[0], -1, np.int64)
     xs = np.empty(10)
     ys = np.empty(10)
-    curve = np.empty(256)
+    curve = np.zeros(258)  # [256], [257] stay 0: the background rows (_transfer.FLOOR_ROW)
     tmp = np.empty(256)
     row = np.empty(X.shape[1])
     bps = np.empty(5)
@@ -120,7 +114,7 @@ def protein_map_fast(X, pv, pj, pf, w, step_ratio, colours, starts, bins, dif, s
             row[k] = X[i, k]
         for k in range(5):
             bps[k] = X[i, 18 + k]
-        _protein_curve_into(row, w, xs, ys, curve, tmp)
+        _protein_curve_into(row, w, xs, ys, curve[:256], tmp)
         _pixels_lazy(curve, bps, pv, pj, pf, step_ratio, colours, tab, stamp, i, starts, bins, dif, spec, t_min, bg,
                      out)
     return out
@@ -134,7 +128,7 @@ def ct_map_fast(X, pv, pj, pt, thresholds, step_ratio, colours, starts, bins, di
     out = np.empty((B, 3 * P))
     tab = np.empty((pv.shape[0], 4), np.float32)
     stamp = np.full(pv.shape[0], -1, np.int64)
-    y = np.empty(m + 1)
+    y = np.zeros(m + 3)  # [m + 1], [m + 2] stay 0: the background rows (_transfer.ct_positions)
     for i in range(B):
         for k in range(m):
             y[k] = X[i, k]
@@ -151,7 +145,7 @@ def protein_map_plain(X, pv, pj, pf, w, step_ratio, colours, vol, sp, ext, step,
     P = O.shape[0]
     out = np.empty((B, 3 * P))
     tab = np.empty((pv.shape[0], 4), np.float32)
-    work = np.empty(537 + pv.shape[0])
+    work = np.empty(_WORK + pv.shape[0])
     px = np.empty(3)
     for i in range(B):
         protein_rows_into(X[i], pv, pj, pf, w, step_ratio, colours, work, tab)
@@ -169,7 +163,7 @@ def ct_map_plain(X, pv, pj, pt, thresholds, step_ratio, colours, vol, sp, ext, s
     P = O.shape[0]
     out = np.empty((B, 3 * P))
     tab = np.empty((pv.shape[0], 4), np.float32)
-    work = np.empty(X.shape[1] + 1 + pv.shape[0])
+    work = np.empty(X.shape[1] + 3 + pv.shape[0])
     px = np.empty(3)
     for i in range(B):
         ct_rows_into(X[i], pv, pj, pt, thresholds, step_ratio, colours, work, tab)

@@ -10,6 +10,11 @@
     subcutaneous fat layer over muscle, a liver-like soft-tissue organ, two lung-like air
     pockets at the top, a spine and two femoral heads of bone. Mild smoothed noise.
     Spacing 3 mm, like the abdomen CT of ``shared/data``.
+``synthetic:ct-raw``
+    The same phantom stored as raw 12-bit scanner values, not Hounsfield units:
+    ``round(1.6 HU + 1700)`` clipped to [0, 4095] (air near 100, fat near 1540, muscle
+    near 1760, bone above 2500), no rescale and no units, as some scanners and NRRD
+    exports hand it over. Its classes are known: those of the HU phantom.
 """
 from __future__ import annotations
 
@@ -96,11 +101,22 @@ def _ct_phantom(size: int = 64, seed: int = 3) -> Volume:
                   meta={"format": "synthetic"})
 
 
-GENERATORS = {"molecule": _molecule, "ct-phantom": _ct_phantom}
+#: the affine map of ``synthetic:ct-raw``: raw = RAW_SLOPE · HU + RAW_INTERCEPT (then rounded, clipped)
+RAW_SLOPE, RAW_INTERCEPT = 1.6, 1700.0
+
+
+def _ct_raw(size: int = 64, seed: int = 3) -> Volume:
+    hu = _ct_phantom(size, seed).data.astype(np.float64)
+    raw = np.clip(np.round(RAW_SLOPE * hu + RAW_INTERCEPT), 0, 4095).astype(np.uint16)
+    return Volume(raw.astype(np.float32), spacing=(3.0, 3.0, 3.0), source="synthetic:ct-raw", units="",
+                  meta={"format": "synthetic", "raw_from_hu": [RAW_SLOPE, RAW_INTERCEPT]})
+
+
+GENERATORS = {"molecule": _molecule, "ct-phantom": _ct_phantom, "ct-raw": _ct_raw}
 
 
 def synthetic_volume(name: str, **options) -> Volume:
-    """The generated volume ``name`` (``molecule`` or ``ct-phantom``); ``size`` in voxels per axis."""
+    """The generated volume ``name`` (``molecule``, ``ct-phantom``, ``ct-raw``); ``size`` in voxels per axis."""
     if name not in GENERATORS:
         raise VolumeError(f"synthetic:{name}: unknown generator; known: {', '.join(GENERATORS)}")
     return GENERATORS[name](**{k: v for k, v in options.items() if k in ("size", "seed")})

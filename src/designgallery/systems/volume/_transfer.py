@@ -7,20 +7,23 @@ opacity-weighted colour and the opacity of one ray step. A sample of value ``v``
 rendering an image for a new transfer function is a table build plus compositing.
 
 Protein (23 inputs)
-    The opacity over data values [0, 255] is a polyline through 8 free control points
-    ``(x_i, y_i)`` (inputs 0..15, sorted by x) and the two ends ``(0, y_lo)``,
-    ``(255, y_hi)`` (inputs 16, 17), sampled at the 256 integer values and low-pass
-    filtered (§3.1) by a triangle filter of half-width ``w`` (two passes of a ``2w+1``-wide
-    moving average, edges replicated). Five breakpoints ``b_1..b_5`` (inputs 18..22,
-    sorted) split [0, 255] into six subranges coloured red, yellow, green, cyan, blue,
-    magenta; a value equal to a breakpoint belongs to the upper subrange. The paper counts
-    23 inputs but names only 16 + 5; the two end heights are our reading of the other two.
+    The opacity is a polyline through 8 free control points ``(x_i, y_i)`` (inputs 0..15,
+    sorted by x) and the two ends ``(0, y_lo)``, ``(255, y_hi)`` (inputs 16, 17), sampled
+    at the 256 integer points of its axis and low-pass filtered (§3.1) by a triangle filter
+    of half-width ``w`` (two passes of a ``2w+1``-wide moving average, edges replicated).
+    Five breakpoints ``b_1..b_5`` (inputs 18..22, sorted) split the axis into six subranges
+    coloured red, yellow, green, cyan, blue, magenta; a point on a breakpoint belongs to
+    the upper subrange. The paper counts 23 inputs but names only 16 + 5; the two end
+    heights are our reading of the other two. The axis is the data's value range [0, 255]
+    warped by its histogram (``_histogram.histogram_warp``; the identity without a warp),
+    and values at or below the background floor read two entries kept at 0 after the curve
+    (``FLOOR_ROW``): they are transparent whatever the input vector.
 CT (12 inputs)
-    The opacity is the polyline through 12 control points at fixed HU positions (three
+    The opacity is the polyline through 12 control points at fixed positions (three
     spread inside each tissue class) whose heights are the inputs; no filtering. Colours
     are fixed per tissue class (air, fat, muscle/soft tissue, bone), the classes being
-    HU intervals split at the thresholds (−200, −30, 150 by default; from the histogram
-    in ``shared/data/README.md``).
+    value intervals split at three boundaries (HU −200, −30, 150 by default, or found in
+    the data's histogram); values at or below the air floor read two heights kept at 0.
 
 Opacities ``y`` are per unit length (one ``unit`` of distance, the smallest voxel size);
 a ray step of length ``s`` uses ``α = 1 − (1 − y)^(s/unit)`` so images do not depend on the
@@ -142,16 +145,46 @@ def _protein_curve(row, w):
 
 
 @njit(cache=True)
+def halvings(r):
+    """``k`` when the step ratio ``r = 2^-k`` (k = 1..8), else 0: then ``(1 − y)^r`` is ``k``
+    square roots, several times faster than ``pow`` (the default opacity unit is a
+    power-of-two multiple of the step for this reason)."""
+    k = 0
+    q = r
+    while k < 8 and q < 1.0:
+        q *= 2.0
+        k += 1
+    return k if q == 1.0 and k > 0 else 0
+
+
+@njit(cache=True, inline="always")
+def step_alpha(y, r, k):
+    """Opacity of one ray step of ``r`` unit lengths, ``1 − (1 − y)^r``; ``k = halvings(r)``."""
+    if k > 0:
+        t = 1.0 - y
+        for _ in range(k):
+            t = math.sqrt(t)
+        return 1.0 - t
+    if r == 1.0:
+        return y
+    return 1.0 - (1.0 - y) ** r
+
+
+@njit(cache=True)
 def _alpha_into(a, r):
     """Opacity of one ray step of ``r`` unit lengths, in place: ``a ← 1 − (1 − a)^r``.
 
-    One branch for the whole array (r = ½, the default step, is a square root; r = 1 the
-    identity), so each case is a vectorised loop with no ``pow`` per entry.
+    ``r = 2^-k`` (the defaults: a half-voxel step, a power-of-two unit) is ``k`` square
+    roots (:func:`step_alpha`); r = 1 the identity; otherwise ``pow`` per entry.
     """
     n = a.shape[0]
-    if r == 0.5:
+    k = halvings(r)
+    if k > 0:
         for q in range(n):
-            a[q] = 1.0 - math.sqrt(1.0 - a[q])
+            t = 1.0 - a[q]
+            for _ in range(k):
+                t = math.sqrt(t)
+            a[q] = 1.0 - t
     elif r != 1.0:
         for q in range(n):
             a[q] = 1.0 - (1.0 - a[q]) ** r
@@ -188,27 +221,41 @@ def _colour_rows(a, v, bounds, colours, out):
         q = max(q, e)
 
 
-def protein_positions(idx, n_bins: int):
+def protein_positions(idx, n_bins: int, floor: float | None = None, warp=None):
     """Where the table rows ``idx`` (sorted bin numbers) fall on the 256-point curve.
 
-    Returns ``(v, j, f)``: the data value ``v = idx · 255 / (n_bins − 1)``, the curve
-    index ``j = min(⌊v⌋, 254)`` and the fraction ``f = v − j``. They depend only on the
-    bins, so a system computes them once per data set (for the bins its rays use).
+    The row's table value is ``u = idx · 255 / (n_bins − 1)``; its curve coordinate is
+    ``v = t(u)`` for the monotone ``warp = (knots_u, knots_t)`` (``_histogram.histogram_warp``;
+    identity when None). Returns ``(v, j, f)``: ``v``, the curve index ``j = min(⌊v⌋, 254)``
+    and the fraction ``f = v − j``. Rows at or below ``floor`` (the background) get
+    ``(0, FLOOR_ROW, 0)``: they read the two zero entries after the curve, so their
+    opacity is 0 whatever the input vector. They depend only on the bins, so a system
+    computes them once per data set (for the bins its rays use).
     """
-    v = np.asarray(idx, np.int64) * (255.0 / (n_bins - 1))
+    u = np.asarray(idx, np.int64) * (255.0 / (n_bins - 1))
+    v = u if warp is None else np.interp(u, warp[0], warp[1])
     j = np.minimum(v.astype(np.int64), 254)
-    return v, j, v - j
+    f = v - j
+    if floor is not None:
+        fog = u <= floor
+        v, j, f = np.where(fog, 0.0, v), np.where(fog, FLOOR_ROW, j), np.where(fog, 0.0, f)
+    return v, j, f
+
+
+#: where the background rows of :func:`protein_positions` read: two entries kept at 0 after the curve
+FLOOR_ROW = 256
+_WORK = 539  # protein scratch before the per-row opacities: xs 10, ys 10, bps 5, curve 258, tmp 256
 
 
 def protein_work(n_rows: int) -> np.ndarray:
     """Scratch buffer for :func:`protein_rows_into` (allocated once per batch)."""
-    return np.empty(537 + n_rows)  # xs, ys, bps, curve, tmp, then a (n_rows)
+    return np.empty(_WORK + n_rows)  # xs, ys, bps, curve (+2 zeros), tmp, then a (n_rows)
 
 
 @njit(cache=True)
 def protein_rows_into(row, pv, pj, pf, w, step_ratio, colours, work, out):
     """Fill ``out`` ``(len(pv), 4)`` with the table rows at positions ``(pv, pj, pf)``
-    (:func:`protein_positions`) of one protein input vector ``row`` (23,).
+    (:func:`protein_positions`, ``pv`` sorted) of one protein input vector ``row`` (23,).
 
     The filtered curve is built at the 256 integer values, linearly interpolated at each
     row, corrected for the step length and coloured by subrange; ``work`` is
@@ -218,10 +265,12 @@ def protein_rows_into(row, pv, pj, pf, w, step_ratio, colours, work, out):
     xs = work[0:10]
     ys = work[10:20]
     bps = work[20:25]
-    curve = work[25:281]
-    tmp = work[281:537]
-    a = work[537:537 + n]
-    _protein_curve_into(row, w, xs, ys, curve, tmp)
+    curve = work[25:283]
+    tmp = work[283:539]
+    a = work[539:539 + n]
+    _protein_curve_into(row, w, xs, ys, curve[:256], tmp)
+    curve[256] = 0.0  # FLOOR_ROW: the background is transparent by construction
+    curve[257] = 0.0
     for q in range(n):
         j = pj[q]
         c0 = curve[j]
@@ -235,7 +284,7 @@ def protein_rows_into(row, pv, pj, pf, w, step_ratio, colours, work, out):
 def protein_tables_at(X, pv, pj, pf, w, step_ratio, colours):
     """Table rows ``(b, len(pv), 4)`` float32 at positions ``(pv, pj, pf)`` for a batch ``(b, 23)``."""
     out = np.empty((X.shape[0], pv.shape[0], 4), np.float32)
-    work = np.empty(537 + pv.shape[0])  # = protein_work(len(pv))
+    work = np.empty(_WORK + pv.shape[0])  # = protein_work(len(pv))
     for i in range(X.shape[0]):
         protein_rows_into(X[i], pv, pj, pf, w, step_ratio, colours, work, out[i])
     return out
@@ -273,13 +322,15 @@ def ct_control_x(thresholds=(-200.0, -30.0, 150.0), lo: float = -1000.0, hi: flo
 
 
 @njit(cache=True)
-def ct_positions(idx, xs, lo, hi, n_bins):
+def ct_positions(idx, xs, lo, hi, n_bins, floor=-np.inf):
     """Where the table rows ``idx`` (sorted bin numbers) fall on the CT polyline ``xs`` (12,).
 
-    Returns ``(v, j, t)``: the HU value ``v = lo + idx (hi − lo)/(n_bins − 1)``, its segment
+    Returns ``(v, j, t)``: the value ``v = lo + idx (hi − lo)/(n_bins − 1)``, its segment
     ``j`` and the fraction ``t = (v − x_j)/(x_{j+1} − x_j)``, so the opacity is
     ``y_j + t (y_{j+1} − y_j)``; values left of ``x_0`` get ``(0, 0)`` and values right of
-    the last point ``(11, 0)`` (the heights are padded with a copy of the last). They do
+    the last point ``(11, 0)`` (the heights are padded with a copy of the last). Values at
+    or below ``floor`` (the air outside the body) get ``(n + 1, 0)``: they read two heights
+    kept at 0 after the pad, so they are transparent whatever the input vector. They do
     not depend on the heights, so a system computes them once per data set.
     """
     m = idx.shape[0]
@@ -293,7 +344,9 @@ def ct_positions(idx, xs, lo, hi, n_bins):
         v[q] = lo + idx[q] * scale
         while j < n - 1 and v[q] > xs[j + 1]:
             j += 1
-        if v[q] <= xs[0]:
+        if v[q] <= floor:
+            jj[q], t[q] = n + 1, 0.0
+        elif v[q] <= xs[0]:
             jj[q], t[q] = 0, 0.0
         elif v[q] >= xs[n - 1]:
             jj[q], t[q] = n - 1, 0.0
@@ -306,14 +359,16 @@ def ct_positions(idx, xs, lo, hi, n_bins):
 def ct_rows_into(ys, pv, pj, pt, thresholds, step_ratio, colours, work, out):
     """Fill ``out`` ``(len(pv), 4)`` with the table rows at positions ``(pv, pj, pt)``
     (:func:`ct_positions`) of one CT input vector ``ys`` (12,); ``work`` is
-    ``len(pv) + 13`` scratch."""
+    ``len(pv) + 15`` scratch."""
     n = pv.shape[0]
     m = ys.shape[0]
-    y = work[0:m + 1]
-    a = work[m + 1:m + 1 + n]
+    y = work[0:m + 3]
+    a = work[m + 3:m + 3 + n]
     for i in range(m):
         y[i] = ys[i]
     y[m] = ys[m - 1]
+    y[m + 1] = 0.0  # the background rows
+    y[m + 2] = 0.0
     for q in range(n):
         j = pj[q]
         a[q] = min(max(y[j] + pt[q] * (y[j + 1] - y[j]), 0.0), 1.0)
@@ -325,15 +380,16 @@ def ct_rows_into(ys, pv, pj, pt, thresholds, step_ratio, colours, work, out):
 def ct_tables_at(Y, pv, pj, pt, thresholds, step_ratio, colours):
     """Table rows ``(b, len(pv), 4)`` float32 at positions ``(pv, pj, pt)`` for a batch ``(b, 12)``."""
     out = np.empty((Y.shape[0], pv.shape[0], 4), np.float32)
-    work = np.empty(Y.shape[1] + 1 + pv.shape[0])
+    work = np.empty(Y.shape[1] + 3 + pv.shape[0])
     for i in range(Y.shape[0]):
         ct_rows_into(Y[i], pv, pj, pt, thresholds, step_ratio, colours, work, out[i])
     return out
 
 
-def ct_tables(Y, xs, thresholds, lo, hi, n_bins, step_ratio, colours):
+def ct_tables(Y, xs, thresholds, lo, hi, n_bins, step_ratio, colours, floor=-np.inf):
     """Look-up tables ``(b, n_bins, 4)`` float32 for a batch ``(b, 12)`` of CT opacity heights."""
-    pos = ct_positions(np.arange(n_bins), np.asarray(xs, np.float64), float(lo), float(hi), int(n_bins))
+    pos = ct_positions(np.arange(n_bins), np.asarray(xs, np.float64), float(lo), float(hi), int(n_bins),
+                       float(floor))
     return ct_tables_at(np.ascontiguousarray(Y, np.float64), *pos, np.asarray(thresholds, np.float64),
                         float(step_ratio), colours)
 
