@@ -359,6 +359,24 @@ def bench_case(name, case, *, n, budget, seeds, have_ribs, ribs_thresholds=(0.5,
     return rows
 
 
+def bench_edges(*, seeds, n=256, budgets=(2000, 20000)):
+    """Fig. 4 (batch 1) on the double pendulum with steps past a bound clipped or mirrored,
+    both measured in one output scaling fitted on 2,000 random inputs."""
+    space, mapping, metric, scale, label = pendulum_case()
+    sc = OutputScaling.coerce(scale)
+    Y = mapping(space.sample(2000, np.random.default_rng(12345)))
+    sc.fit(Y[np.all(np.isfinite(Y), axis=1)])
+    print(f"\n== fig. 4 at the bounds: {label}; n = {n}, seeds {list(seeds)}")
+    for budget in budgets:
+        got = {}
+        for edges in ("reflect", "clip"):
+            got[edges] = np.mean([dg.disperse(space, mapping, n=n, method="evolution", trials=budget - n, seed=s,
+                                              metric=metric, scale=OutputScaling.from_dict(sc.to_dict()),
+                                              edges=edges).min_nn for s in seeds])
+        print(f"  {budget:6d} evaluations: min NN mirrored {got['reflect']:.4g}, clipped {got['clip']:.4g} "
+              f"(ratio {got['clip'] / got['reflect']:.3f})")
+
+
 def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--budget", type=int, default=3000, help="mapping evaluations per method (default 3000)")
@@ -372,6 +390,8 @@ def main(argv=None):
                     help="pyribs novelty thresholds, as fractions of the initial random set's mean NN "
                          "distance, each reported (default 1.5 2.0, the best of 0.25-3 measured)")
     ap.add_argument("--runs-only", action="store_true", help="stop after the whole-run bookkeeping figures")
+    ap.add_argument("--edges", action="store_true",
+                    help="fig. 4 on the pendulum with steps past a bound clipped (the default) or mirrored")
     args = ap.parse_args(argv)
 
     print(f"machine: {os.cpu_count()} cores, load average {os.getloadavg()[0]:.2f} (shared machine: wall "
@@ -395,6 +415,9 @@ def main(argv=None):
         print(f"  {label:66s} {us:9.1f}   {goal}")
     print(f"  {'ratio baseline / product (fig. 4)':66s} {rows[1][1] / rows[0][1]:8.1f}×")
     if args.runs_only:
+        return
+    if args.edges:
+        bench_edges(seeds=range(args.seeds))
         return
 
     have_ribs = not args.no_ribs

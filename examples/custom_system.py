@@ -37,7 +37,7 @@ class Lissajous(dg.System):
         self.output_names = [f"x{i}" for i in range(self.points)] + [f"y{i}" for i in range(self.points)]
         self.metric = "euclidean"
         self.scale = None
-        self.defaults = {"method": "hybrid", "n": 48, "trials": 1500, "batch": 8, "arrangement": "map"}
+        self.defaults = {"method": "packing", "n": 48, "trials": 1500, "batch": 8, "arrangement": "map"}
 
     def curve(self, X, k):
         """Curve points ``(b, k, 2)`` of the batch ``X (b, 4)``: vectorised over the batch."""

@@ -31,11 +31,13 @@ from pathlib import Path
 
 import numpy as np
 
+from .dispersion import DEFAULT_METHOD
+from .dispersion import METHODS as _DISPERSION_METHODS
 from .space import Space
 
 __all__ = ["check_system", "SystemCheckError", "CHECKS"]
 
-_METHODS = {"selection", "evolution", "hybrid", "random"}
+_METHODS = set(_DISPERSION_METHODS)
 _ARRANGEMENTS = {"map", "hierarchy"}
 
 
@@ -123,7 +125,7 @@ def _check_picklable(system, ctx):
 
 def _check_defaults(system, ctx):
     d = dict(getattr(system, "defaults", {}) or {})
-    if d.get("method", "evolution") not in _METHODS:
+    if d.get("method", DEFAULT_METHOD) not in _METHODS:
         raise AssertionError(f"defaults['method'] = {d.get('method')!r}, expected one of {sorted(_METHODS)}")
     if d.get("arrangement", "map") not in _ARRANGEMENTS:
         raise AssertionError(f"defaults['arrangement'] = {d.get('arrangement')!r}, "

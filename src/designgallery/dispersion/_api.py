@@ -14,7 +14,7 @@ METHODS = ("packing", "evolution", "selection", "hybrid", "random")
 DEFAULT_METHOD = "packing"
 
 _OPTIONS = {
-    "evolution": {"sigma0", "schedule"},
+    "evolution": {"sigma0", "schedule", "edges"},
     "hybrid": {"explore", "sigma0", "max_swaps", "crowd", "polish", "sampler", "novel_sigma",
                "novelty", "novelty_k", "archive", "archive_max", "sources", "restarts",
                "pool_bytes"},
@@ -97,7 +97,7 @@ def disperse(space: Space, mapping, *, n: int, method: str = DEFAULT_METHOD, tri
         Method options: packing ``explore`` (None: 10 %, at least min(4 n, half the budget)),
         ``sigma`` ((0.01, 0.5)), ``crowded`` (0.5), ``late`` (0.5), ``polish`` (True),
         ``pool_bytes`` (2.5e8); evolution ``sigma0`` (0.25), ``schedule`` ("hyperbolic" | "paper" |
-        "constant"); hybrid ``explore`` (0.03), ``sources`` ({"novel": 1.0}; None adapts
+        "constant"), ``edges`` ("clip" | "reflect": a step past a bound); hybrid ``explore`` (0.03), ``sources`` ({"novel": 1.0}; None adapts
         them), ``novelty`` (1.5), ``archive`` (1/6 of the evaluations; None: fixed threshold),
         ``archive_max`` (4096), ``novelty_k`` (5),
         ``novel_sigma`` (0.1), ``sigma0`` (0.1), ``crowd`` (1/16), ``max_swaps`` (8),

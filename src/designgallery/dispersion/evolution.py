@@ -24,6 +24,14 @@ Departures from the letter of fig. 4, each deliberate:
   see FIELD-NOTES). The default schedule is ``σ_i = σ₀ · n / (n + i)`` (σ₀ = 0.25 of each
   dimension's range, in unit coordinates): the same 1/i decay, delayed by one pass over the
   set. ``schedule="paper"`` gives σ₀/i.
+- *Bounds.* Fig. 4 does not say what a perturbation past a bound does. We clip it to
+  the bound (``edges="clip"``; ``"reflect"`` mirrors it back inside), which puts a share
+  of the children exactly on the bounds: spread-out sets have members there (the
+  corners of the box for the identity mapping), and the inputs at a bound are often the
+  ones with the most extreme outputs. On the double pendulum (n = 256, 2 and 3 seeds)
+  clipping reached a minimum NN distance 4 % higher at 20,000 trials and 5 % higher at
+  2,000 than mirroring (``benchmarks/dispersion.py --edges``): that was why our fig. 4
+  once trailed an independent implementation of it, which clipped.
 - *Parent replacement.* Fig. 4 writes only ``O[j] ← v``; we also set ``I[j] ← u`` (otherwise
   the input and output sets disagree).
 - *Batches.* With ``batch = b > 1``, b perturbations (trial indices i … i+b-1, parents drawn
@@ -97,13 +105,13 @@ def step_sizes(i, *, n: int, sigma0: float, schedule: str) -> np.ndarray:
     raise ValueError(f"unknown step schedule {schedule!r}; expected 'hyperbolic', 'paper' or 'constant'")
 
 
-def _one_by_one(space, run, S, X, Y, *, n, trials, rng, sigma0, schedule, counts, block=1024):
+def _one_by_one(space, run, S, X, Y, *, n, trials, rng, sigma0, schedule, counts, edges, block=1024):
     """Fig. 4 at batch 1 with nothing in flight: one trial per mapping call, the parent
     indices and the perturbations' random numbers drawn ``block`` trials at a time, the
     perturbation compiled (:mod:`._steps`); the rules are those of the loop below."""
     d = space.d
     Z, D, nn, nn_idx, sums, kind = S.Z, S.D, S.nn, S.nn_idx, S.sums, S.kind
-    rows = RowTrials(space, run, Z.shape[1])
+    rows = RowTrials(space, run, Z.shape[1], clip=edges == "clip")
     i = 0
     while i < trials:
         m = min(block, trials - i)
@@ -128,13 +136,15 @@ def _one_by_one(space, run, S, X, Y, *, n, trials, rng, sigma0, schedule, counts
 
 
 def evolution(space, run, *, n: int, trials: int, batch: int, rng, sigma0: float = 0.25,
-              schedule: str = "hyperbolic", inflight: int | None = None):
+              schedule: str = "hyperbolic", inflight: int | None = None, edges: str = "clip"):
     """Run fig. 4; returns ``(inputs, outputs, info)``. ``run`` is a :class:`._run.Run`.
 
     Up to ``inflight`` evaluations (``ceil(inflight / batch)`` batches, at least one) are
     kept in flight, ramped up and with least-busy parents (see the module docstring);
     ``None`` or ≤ batch is fig. 4's propose-map-apply loop.
     """
+    if edges not in ("reflect", "clip"):
+        raise ValueError(f"edges must be 'reflect' or 'clip', got {edges!r}")
     X, Y = run.first_valid(space, n, rng, chunk=n)
     X, Y = X[:n].copy(), Y[:n].copy()
     run.fit_scaling(Y)
@@ -145,7 +155,7 @@ def evolution(space, run, *, n: int, trials: int, batch: int, rng, sigma0: float
     depth = in_flight_batches(inflight, batch)
     if depth == 1 and batch == 1:
         _one_by_one(space, run, S, X, Y, n=n, trials=trials, rng=rng, sigma0=sigma0, schedule=schedule,
-                    counts=counts)
+                    counts=counts, edges=edges)
         trials_done = trials
     else:
         trials_done = 0
@@ -162,7 +172,7 @@ def evolution(space, run, *, n: int, trials: int, batch: int, rng, sigma0: float
                 J = np.argsort(busy + rng.random(n), kind="stable")[:b]
             np.add.at(busy, J, 1)
             seen = version[J].copy()
-            U = space.perturb(X[J], sig, rng)
+            U = space.perturb(X[J], sig, rng, edges=edges)
             pending.append((J, seen, U, run.submit(U)))
             i += b
         J, seen, U, ticket = pending.popleft()  # apply: the oldest batch in flight

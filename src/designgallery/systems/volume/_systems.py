@@ -155,7 +155,7 @@ class VolumeSystem(System):
         self.output_names = [f"p{i}_{c}" for i in range(8) for c in "YUV"]
         # fig. 4 evolution, 256 entries (§3.4); 64 trials per mapping call keeps the
         # dispersion's own bookkeeping from dominating the ~10 µs evaluations
-        self.defaults = {"method": "evolution", "n": 256, "trials": 100_000, "batch": 64,
+        self.defaults = {"method": "packing", "n": 256, "trials": 100_000, "batch": 64,
                          "arrangement": "map", "arrange_on": "media"}
         self._cache = None
 
