@@ -18,7 +18,7 @@ _OPTIONS = {
     "hybrid": {"explore", "sigma0", "max_swaps", "crowd", "polish", "sampler", "novel_sigma",
                "novelty", "novelty_k", "archive", "archive_max", "sources", "restarts",
                "pool_bytes"},
-    "packing": {"explore", "sigma", "crowded", "late", "polish", "pool_bytes", "adapt_steps"},
+    "packing": {"explore", "sigma", "crowded", "late", "polish", "pool_bytes", "adapt_steps", "shrink"},
     "selection": set(),
     "random": set(),
 }
@@ -95,10 +95,11 @@ def disperse(space: Space, mapping, *, n: int, method: str = DEFAULT_METHOD, tri
         on it at all.
     **options
         Method options: packing ``explore`` (None: 10 %, at least min(4 n, half the budget)),
-        ``sigma`` ((0.01, 0.5)), ``crowded`` (0.5), ``late`` (0.5), ``polish`` (True),
-        ``pool_bytes`` (2.5e8); evolution ``sigma0`` (0.25), ``schedule`` ("hyperbolic" | "paper" |
-        "constant"), ``edges`` ("clip" | "reflect": a step past a bound); hybrid ``explore`` (0.03), ``sources`` ({"novel": 1.0}; None adapts
-        them), ``novelty`` (1.5), ``archive`` (1/6 of the evaluations; None: fixed threshold),
+        ``sigma`` ((0.01, 0.3)), ``crowded`` (0.5), ``late`` (0.5), ``polish`` (True),
+        ``pool_bytes`` (2.5e8), ``adapt_steps`` (True), ``shrink`` (True); evolution
+        ``sigma0`` (0.25), ``schedule`` ("hyperbolic" | "paper" | "constant"), ``edges``
+        ("clip" | "reflect": a step past a bound); hybrid ``explore`` (0.03), ``sources``
+        ({"novel": 1.0}; None adapts them), ``novelty`` (1.5), ``archive`` (1/6 of the evaluations; None: fixed threshold),
         ``archive_max`` (4096), ``novelty_k`` (5),
         ``novel_sigma`` (0.1), ``sigma0`` (0.1), ``crowd`` (1/16), ``max_swaps`` (8),
         ``restarts`` ((0.5,)), ``polish`` (True), ``sampler`` ("random" | "sobol"),

@@ -12,13 +12,14 @@ evaluations; ``benchmarks/dispersion_scale.py``, table in docs/dispersion.md).
    worst member if ``is_better``, else the parent if ``is_better``. Three departures:
 
    - *steps of every scale*: each perturbation's relative step (unit coordinates) is drawn
-     log-uniformly within one of 8 equal bins of log ``sigma`` = (0.01, 0.5), the bin in
+     log-uniformly within one of 8 equal bins of log σ between a floor and 0.3, the bin in
      proportion to its success rate so far (accepted over tried, Laplace-smoothed, each
-     bin at least a quarter of its uniform share), instead of fig. 4's one step shrinking
-     with the trial count. A schedule has to guess when the set has converged; steps of
-     every scale keep trying the large moves a shrunken step never makes (the worst
-     member jumping into a hole) while the small ones polish, and the bins' success rates
-     steer away from the scales that mostly fall on invalid inputs;
+     bin at least a quarter of its uniform share). The floor is fig. 4's own step,
+     ``0.25 n / (n + i)`` at trial i, until it reaches 0.01: the first trials make only
+     large moves, later ones moves of every scale down to 1 % of the range. Fig. 4's one
+     shrinking step stops trying the large moves (the worst member jumping into a hole)
+     once it has shrunk; here they go on, while the small ones polish, and the bins'
+     success rates steer away from the scales that mostly fall on invalid inputs;
    - *clipped at the bounds*: a step pushed past a bound stops on it instead of being
      mirrored back (:meth:`~designgallery.Space.perturb`'s ``edges="clip"``), since the
      best spread sets put members on the bounds (the corners of a box, for the identity
@@ -36,18 +37,21 @@ Every rule only admits a point whose NN distance beats that of the member it evi
 the repacked set is kept only when better, so the minimum NN distance never decreases
 after step 2.
 
-How the defaults were chosen (n = 256, 20,000 evaluations, 1 to 4 seeds, each against
-the alternatives in the same run; seed-to-seed spread about ±3 %): fig. 4's shrinking
-schedule in place of the log-uniform steps gave 0.82-1.0 of the result (blobs 0.82,
-protein 0.94); a 1/5-success rule on one step size collapsed the step on the protein (0.27
-of fig. 4's spread); bins of (0.001, 0.5) were within noise on the helix and islands and
-6 % lower on blobs; the success-weighted bins gained 2 % on the invalid-island case (4
-seeds) and were within noise elsewhere; clipping rather than mirroring gained 1-3 % (and
--2 to +7 % at the known optima of ``tests/test_dispersion_optima.py``); crowded parents
-gained 3 % on the helix and were within noise elsewhere; a Riesz-energy rule for the
-parent move (members relaxing in chains) changed nothing measurable and was left out.
-Against fig. 4 at 20,000 evaluations: pendulum 1.23×, protein 1.65×, blobs 1.52× (1
-seed), islands 1.06×, helix 1.04× (4 seeds).
+How the defaults were chosen (n = 256, 2,000 and 20,000 evaluations, 1 to 4 seeds, each
+against the alternatives in the same run; seed-to-seed spread about ±3 %): fig. 4's
+shrinking schedule in place of the steps of every scale gave 0.82-1.0 of the result
+(blobs 0.82, protein 0.94); a 1/5-success rule on one step size collapsed the step on the
+protein (0.27 of fig. 4's spread); a floor of 0.001 rather than 0.01 was within noise on
+the helix and islands and 6 % lower on blobs; the floor following fig. 4's schedule
+rather than fixed gained 12 % on blobs at 2,000 evaluations and 1-4 % at 20,000, and cost
+5 % on the helix at 2,000; a ceiling of 0.3 rather than 0.5 gained 5 % on the islands at
+2,000 and was within noise elsewhere; the success-weighted bins gained 2 % on the islands
+(4 seeds) and were within noise elsewhere; clipping rather than mirroring gained 1-3 %
+(and -2 to +7 % at the known optima of ``tests/test_dispersion_optima.py``); crowded
+parents gained 3 % on the helix and were within noise elsewhere; exploring 13 % or 25 %
+of a 2,000 budget instead of half changed results within noise except the pendulum (+4 to
++7 %) and blobs (+1 to +5 %), islands (-2 to -3 %); a Riesz-energy rule for the parent
+move (members relaxing in chains) changed nothing measurable and was left out.
 
 Batches (``batch`` > 1) are proposed from the set as it stands and applied in order, as in
 :mod:`.evolution`; a child whose parent was replaced meanwhile is tested against the worst
@@ -105,19 +109,24 @@ class _Pool:
 
 
 class _Steps:
-    """Relative step sizes log-uniform on [lo, hi], in ``bins`` octave-like bins; with
-    ``adapt`` each bin is drawn in proportion to its success rate so far (accepted trials
-    over trials, Laplace-smoothed, floored at a quarter of the uniform share)."""
+    """Relative step sizes, log-uniform on ``[low, hi]`` in ``bins`` equal bins of log σ.
 
-    def __init__(self, lo, hi, rng, bins=8, adapt=True):
-        self.edges = np.linspace(np.log(lo), np.log(hi), bins + 1)
+    ``low`` follows fig. 4's schedule, ``σ₀ n / (n + i)`` at trial i, down to ``lo``: early
+    trials make only large moves, later ones every scale. With ``adapt`` each bin is drawn
+    in proportion to its success rate so far (accepted over tried, Laplace-smoothed, at
+    least a quarter of the uniform share)."""
+
+    def __init__(self, lo, hi, rng, *, n, sigma0=0.25, bins=8, adapt=True):
+        self.lo, self.hi, self.n, self.sigma0 = np.log(lo), np.log(hi), n, sigma0
+        self.bins = bins
         self.rng = rng
         self.adapt = adapt
         self.tries = np.zeros(bins)
         self.wins = np.zeros(bins)
 
-    def draw(self, b):
-        k = len(self.tries)
+    def draw(self, b, i):
+        """``(bins, σ)`` for ``b`` trials from trial index ``i`` on."""
+        k = self.bins
         if self.adapt:
             p = (self.wins + 1) / (self.tries + 2)
             p = np.maximum(p / p.sum(), 0.25 / k)
@@ -125,7 +134,9 @@ class _Steps:
         else:
             p = np.full(k, 1.0 / k)
         bins = self.rng.choice(k, size=b, p=p)
-        return bins, np.exp(self.rng.uniform(self.edges[bins], self.edges[bins + 1]))
+        low = self.lo if self.sigma0 <= 0 else min(max(np.log(self.sigma0 * self.n / (self.n + i)), self.lo), self.hi)
+        t = (bins + self.rng.random(b)) / k
+        return bins, np.exp(low + t * (self.hi - low))
 
     def tell(self, bins, success):
         np.add.at(self.tries, bins, 1)
@@ -141,8 +152,8 @@ def _explore_size(n, budget, explore):
 
 
 def packing(space, run, *, n: int, budget: int, batch: int, rng, explore: float | None = None,
-            sigma=(0.01, 0.5), crowded: float = 0.5, late: float = 0.5, polish: bool = True,
-            pool_bytes: float = 2.5e8, inflight: int | None = None, adapt_steps: bool = True):
+            sigma=(0.01, 0.3), crowded: float = 0.5, late: float = 0.5, polish: bool = True,
+            pool_bytes: float = 2.5e8, inflight: int | None = None, adapt_steps: bool = True, shrink: bool = True):
     """Run ``packing`` with ``budget`` evaluations in all; returns ``(inputs, outputs, info)``."""
     lo, hi = (float(s) for s in sigma)
     if not 0 < lo <= hi:
@@ -172,7 +183,8 @@ def packing(space, run, *, n: int, budget: int, batch: int, rng, explore: float 
     counts = {"replaced_worst": 0, "replaced_parent": 0, "invalid_trials": 0}
     n_crowd = int(min(n, max(2, n // 16)))
     late_at = n_explore + late * (budget - n_explore)
-    steps = _Steps(lo, hi, rng, adapt=adapt_steps)
+    steps = _Steps(lo, hi, rng, n=n, adapt=adapt_steps) if shrink else _Steps(lo, hi, rng, n=n, sigma0=0.0,
+                                                                               adapt=adapt_steps)
     depth = in_flight_batches(inflight, batch)
 
     def parents(b):
@@ -195,7 +207,7 @@ def packing(space, run, *, n: int, budget: int, batch: int, rng, explore: float 
                     not pending or ramped(len(pending) + 1, batch, run.n_submitted - n_explore)):
                 b = int(min(batch, budget - run.n_submitted))
                 J = parents(b)
-                bins, sig = steps.draw(b)
+                bins, sig = steps.draw(b, run.n_submitted - n_explore)
                 U = space.perturb(X[J], sig, rng, edges="clip")
                 pending.append((J, version[J].copy(), bins, U, run.submit(U)))
             J, seen, bins, U, ticket = pending.popleft()
@@ -232,11 +244,12 @@ def _one_by_one(space, run, S, X, Y, pool, *, budget, rng, parents, steps, count
     d = space.d
     Z, D, nn, nn_idx, sums, kind = S.Z, S.D, S.nn, S.nn_idx, S.sums, S.kind
     rows = RowTrials(space, run, Z.shape[1], clip=True)
+    start = run.n_submitted
     bufZ, bufX, bufY = np.empty((block, Z.shape[1])), np.empty((block, d)), np.empty((block, Y.shape[1]))
     while run.n_submitted + rows.pending < budget:
         m = int(min(block, budget - run.n_submitted - rows.pending))
         J = parents(m)
-        bins, sig = steps.draw(m)
+        bins, sig = steps.draw(m, run.n_submitted + rows.pending - start)
         won = np.zeros(m)
         noise, flip, pick = rng.standard_normal((m, d)), rng.random((m, d)), rng.random((m, d))
         got = 0
