@@ -407,7 +407,7 @@ def main(argv=None):
     print(f"  {'from scratch, O(n²·d) per trial (for scale)':44s} {brute[0] * 1e6:9.1f} {brute[1] * 1e6:9.1f}"
           f"   → {brute[0] / ours[0]:.0f}× the product's wall time")
 
-    print(f"\n== whole runs: CPU µs per evaluation outside a near-free mapping (tanh(X W)), n = 256, one core")
+    print("\n== whole runs: CPU µs per evaluation outside a near-free mapping (tanh(X W)), n = 256, one core")
     rows = bench_runs()
     for row in rows:
         label, us = row[:2]
