@@ -8,6 +8,8 @@ from __future__ import annotations
 import numpy as np
 from numba import njit
 
+from .neighbors import trial
+
 __all__ = ["UnitCodec"]
 
 REAL, LOG, INTEGER, CHOICE = 0, 1, 2, 3
@@ -112,14 +114,23 @@ def transform_row(y, center, spread, weights, logs, floor, z):
     return True
 
 
+@njit(cache=True)
+def measured_trial(Z, D, nn, nn_idx, sums, y, j, kind, center, spread, weights, logs, floor, z):
+    """:func:`transform_row` then fig. 4's rules (:func:`.neighbors.trial`) in one call:
+    ``(action, slot)``, action -1 when ``y`` is invalid."""
+    if not transform_row(y, center, spread, weights, logs, floor, z):
+        return -1, -1
+    return trial(Z, D, nn, nn_idx, sums, z, j, kind)
+
+
 class RowTrials:
-    """One-row trials for a :class:`._run.Run`: perturb a member, map the row, measure it.
+    """One-row trials for a :class:`._run.Run`: perturb a member, map the row, measure it,
+    apply fig. 4's rules.
 
     Maps through the mapping itself when the run allows it (:meth:`._run.Run.direct`),
     else through the run's evaluator; either way every row is counted, in order, as
-    :meth:`._run.Run.evaluate` counts it. ``map(x, s, noise, flip, pick)`` returns
-    ``(valid, u, y, z)``: the perturbed input, the raw output and the measured output
-    (buffers reused by the next call: copy what you keep).
+    :meth:`._run.Run.evaluate` counts it. :meth:`step` returns the perturbed input and the
+    raw output in buffers the next call reuses: copy what you keep.
     """
 
     def __init__(self, space, run, d_out: int, clip: bool = False):
@@ -137,34 +148,36 @@ class RowTrials:
         self.evaluations = run.n_evaluations  # counted + pending
         self._mark = run.next_mark()
 
-    def map(self, x, s, noise, flip, pick):
+    def step(self, S, x, s, noise, flip, pick, j):
+        """Perturb ``x``, map it and apply fig. 4's rules to the set ``S`` with parent ``j``:
+        ``(action, slot, u, y)`` (action 0 none, 1 worst replaced, 2 parent replaced, -1
+        invalid output); the measured output is left in ``self.z``."""
         perturb_row(x, s, noise, flip, pick, *self._args, self.u, self.clip)
-        run, U, z = self.run, self.U, self.z
-        V = None
-        if self._call is not None:
+        call = self._call
+        if call is not None:
             try:
-                V = self._call(U)
+                V = call(self.U)
                 if type(V) is not np.ndarray or V.dtype != np.float64:
                     V = np.asarray(V, float)
             except Exception:  # the evaluator's way below isolates and reports it
                 V = None
             if V is not None and V.shape == self._shape:
-                valid = transform_row(V[0], *self._tf, z)
-                if valid:
+                a, slot = measured_trial(S.Z, S.D, S.nn, S.nn_idx, S.sums, V[0], j, S.kind, *self._tf, self.z)
+                self.evaluations += 1
+                if a >= 0:
                     self.pending += 1
                 else:
                     self.flush()
-                    run.count_direct(0, [U.copy()])
-                self.evaluations += 1
-                return valid, self.u, V[0], z
-            V = None
+                    self.run.count_direct(0, [self.U.copy()])
+                return a, slot, self.u, V[0]
         self.flush()
-        V, ok = run.evaluate_batch(U)
-        self.evaluations = run.n_evaluations
-        valid = bool(ok[0])
-        if valid:
-            z[:] = run.transform(V)[0]
-        return valid, self.u, V[0], z
+        V, ok = self.run.evaluate_batch(self.U)
+        self.evaluations = self.run.n_evaluations
+        if not ok[0]:
+            return -1, -1, self.u, V[0]
+        self.z[:] = self.run.transform(V)[0]
+        a, slot = trial(S.Z, S.D, S.nn, S.nn_idx, S.sums, self.z, j, S.kind)
+        return a, slot, self.u, V[0]
 
     def flush(self) -> None:
         """Count the rows mapped directly so far (before anything reads the run's counts)."""

@@ -74,7 +74,7 @@ from collections import deque
 import numpy as np
 
 from ._steps import RowTrials
-from .neighbors import NeighborSet, trial
+from .neighbors import NeighborSet
 
 __all__ = ["evolution", "step_sizes", "in_flight_batches", "ramped"]
 
@@ -110,8 +110,7 @@ def _one_by_one(space, run, S, X, Y, *, n, trials, rng, sigma0, schedule, counts
     indices and the perturbations' random numbers drawn ``block`` trials at a time, the
     perturbation compiled (:mod:`._steps`); the rules are those of the loop below."""
     d = space.d
-    Z, D, nn, nn_idx, sums, kind = S.Z, S.D, S.nn, S.nn_idx, S.sums, S.kind
-    rows = RowTrials(space, run, Z.shape[1], clip=edges == "clip")
+    rows = RowTrials(space, run, S.Z.shape[1], clip=edges == "clip")
     i = 0
     while i < trials:
         m = min(block, trials - i)
@@ -120,16 +119,12 @@ def _one_by_one(space, run, S, X, Y, *, n, trials, rng, sigma0, schedule, counts
         sig = step_sizes(np.arange(i + 1, i + m + 1), n=n, sigma0=sigma0, schedule=schedule)
         for t in range(m):
             j = int(J[t])
-            valid, u, y, z = rows.map(X[j], sig[t], noise[t], flip[t], pick[t])
-            if not valid:
-                counts["invalid_trials"] += 1
+            action, slot, u, y = rows.step(S, X[j], sig[t], noise[t], flip[t], pick[t], j)
+            if action > 0:
+                X[slot], Y[slot] = u, y
+                counts["replaced_worst" if action == 1 else "replaced_parent"] += 1
             else:
-                action, slot = trial(Z, D, nn, nn_idx, sums, z, j, kind)
-                if action:
-                    X[slot], Y[slot] = u, y
-                    counts["replaced_worst" if action == 1 else "replaced_parent"] += 1
-                else:
-                    counts["rejected_trials"] += 1
+                counts["invalid_trials" if action < 0 else "rejected_trials"] += 1
             rows.record(S)
         i += m
     rows.flush()

@@ -65,7 +65,7 @@ import numpy as np
 
 from ._steps import RowTrials
 from .evolution import in_flight_batches, ramped
-from .neighbors import NeighborSet, Pool, farthest_point, trial
+from .neighbors import NeighborSet, Pool, farthest_point
 
 __all__ = ["packing", "swap_refine"]
 
@@ -242,10 +242,10 @@ def packing(space, run, *, n: int, budget: int, batch: int, rng, explore: float 
 def _one_by_one(space, run, S, X, Y, pool, *, budget, rng, parents, steps, counts, block=256):
     """Step 3 at batch 1: one compiled trial per mapping call, random numbers drawn per block."""
     d = space.d
-    Z, D, nn, nn_idx, sums, kind = S.Z, S.D, S.nn, S.nn_idx, S.sums, S.kind
-    rows = RowTrials(space, run, Z.shape[1], clip=True)
+    d_out = S.Z.shape[1]
+    rows = RowTrials(space, run, d_out, clip=True)
     start = run.n_submitted
-    bufZ, bufX, bufY = np.empty((block, Z.shape[1])), np.empty((block, d)), np.empty((block, Y.shape[1]))
+    bufZ, bufX, bufY = np.empty((block, d_out)), np.empty((block, d)), np.empty((block, Y.shape[1]))
     while run.n_submitted + rows.pending < budget:
         m = int(min(block, budget - run.n_submitted - rows.pending))
         J = parents(m)
@@ -255,16 +255,15 @@ def _one_by_one(space, run, S, X, Y, pool, *, budget, rng, parents, steps, count
         got = 0
         for t in range(m):
             j = int(J[t])
-            valid, u, y, z = rows.map(X[j], sig[t], noise[t], flip[t], pick[t])
-            if not valid:
+            action, slot, u, y = rows.step(S, X[j], sig[t], noise[t], flip[t], pick[t], j)
+            if action < 0:
                 counts["invalid_trials"] += 1
             else:
-                action, slot = trial(Z, D, nn, nn_idx, sums, z, j, kind)
                 if action:
                     won[t] = 1
                     X[slot], Y[slot] = u, y
                     counts["replaced_worst" if action == 1 else "replaced_parent"] += 1
-                bufZ[got], bufX[got], bufY[got] = z, u, y
+                bufZ[got], bufX[got], bufY[got] = rows.z, u, y
                 got += 1
             rows.record(S)
         rows.flush()
