@@ -85,3 +85,26 @@ def assert_animation_plays(page, serve_gallery, folder, min_frames=3):
     assert int(page.get_attribute(sel, "data-frame")) in hits
     assert not np.array_equal(before, after), "the animation did not change its canvas"
     assert not page.js_errors
+
+
+def check_palette_composite(page, serve_gallery, folder, width, height):
+    """Drag the first two root entries of a palette gallery into the palette, one after the
+    other, and check each composite against the tone-mapped sum of the lights' linear
+    media (within 2 levels, 0.3 on average), and that the second light changed it."""
+    doc = open_gallery(page, serve_gallery, folder)
+    assert doc["system"]["palette"] is True
+    a, b = doc["arrangement"]["roots"][0]["entry"], doc["arrangement"]["roots"][1]["entry"]
+    byid = {e["id"]: e for e in doc["entries"]}
+    L = {k: media.read_linear(folder / byid[k]["media"]["linear"]["path"], width, height) for k in (a, b)}
+    drag(page, f".dg-row[data-level='0'] .dg-cell[data-entry='{a}']", ".dg-pslot[data-slot='0']")
+    page.wait_for_selector("#dg-composite[data-lights='1']", timeout=15000)
+    one = canvas_pixels(page, "#dg-composite")[:, :, :3].astype(int)
+    drag(page, f".dg-row[data-level='0'] .dg-cell[data-entry='{b}']", ".dg-pslot[data-slot='1']")
+    page.wait_for_selector("#dg-composite[data-lights='2']", timeout=15000)
+    two = canvas_pixels(page, "#dg-composite")[:, :, :3].astype(int)
+    assert np.abs(two - one).max() > 20                    # adding the second light changed the picture
+    for got, lin in ((one, L[a]), (two, L[a] + L[b])):
+        assert got.shape == lin.shape
+        err = np.abs(got - media.tonemap(lin).astype(int))
+        assert err.max() <= 2 and err.mean() < 0.3, (err.max(), err.mean())
+    return doc

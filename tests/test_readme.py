@@ -57,7 +57,7 @@ def test_ci_runs_the_readme_test_command(tmp_path):
     log.unlink()
     r = subprocess.run(["/bin/bash", str(REPO / ".ci" / "run")], capture_output=True, text=True,
                        env=dict(env, RC="0"), timeout=120)
-    table = set(re.findall(r"^\| `designgallery demo (\w+)`", text, flags=re.M))
+    table = set(re.findall(r"^\| `designgallery demo ([\w-]+)`", text, flags=re.M))
     demos = [x.split() for x in log.read_text().splitlines() if x.startswith("DEMO ")]
     asked = [x[2] for x in demos]
     assert len(table) >= 7 and sorted(asked) == sorted(table), (asked, table)

@@ -23,6 +23,8 @@ QUICK = {
     "photo": {},
     "particles": {},
     "hopper": {"duration": 8.0, "fps": 2},
+    "blender": {"thumbnail": [32, 24], "samples": 4, "full": [64, 50], "full_samples": 4, "full_denoise": False},
+    "blender-lights": {"positions": 2, "samples": 4, "full": [64, 50], "full_samples": 4},
 }
 
 

@@ -30,6 +30,7 @@ from pathlib import Path
 
 # numpy and the gallery module load on first use, so that `designgallery --help` stays fast
 __all__ = ["export_entry", "write_export", "system_of", "rebuild_refusal", "entry_vector", "ExportError",
+           "palette_lights",
            "add_export_parser", "cli_export"]
 
 
@@ -141,6 +142,34 @@ def system_of(gallery, system=None, *, allow_command: bool = False):
         raise ExportError(f"{where}: the re-created system's inputs {sys_.space.names} differ from the "
                           f"gallery's {g.space.names} (made by another version?)")
     return sys_
+
+
+def palette_lights(design, space):
+    """The lights of a palette design (the viewer's *export lighting* file: a dict or a
+    path): ``(X (k, d) input vectors, intensities, rgb multipliers, the design dict)``.
+
+    Raises ValueError naming the light when one has neither ``vector`` nor ``input`` or
+    the wrong number of values."""
+    import numpy as np
+    if isinstance(design, (str, Path)):
+        design = json.loads(Path(design).read_text())
+    lights = design.get("lights") if isinstance(design, dict) else None
+    if not lights:
+        raise ValueError("a palette design needs a non-empty 'lights' list (the viewer's lighting.json)")
+    rows, gains, cols = [], [], []
+    for i, L in enumerate(lights):
+        if "vector" in L:
+            x = np.asarray(L["vector"], float)
+        elif "input" in L:
+            x = space.from_dicts([L["input"]])[0]
+        else:
+            raise ValueError(f"palette light {i} has neither 'vector' nor 'input'")
+        if x.shape != (space.d,):
+            raise ValueError(f"palette light {i}: vector has {x.size} values, the space has {space.d}")
+        rows.append(x)
+        gains.append(float(L.get("intensity", 1.0)))
+        cols.append(tuple(float(c) for c in L.get("rgb", (1.0, 1.0, 1.0))))
+    return np.array(rows), gains, cols, design
 
 
 def _entry(gallery, entry_id: str) -> dict:

@@ -30,6 +30,10 @@ REGISTRY: dict[str, tuple[str, str, str]] = {
                   "a particle beam refined around an animator's sketch (paper §4.3)"),
     "hopper": ("designgallery.systems.hopper", "HopperSystem",
                "a hopping articulated figure in MuJoCo (paper §4.2)"),
+    "blender": ("designgallery.systems.blender", "BlenderSystem",
+                "any .blend file's parameters, rendered by Cycles (pip install 'designgallery[blender]')"),
+    "blender-lights": ("designgallery.systems.blender", "BlenderLightsSystem",
+                       "the paper's light placement (§2) on a .blend scene, rendered by Cycles"),
     "command": ("designgallery.systems.command", "CommandSystem",
                 "any external program as the mapping"),
 }

@@ -11,7 +11,6 @@ exposure, so 1.0 is white).
 """
 from __future__ import annotations
 
-import json
 from pathlib import Path
 from typing import Sequence
 
@@ -295,27 +294,11 @@ class LightingSystem(System):
         or in the glTF asset's ``extras``.
         """
         from ._export import export_lights
-        if isinstance(design, (str, Path)):
-            design = json.loads(Path(design).read_text())
-        lights = design.get("lights") if isinstance(design, dict) else None
-        if not lights:
-            raise ValueError("a palette design needs a non-empty 'lights' list (the viewer's lighting.json)")
-        rows, gains, cols = [], [], []
-        for i, L in enumerate(lights):
-            if "vector" in L:
-                x = np.asarray(L["vector"], float)
-            elif "input" in L:
-                x = self.space.from_dicts([L["input"]])[0]
-            else:
-                raise ValueError(f"palette light {i} has neither 'vector' nor 'input'")
-            if x.shape != (self.space.d,):
-                raise ValueError(f"palette light {i}: vector has {x.size} values, the space has {self.space.d}")
-            t = self.types[int(x[6])]
-            rows.append(x)
-            gains.append(float(L.get("intensity", 1.0)))
-            cols.append(np.asarray(t.colour) * np.asarray(L.get("rgb", (1.0, 1.0, 1.0)), float))
+        from ...export import palette_lights
+        X, gains, rgb, design = palette_lights(design, self.space)
+        cols = [np.asarray(self.types[int(x[6])].colour) * np.asarray(c) for x, c in zip(X, rgb)]
         exposure = float(design.get("exposure", 1.0)) * self.exposure
-        return export_lights(self, np.array(rows), fmt, intensities=gains, colours=cols, exposure=exposure)
+        return export_lights(self, X, fmt, intensities=gains, colours=cols, exposure=exposure)
 
     def describe(self) -> dict:
         return {"scene": self.scene.source, "names": self.scene.names, "camera": self.camera.to_dict(),
