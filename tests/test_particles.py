@@ -211,7 +211,7 @@ def test_default_space_is_a_neighbourhood_of_the_draft():
     assert system.space["rate"].high / system.space["rate"].low < 400 ** 0.2 + 1e-9
     s2 = ParticleSystem(controls=["speed", {"name": "lifetime", "low": 1.0, "high": 2.0}])
     assert s2.space.names == ["speed", "lifetime"]
-    assert s2.defaults["n"] == 256 and s2.defaults["method"] == "evolution"
+    assert s2.defaults["n"] == 256 and s2.defaults["method"] == "packing"
     assert s2.defaults["arrangement"] == "map"
 
 

@@ -327,7 +327,7 @@ def test_bad_shapes_and_options_get_one_clear_error(system):
 def test_declares_a_consistent_system(system):
     assert system.d_in == 14 and system.d_out == 12 == len(system.output_names)
     assert system.metric == "euclidean" and system.scale["equalize"]
-    assert system.defaults["method"] == "evolution" and system.defaults["n"] == 256
+    assert system.defaults["method"] == "packing" and system.defaults["n"] == 256
     assert system.defaults["arrangement"] == "map"
     clone = pickle.loads(pickle.dumps(system))
     X = system.space.sample(3, rng=0)

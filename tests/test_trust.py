@@ -177,7 +177,9 @@ def command_gallery(tmp_path, monkeypatch):
     system = dg.system("command", command=f"{sys.executable} {prog} {{input}} {{output}}",
                        space=[{"name": "x", "low": 0.0, "high": 1.0}], outputs=2, workdir=str(tmp_path / "work"))
     out = dg.build(system, out=tmp_path / "C", n=4, trials=4, executor="serial", progress=False)
-    assert log.read_text().count("x") >= 8
+    # the program ran for the build (an input met twice, e.g. two steps clipped to the same
+    # bound, is read from the command system's cache, so fewer than the 8 evaluations)
+    assert log.read_text().count("x") >= 4
     log.write_text("")
     return out, log
 

@@ -25,7 +25,7 @@ def test_demo_config_builds_a_gallery(name, tmp_path):
     opts.update(width=40, height=40, thumb_size=20)  # small for the test
     s = dg.system(cfg["system"]["name"], **opts)
     d = cfg["dispersion"]
-    assert d["method"] == "evolution" and d["n"] == 256 and cfg["arrangement"] == {"kind": "map", "on": "media"}
+    assert d["method"] == "packing" and d["n"] == 256 and cfg["arrangement"] == {"kind": "map", "on": "media"}
     res = dg.disperse(s.space, s.map, n=12, method=d["method"], trials=300, batch=d["batch"], seed=d["seed"])
     # every transfer function maps to an image: fig. 4 then makes the 12 initial draws and the
     # 300 trials, nothing more, and the trace ends at that count

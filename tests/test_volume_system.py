@@ -28,7 +28,7 @@ def test_spaces_and_defaults():
     c = dg.system("ct")
     assert c.space.d == 12 and c.space.names[0].endswith("air") and c.space.names[-1].endswith("bone")
     for s in (p, c):
-        assert s.defaults["method"] == "evolution" and s.defaults["n"] == 256
+        assert s.defaults["method"] == "packing" and s.defaults["n"] == 256
         assert s.defaults["arrangement"] == "map" and s.defaults["arrange_on"] == "media"
 
 
