@@ -94,7 +94,7 @@ def disperse(space: Space, mapping, *, n: int, method: str = DEFAULT_METHOD, tri
         executor; selection's candidates are known up front, so its result does not depend
         on it at all.
     **options
-        Method options: packing ``explore`` (None: 10 %, at least min(4 n, half the budget)),
+        Method options: packing ``explore`` (None: 10 %, at least n),
         ``sigma`` ((0.01, 0.3)), ``crowded`` (0.5), ``late`` (0.5), ``polish`` (True),
         ``pool_bytes`` (2.5e8), ``adapt_steps`` (True), ``shrink`` (True); evolution
         ``sigma0`` (0.25), ``schedule`` ("hyperbolic" | "paper" | "constant"), ``edges``

@@ -4,8 +4,8 @@ Not in the paper: fig. 1 and fig. 4 (Marks et al. 1997) put together, with the c
 that measured best at the paper's scale (n = 256 and 584 entries, 2,000 to 100,000
 evaluations; ``benchmarks/dispersion_scale.py``, table in docs/dispersion.md).
 
-1. **Explore.** Map ``explore`` of the budget at uniform random inputs (default: 10 %, but
-   at least ``min(4 n, half the budget)`` and at least n): the exploration sample.
+1. **Explore.** Map ``explore`` of the budget at uniform random inputs (default 10 %, at
+   least n): the exploration sample.
 2. **Select.** The initial set is fig. 1's greedy farthest-point choice of n among the
    exploration sample, instead of fig. 4's n random inputs.
 3. **Evolve.** Fig. 4's loop on the rest of the budget: perturb a member, map, replace the
@@ -48,9 +48,12 @@ rather than fixed gained 12 % on blobs at 2,000 evaluations and 1-4 % at 20,000,
 2,000 and was within noise elsewhere; the success-weighted bins gained 2 % on the islands
 (4 seeds) and were within noise elsewhere; clipping rather than mirroring gained 1-3 %
 (and -2 to +7 % at the known optima of ``tests/test_dispersion_optima.py``); crowded
-parents gained 3 % on the helix and were within noise elsewhere; exploring 13 % or 25 %
-of a 2,000 budget instead of half changed results within noise except the pendulum (+4 to
-+7 %) and blobs (+1 to +5 %), islands (-2 to -3 %); a Riesz-energy rule for the parent
+parents gained 3 % on the helix and were within noise elsewhere; exploring half of a
+2,000 budget (fig. 1 then picks from 1,000) instead of 10 % (at least n, so no choice at
+all) lost 4-7 % on the pendulum, 1-5 % on blobs and 15-20 % on the lighting system's
+continuous space, and gained 2-3 % on the islands; a ceiling of 0.1 rather than 0.3 gained
+5 % on the islands and 33 % on the lighting space and lost 3-8 % on the pendulum, blobs,
+protein and helix; a Riesz-energy rule for the parent
 move (members relaxing in chains) changed nothing measurable and was left out.
 
 Batches (``batch`` > 1) are proposed from the set as it stands and applied in order, as in
@@ -145,7 +148,7 @@ class _Steps:
 
 def _explore_size(n, budget, explore):
     if explore is None:
-        return int(min(budget, max(n, round(0.1 * budget), min(4 * n, budget // 2))))
+        return int(min(budget, max(n, round(0.1 * budget))))
     if not 0 < explore <= 1:
         raise ValueError(f"explore must be in (0, 1], got {explore}")
     return int(min(budget, max(n, round(explore * budget))))
