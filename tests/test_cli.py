@@ -71,7 +71,8 @@ def test_usage_error_exits_2(capsys):
 def _shipped_configs():
     """Every shipped config, marked ``data`` where it names the real data sets and ``slow``
     where building its system takes seconds (the lighting scenes build their BVH and lights)."""
-    for path in sorted(DEMOS.glob("*.toml")) + sorted((REPO / "examples").glob("*.toml")):
+    for path in (sorted(DEMOS.glob("*.toml")) + sorted((REPO / "examples").glob("*.toml"))
+                 + sorted((REPO / "examples" / "paper").glob("*.toml"))):
         text = path.read_text()
         marks = [pytest.mark.data] if "shared/data/" in text else []
         if "name = \"lighting\"" in text or "name = \"photo\"" in text:
