@@ -235,11 +235,11 @@ class Evaluator:
         path, a few microseconds instead of a ticket's tens. Counts and marks invalid rows
         as :meth:`__call__` does; a mapping that raises or returns a wrong shape goes the
         full way (the mapping is then called again on the batch, to isolate its rows)."""
-        if self.kind != "serial" or self.store is not None or self.timeout is not None or self._pending \
-                or self.d_out is None:
+        call = self.direct_mapping()
+        if call is None:
             return self(X)
         try:
-            Y = np.asarray(self.mapping(X), float)
+            Y = np.asarray(call(X), float)
         except Exception:
             return self(X)
         if Y.shape != (len(X), self.d_out):

@@ -93,11 +93,6 @@ class UnitCodec:
                 self.nallowed[i] = len(dm.allowed)
         self.d = d
 
-    def perturb(self, x, s, noise, flip, pick, out):
-        perturb_row(x, float(s), noise, flip, pick, self.kinds, self.lo, self.hi, self.allowed,
-                    self.nallowed, out)
-        return out
-
 
 @njit(cache=True)
 def transform_row(y, center, spread, weights, logs, floor, z):

@@ -76,7 +76,7 @@ import numpy as np
 from ._steps import RowTrials
 from .neighbors import NeighborSet
 
-__all__ = ["evolution", "step_sizes", "in_flight_batches", "ramped"]
+__all__ = ["evolution", "step_sizes", "in_flight_batches", "ramped", "apply_batch"]
 
 
 #: evaluations in flight stay within 1/LAG of the trials proposed so far (see the docstring)
@@ -130,6 +130,28 @@ def _one_by_one(space, run, S, X, Y, *, n, trials, rng, sigma0, schedule, counts
     rows.flush()
 
 
+def apply_batch(S, X, Y, version, J, seen, U, V, ok, Z, counts) -> np.ndarray:
+    """Fig. 4's rules for each child of a collected batch, in order: ``U`` (b, d_in) the
+    children, ``V`` their raw outputs, ``ok`` which are valid, ``Z`` the measured outputs,
+    ``J`` their parents and ``seen`` the parents' versions when proposed. A child whose
+    parent's slot was replaced meanwhile (``version[j] != seen``) is tested against the
+    worst member only. Updates ``X``, ``Y``, ``version`` and ``counts``; returns the mask
+    (b,) of accepted children."""
+    won = np.zeros(len(U), np.bool_)
+    for t in range(len(U)):
+        if not ok[t]:
+            counts["invalid_trials"] += 1
+            continue
+        j = int(J[t]) if version[J[t]] == seen[t] else -1
+        action, slot = S.trial(Z[t], j)
+        if action:
+            won[t] = True
+            X[slot], Y[slot] = U[t], V[t]
+            version[slot] += 1
+            counts["replaced_worst" if action == 1 else "replaced_parent"] += 1
+    return won
+
+
 def evolution(space, run, *, n: int, trials: int, batch: int, rng, sigma0: float = 0.25,
               schedule: str = "hyperbolic", inflight: int | None = None, edges: str = "clip"):
     """Run fig. 4; returns ``(inputs, outputs, info)``. ``run`` is a :class:`._run.Run`.
@@ -172,21 +194,9 @@ def evolution(space, run, *, n: int, trials: int, batch: int, rng, sigma0: float
             i += b
         J, seen, U, ticket = pending.popleft()  # apply: the oldest batch in flight
         np.add.at(busy, J, -1)
-        b = len(U)
         V, ok = run.collect(ticket)
-        Z = run.transform(V)
-        for t in range(b):
-            if not ok[t]:
-                counts["invalid_trials"] += 1
-                continue
-            j = int(J[t]) if version[J[t]] == seen[t] else -1
-            action, slot = S.trial(Z[t], j)
-            if action:
-                X[slot], Y[slot] = U[t], V[t]
-                version[slot] += 1
-                counts["replaced_worst" if action == 1 else "replaced_parent"] += 1
-            else:
-                counts["rejected_trials"] += 1
+        won = apply_batch(S, X, Y, version, J, seen, U, V, ok, run.transform(V), counts)
+        counts["rejected_trials"] += int(ok.sum() - won.sum())
         run.record(S)
     run.record(S, force=True)
     info = dict(counts, sigma0=sigma0, schedule=schedule, batch=batch, trials=trials,

@@ -54,7 +54,7 @@ from collections import deque
 import numpy as np
 
 from .evolution import in_flight_batches, ramped
-from .neighbors import NeighborSet, Pool, farthest_point, novelty_add
+from .neighbors import NeighborSet, Pool, farthest_point, novelty_add, restart_from_pool, swap_refine
 
 __all__ = ["hybrid"]
 
@@ -62,42 +62,7 @@ _SOURCES = ("crowded", "uniform", "random", "novel")
 CROWDED, UNIFORM, RANDOM, NOVEL = range(4)
 
 
-def _swaps(S: NeighborSet, pool: Pool, X, Y, max_swaps: int, wins=None) -> int:
-    done = 0
-    for _ in range(max_swaps):
-        k = S.worst_index()
-        best = None
-        for c in (k, int(S.nn_idx[k])):
-            p, s = pool.best_without(S, c)
-            if p >= 0 and s > S.nn[c] and (best is None or s > best[2]):
-                best = (c, p, s)
-        if best is None:
-            break
-        c, p, _ = best
-        if wins is not None:
-            wins[pool.tag[p]] += 1
-        S.replace(c, pool.P[p].copy())
-        X[c], Y[c] = pool.X[p], pool.Y[p]
-        pool.member_replaced(S, c)
-        done += 1
-    return done
-
-
 _DEFAULT_SOURCES = {"novel": 1.0}
-
-
-def _restart(S: NeighborSet, pool: Pool, X, Y, n: int):
-    """Greedy farthest-point selection afresh from the whole pool, polished by swaps; returns
-    the better (by min, then mean NN distance) of it and the current set, pool kept consistent."""
-    chosen, _ = farthest_point(pool.P[:pool.m], n, pool.kind, first=0)
-    S2 = NeighborSet(pool.P[chosen], pool.kind)
-    X2, Y2 = pool.X[chosen].copy(), pool.Y[chosen].copy()
-    pool.recompute(S2)
-    _swaps(S2, pool, X2, Y2, max_swaps=4 * n)
-    if (S2.min_nn(), S2.mean_nn()) > (S.min_nn(), S.mean_nn()):
-        return S2, X2, Y2, True
-    pool.recompute(S)
-    return S, X, Y, False
 
 
 def hybrid(space, run, *, n: int, budget: int, batch: int, rng, explore: float = 0.03,
@@ -161,7 +126,7 @@ def hybrid(space, run, *, n: int, budget: int, batch: int, rng, explore: float =
     AX[:m_a] = X1[acc]
     m_a0 = m_a
     run.record(S, force=True)
-    swaps = _swaps(S, pool, X, Y, max_swaps=4 * n)
+    swaps = swap_refine(S, pool, X, Y, max_swaps=4 * n)
     run.record(S, force=True)
 
     sigma = float(sigma0)
@@ -178,7 +143,7 @@ def hybrid(space, run, *, n: int, budget: int, batch: int, rng, explore: float =
                 not pending or ramped(len(pending) + 1, batch, run.n_submitted - n_explore)):  # propose
             if restart_at and run.n_evaluations >= restart_at[0] * budget:
                 restart_at.pop(0)
-                S, X, Y, adopted = _restart(S, pool, X, Y, n)
+                S, X, Y, adopted = restart_from_pool(S, pool, X, Y, n)
                 counts["restarts_adopted"] += int(adopted)
             b = int(min(batch, budget - run.n_submitted))
             if sources is None:
@@ -231,11 +196,11 @@ def hybrid(space, run, *, n: int, budget: int, batch: int, rng, explore: float =
                 thr *= 1.05
             elif m_a < 0.9 * target:
                 thr /= 1.05
-        counts["swaps"] += _swaps(S, pool, X, Y, max_swaps, wins)
+        counts["swaps"] += swap_refine(S, pool, X, Y, max_swaps, wins)
         run.record(S)
     if polish:  # costs no evaluations: restart from the whole pool, keep the better set
-        counts["swaps_final"] = _swaps(S, pool, X, Y, max_swaps=4 * n)
-        S, X, Y, adopted = _restart(S, pool, X, Y, n)
+        counts["swaps_final"] = swap_refine(S, pool, X, Y, max_swaps=4 * n)
+        S, X, Y, adopted = restart_from_pool(S, pool, X, Y, n)
         counts["restarts_adopted"] += int(adopted)
     run.record(S, force=True)
     info = dict(counts, explore=explore, explore_evaluations=n_explore, final_sigma=sigma,

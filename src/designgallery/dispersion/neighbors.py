@@ -17,7 +17,7 @@ recomputing everything.
 :func:`trial` runs one whole step of fig. 4's accept rules in a single compiled call.
 :func:`farthest_point` is fig. 1's greedy selection with an incremental min-distance array.
 :class:`Pool` keeps every valid evaluated point with its distance to the nearest member, for
-the ``hybrid`` method's swaps.
+the swaps of ``hybrid`` and ``packing`` (:func:`swap_refine`, :func:`restart_from_pool`).
 """
 from __future__ import annotations
 
@@ -25,7 +25,7 @@ import numpy as np
 from numba import njit
 
 __all__ = ["NeighborSet", "farthest_point", "Pool", "distance_row", "distance_matrix", "trial",
-           "brute_force"]
+           "brute_force", "swap_refine", "restart_from_pool"]
 
 EUCLIDEAN, MANHATTAN = 0, 1
 # distance loops may be reassociated (SIMD sums); no assumptions about NaN or inf anywhere
@@ -443,3 +443,45 @@ class Pool:
     def best_without(self, members: NeighborSet, k: int) -> tuple[int, float]:
         p, s = _pool_best_without(self.P, self.pnn, self.pidx, self.m, members.Z, int(k), self.kind)
         return int(p), float(s)
+
+
+def swap_refine(S: NeighborSet, pool: Pool, X, Y, max_swaps: int, wins=None) -> int:
+    """Swap a member of the closest pair for the pool point farthest from the other members
+    while that raises the minimum NN distance; returns the number of swaps made. ``X``,
+    ``Y`` (the members' inputs and raw outputs) follow; ``wins[pool.tag[p]]`` counts each
+    swapped-in point by its tag when given."""
+    done = 0
+    for _ in range(max_swaps):
+        k = S.worst_index()
+        best = None
+        for c in (k, int(S.nn_idx[k])):
+            p, s = pool.best_without(S, c)
+            if p >= 0 and s > S.nn[c] and (best is None or s > best[2]):
+                best = (c, p, s)
+        if best is None:
+            break
+        c, p, _ = best
+        if wins is not None:
+            wins[pool.tag[p]] += 1
+        S.replace(c, pool.P[p].copy())
+        X[c], Y[c] = pool.X[p], pool.Y[p]
+        pool.member_replaced(S, c)
+        done += 1
+    return done
+
+
+def restart_from_pool(S: NeighborSet, pool: Pool, X, Y, n: int, keep_pool: bool = True):
+    """Fig. 1's greedy farthest-point selection afresh from the whole pool, polished by
+    :func:`swap_refine`: ``(S, X, Y, adopted)``, the better (by min, then mean NN distance)
+    of it and the current set. ``keep_pool``: leave the pool's nearest members those of the
+    set returned (skip when the pool is not used again)."""
+    chosen, _ = farthest_point(pool.P[:pool.m], n, pool.kind, first=0)
+    S2 = NeighborSet(pool.P[chosen], pool.kind)
+    X2, Y2 = pool.X[chosen].copy(), pool.Y[chosen].copy()
+    pool.recompute(S2)
+    swap_refine(S2, pool, X2, Y2, 4 * n)
+    if (S2.min_nn(), S2.mean_nn()) > (S.min_nn(), S.mean_nn()):
+        return S2, X2, Y2, True
+    if keep_pool:
+        pool.recompute(S)
+    return S, X, Y, False

@@ -67,31 +67,10 @@ from collections import deque
 import numpy as np
 
 from ._steps import RowTrials
-from .evolution import in_flight_batches, ramped
-from .neighbors import NeighborSet, Pool, farthest_point
+from .evolution import apply_batch, in_flight_batches, ramped
+from .neighbors import NeighborSet, Pool, farthest_point, restart_from_pool, swap_refine
 
-__all__ = ["packing", "swap_refine"]
-
-
-def swap_refine(S: NeighborSet, pool: Pool, X, Y, max_swaps: int) -> int:
-    """Swap a member of the closest pair for the pool point farthest from the other members
-    while that raises the minimum NN distance; returns the number of swaps made."""
-    done = 0
-    for _ in range(max_swaps):
-        k = S.worst_index()
-        best = None
-        for c in (k, int(S.nn_idx[k])):
-            p, s = pool.best_without(S, c)
-            if p >= 0 and s > S.nn[c] and (best is None or s > best[2]):
-                best = (c, p, s)
-        if best is None:
-            break
-        c, p, _ = best
-        S.replace(c, pool.P[p].copy())
-        X[c], Y[c] = pool.X[p], pool.Y[p]
-        pool.member_replaced(S, c)
-        done += 1
-    return done
+__all__ = ["packing"]
 
 
 class _Pool:
@@ -186,8 +165,7 @@ def packing(space, run, *, n: int, budget: int, batch: int, rng, explore: float 
     counts = {"replaced_worst": 0, "replaced_parent": 0, "invalid_trials": 0}
     n_crowd = int(min(n, max(2, n // 16)))
     late_at = n_explore + late * (budget - n_explore)
-    steps = _Steps(lo, hi, rng, n=n, adapt=adapt_steps) if shrink else _Steps(lo, hi, rng, n=n, sigma0=0.0,
-                                                                               adapt=adapt_steps)
+    steps = _Steps(lo, hi, rng, n=n, sigma0=0.25 if shrink else 0.0, adapt=adapt_steps)
     depth = in_flight_batches(inflight, batch)
 
     def parents(b):
@@ -216,19 +194,7 @@ def packing(space, run, *, n: int, budget: int, batch: int, rng, explore: float 
             J, seen, bins, U, ticket = pending.popleft()
             V, ok = run.collect(ticket)
             Z = run.transform(V)
-            won = np.zeros(len(U))
-            for t in range(len(U)):
-                if not ok[t]:
-                    counts["invalid_trials"] += 1
-                    continue
-                j = int(J[t]) if version[J[t]] == seen[t] else -1
-                action, slot = S.trial(Z[t], j)
-                if action:
-                    won[t] = 1
-                    X[slot], Y[slot] = U[t], V[t]
-                    version[slot] += 1
-                    counts["replaced_worst" if action == 1 else "replaced_parent"] += 1
-            steps.tell(bins, won)
+            steps.tell(bins, apply_batch(S, X, Y, version, J, seen, U, V, ok, Z, counts))
             if ok.any():
                 pool.add(Z[ok], U[ok], V[ok])
             run.record(S)
@@ -280,10 +246,5 @@ def _repack(S, X, Y, store, n, d_in, kind):
     pool = Pool(len(P) + 1, P.shape[1], d_in, kind)
     pool.add(P, PX, PY, S)
     info = {"swaps_final": swap_refine(S, pool, X, Y, 4 * n)}
-    chosen, _ = farthest_point(pool.P[:pool.m], n, kind, first=0)
-    S2 = NeighborSet(pool.P[chosen], kind)
-    X2, Y2 = pool.X[chosen].copy(), pool.Y[chosen].copy()
-    pool.recompute(S2)
-    swap_refine(S2, pool, X2, Y2, 4 * n)
-    info["repacked"] = bool((S2.min_nn(), S2.mean_nn()) > (S.min_nn(), S.mean_nn()))
-    return (S2, X2, Y2, info) if info["repacked"] else (S, X, Y, info)
+    S, X, Y, info["repacked"] = restart_from_pool(S, pool, X, Y, n, keep_pool=False)
+    return S, X, Y, info
