@@ -4,7 +4,6 @@ the format's checks of arrangement.grid."""
 from __future__ import annotations
 
 import itertools
-import json
 import textwrap
 
 import numpy as np
@@ -12,8 +11,10 @@ import pytest
 
 from designgallery.arrangement import assign_grid, grid_shape, neighbourhood_preservation
 from designgallery.cli import main
-from designgallery.gallery import GalleryError, read_gallery
+from designgallery.gallery import read_gallery
 from designgallery.viewer._sample import map_gallery
+
+from _galleries import assert_spoiled_is_named
 
 
 def _stretched(P, columns, rows):
@@ -85,12 +86,6 @@ def gridded(tmp_path):
     return map_gallery(tmp_path / "g", n=9, frames=4, grid=True, layout="grid", atlas=False)
 
 
-def _spoil(folder, fn):
-    doc = json.loads((folder / "gallery.json").read_text())
-    fn(doc["arrangement"])
-    (folder / "gallery.json").write_text(json.dumps(doc))
-
-
 GRID_BAD = [
     ("bad layout", lambda a: a.__setitem__("layout", "tsne"), "arrangement.layout", "'mds' or 'grid'"),
     ("grid layout without grid", lambda a: a.pop("grid"), "arrangement.layout", "arrangement.grid is missing"),
@@ -107,11 +102,7 @@ GRID_BAD = [
 
 @pytest.mark.parametrize("name,spoil,key,words", GRID_BAD, ids=[b[0] for b in GRID_BAD])
 def test_bad_grid_is_named(gridded, name, spoil, key, words):
-    _spoil(gridded, spoil)
-    with pytest.raises(GalleryError) as e:
-        read_gallery(gridded)
-    assert e.value.key == key, str(e.value)
-    assert words in e.value.problem, str(e.value)
+    assert_spoiled_is_named(gridded, lambda doc: spoil(doc["arrangement"]), key, words)
 
 
 # -- the config -----------------------------------------------------------------------------------

@@ -14,10 +14,11 @@ import pytest
 from PIL import Image
 
 import designgallery as dg
-from designgallery.gallery import Gallery, GalleryError, make_entries, read_gallery
+from designgallery.gallery import Gallery, make_entries, read_gallery
 from designgallery.media import write_png
 from designgallery.viewer._sample import STAGES, map_gallery
 
+from _galleries import assert_spoiled_is_named
 from toy_systems import Toy
 
 
@@ -39,13 +40,6 @@ def test_stages_round_trip_and_old_galleries_still_load(staged, tmp_path):
     plain = read_gallery(map_gallery(tmp_path / "old", n=5, atlas=False))   # no stages, no atlas
     assert plain.stages == [] and plain.atlas == {}
     assert "stages" not in plain.system and "stages" not in plain.entries[0]["media"]
-
-
-def _spoil(folder: Path, fn):
-    path = folder / "gallery.json"
-    doc = json.loads(path.read_text())
-    fn(doc)
-    path.write_text(json.dumps(doc))
 
 
 BAD = [
@@ -81,11 +75,7 @@ BAD = [
 
 @pytest.mark.parametrize("name,spoil,key,words", BAD, ids=[b[0] for b in BAD])
 def test_bad_stages_and_atlas_are_named(staged, name, spoil, key, words):
-    _spoil(staged, spoil)
-    with pytest.raises(GalleryError) as e:
-        read_gallery(staged)
-    assert e.value.key == key, str(e.value)
-    assert words in e.value.problem, str(e.value)
+    assert_spoiled_is_named(staged, spoil, key, words)
 
 
 # -- the sheets -------------------------------------------------------------------------------
