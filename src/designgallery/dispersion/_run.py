@@ -211,9 +211,7 @@ class Run:
         return out
 
     def evaluate(self, X: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        X = np.atleast_2d(np.asarray(X, float))
-        self.n_submitted += len(X)
-        return self._finish(X, self._call(X))
+        return self.evaluate_batch(np.atleast_2d(np.asarray(X, float)))
 
     def direct(self):
         """``(mapping, transform arrays)`` when one-row trials may call the mapping directly
