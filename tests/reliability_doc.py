@@ -30,7 +30,7 @@ def render() -> str:
         "# Reliability",
         "",
         "What the test suite keeps true about bad input and interrupted runs. This page is written",
-        "from the suites' own tables (`python tests/reliability_doc.py`) and `tests/test_reliability_doc.py`",
+        "from the suites' own tables (`python tests/reliability_doc.py`) and `tests/docs/test_reliability_doc.py`",
         "fails when it is out of date; the suites, `tests/test_bad_input.py` and `tests/test_faults.py`,",
         "are part of the README's test command (`python3 -m pytest`), so every row below passed.",
         "",

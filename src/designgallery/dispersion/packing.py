@@ -47,7 +47,7 @@ rather than fixed gained 12 % on blobs at 2,000 evaluations and 1-4 % at 20,000,
 5 % on the helix at 2,000; a ceiling of 0.3 rather than 0.5 gained 5 % on the islands at
 2,000 and was within noise elsewhere; the success-weighted bins gained 2 % on the islands
 (4 seeds) and were within noise elsewhere; clipping rather than mirroring gained 1-3 %
-(and -2 to +7 % at the known optima of ``tests/test_dispersion_optima.py``); crowded
+(and -2 to +7 % at the known optima of ``tests/dispersion/test_dispersion_optima.py``); crowded
 parents gained 3 % on the helix and were within noise elsewhere; exploring half of a
 2,000 budget (fig. 1 then picks from 1,000) instead of 10 % (at least n, so no choice at
 all) lost 4-7 % on the pendulum, 1-5 % on blobs and 15-20 % on the lighting system's

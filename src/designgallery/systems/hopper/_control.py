@@ -29,7 +29,7 @@ import numpy as np
 __all__ = ["control", "heading", "new_state", "STATE_SIZE", "FOOT_RADIUS", "LEG_OFFSET"]
 
 # Physical and gain constants (SI units). Gains were tuned on the basic motion and checked
-# over the default input ranges (tests/test_hopper.py).
+# over the default input ranges (tests/systems/hopper/test_hopper.py).
 K_LEG = 4000.0          # N/m, leg spring
 C_LEG = 5.0             # N·s/m, leg damping in stance
 REST = 0.05             # m, nominal rest extension of the leg slide

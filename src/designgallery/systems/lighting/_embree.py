@@ -11,7 +11,7 @@ threads at once it returned wrong answers for some 2 % of a batch's rays in abou
 of three, and worker processes rendering the photo demo through it died of heap
 corruption ("corrupted double-linked list", SIGSEGV/SIGBUS) in about half the runs, always
 with a thread inside its packet call; embreex's path gave exact answers and no crash under
-the same load, at the same speed per ray here (``tests/test_lighting_embree.py`` checks
+the same load, at the same speed per ray here (``tests/systems/lighting/test_lighting_embree.py`` checks
 both against each other and against geometry). The packets' layouts are Embree 4's
 ``RTCRay16`` / ``RTCRayHit16`` (``embree4/rtcore_ray.h``): structure of arrays, 64-byte
 aligned, rays of a packet that are not in use masked off by ``valid``.

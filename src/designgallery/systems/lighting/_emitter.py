@@ -10,7 +10,7 @@ exactly — its error, about 0.4 (size / distance)⁴ at worst (a pixel seeing t
 at a grazing angle), falls below 0.5 % three sizes away. On the demo room, two sizes away
 or more, it is 5e-7 median and 0.6 % at worst, against 0.8 % median and 33 % at worst for
 16 jittered samples; over a plane, against Lambert's polygon formula, 0.02–0.04 % median
-where 16 jittered samples are off by 3–9 % (``tests/test_lighting_render.py``). It costs
+where 16 jittered samples are off by 3–9 % (``tests/systems/lighting/test_lighting_render.py``). It costs
 a quarter of 16 samples. The other pixels — within three sizes of the emitter, or seeing
 it cross their horizon, where the clamp puts a kink in the integrand (3.6 % of a demo
 light's pixels on average) — take the same rule composed over k × k sub-squares: k = q/2

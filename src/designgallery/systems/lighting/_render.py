@@ -26,7 +26,7 @@ is then only shadow rays and shading (:func:`render_lights`):
    without the lattice. Hard shadows come out as tracing every pixel does, except a
    shadow thinner than a cell, which can fall between probes; area lights trade the
    per-pixel sampling noise for a smoother, slightly blotchy one of the same size
-   (``tests/test_lighting_render.py`` checks both against tracing every pixel and a
+   (``tests/systems/lighting/test_lighting_render.py`` checks both against tracing every pixel and a
    144-sample reference). Thumbnails and output vectors use stride 1: every pixel traced.
 3. Pixels are processed in tiles over a thread pool (the numba kernels are ``nogil`` and
    Embree, queried 16 rays at a time (:mod:`._embree`), releases the GIL). The (pixel,

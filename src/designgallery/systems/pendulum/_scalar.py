@@ -3,7 +3,7 @@
 This is the integrator the pendulum system used before ``_lanes`` (one pendulum per
 thread, ``math.sin``/``math.cos`` from the C library, statistics accumulated with the C
 library's sines). ``benchmarks/pendulum.py`` times it beside the product in the same run
-(the ratio the docs quote), and ``tests/test_pendulum.py`` checks that the vectorised
+(the ratio the docs quote), and ``tests/systems/pendulum/test_pendulum.py`` checks that the vectorised
 kernel follows the same trajectories: both implement the same method (RK4 with
 velocity-adaptive sub-steps, ``_physics`` documents it), so they differ only by the
 rounding of ``sin``/``cos`` until chaos amplifies it.

@@ -13,7 +13,7 @@ from scipy.spatial.distance import pdist, squareform
 
 import designgallery as dg
 
-DEMOS = Path(__file__).resolve().parents[1] / "src" / "designgallery" / "demos"
+DEMOS = Path(__file__).resolve().parents[3] / "src" / "designgallery" / "demos"
 
 
 @pytest.mark.parametrize("name", ["protein", "ct"])

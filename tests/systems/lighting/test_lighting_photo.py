@@ -246,7 +246,7 @@ def test_motorcycle_demo_needs_no_network(monkeypatch):
     monkeypatch.setattr(socket.socket, "connect", no_network)
     monkeypatch.setattr(socket, "create_connection", no_network)
     # the ground-truth proxy (the yardstick; the default reconstructs it from the two views,
-    # tests/test_photo_stereo.py), whose geometry this test can derive independently
+    # tests/systems/lighting/test_photo_stereo.py), whose geometry this test can derive independently
     s = PhotoLightingSystem(positions=2, disparity="ground-truth")
     assert s.palette is True and s.name == "photo" and s.geometry == "ground-truth disparity"
     # The photograph: scikit-image's left view, its 741 columns cropped to the gallery's 512:400

@@ -22,7 +22,7 @@ from designgallery.systems.volume import _histogram as H
 from designgallery.systems.volume import _synthetic as SY
 from designgallery.systems.volume import _transfer as TF
 
-REPO = Path(__file__).resolve().parents[1]
+REPO = Path(__file__).resolve().parents[3]
 
 
 def _config(path: Path, data_root: Path | None = None):

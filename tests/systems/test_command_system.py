@@ -12,7 +12,7 @@ import pytest
 import designgallery as dg
 from designgallery.systems.command import CommandSystem
 
-REPO = Path(__file__).resolve().parents[1]
+REPO = Path(__file__).resolve().parents[2]
 STAR = REPO / "examples" / "command" / "render_star.py"
 SPACE = [{"name": "x", "low": 0.25, "high": 0.75}, {"name": "y", "low": 0.25, "high": 0.75},
          {"name": "radius", "low": 0.2, "high": 0.9}, {"name": "pinch", "low": 0.2, "high": 0.9},

@@ -10,7 +10,7 @@ import pytest
 
 import designgallery as dg
 
-sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "benchmarks"))
+sys.path.insert(0, str(Path(__file__).resolve().parents[2] / "benchmarks"))
 from _dispersion_cases import InvalidIslands, ThinHelix  # noqa: E402
 
 SQUARE = dg.Space([dg.Real("a", 0, 1), dg.Real("b", 0, 1)])
