@@ -19,7 +19,7 @@ import numpy as np
 from scipy.spatial.distance import pdist, squareform
 
 import designgallery as dg
-from designgallery.arrangement.hierarchy import cut_cost, edge_costs
+from designgallery.arrangement._hierarchy import cut_cost, edge_costs
 
 
 def clustered(rng, n=584, d=850, k=8):

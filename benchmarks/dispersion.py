@@ -8,7 +8,7 @@ Run from the repository root::
 Part 1 — the cost of one fig. 4 trial step (n = 256, d = 24, Euclidean), on one core every
 side, same start set and same 20,000 candidates for each contender:
 
-- product: :meth:`designgallery.dispersion.neighbors.NeighborSet.trial` (numba: one distance
+- product: :meth:`designgallery.dispersion._neighbors.NeighborSet.trial` (numba: one distance
   row, the worst member, ``is_better``, the replacement with incremental nearest neighbours);
 - baseline: :class:`MatrixFig4`, the same rules in plain numpy over a maintained n×n distance
   matrix (one vectorised distance call per trial, one row/column and the nearest-neighbour
@@ -42,7 +42,7 @@ import time
 import numpy as np
 
 import designgallery as dg
-from designgallery.dispersion.neighbors import NeighborSet, brute_force, farthest_point
+from designgallery.dispersion._neighbors import NeighborSet, brute_force, farthest_point
 from designgallery.metrics import Metric, OutputScaling
 
 
@@ -68,7 +68,7 @@ class MatrixFig4:
     call (``O(n·d)``); a replacement rewrites one row and column of ``D``, updates ``sums``
     and ``nn`` with whole-array operations and rescans only the rows whose nearest neighbour
     was the replaced member and moved away (``O(n)`` usually, ``O(n²)`` at worst). The same
-    rules and tie-breaks as :func:`designgallery.dispersion.neighbors.trial`, Euclidean.
+    rules and tie-breaks as :func:`designgallery.dispersion._neighbors.trial`, Euclidean.
     """
 
     def __init__(self, Z):

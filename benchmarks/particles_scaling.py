@@ -19,7 +19,7 @@ import time
 import numpy as np
 
 import designgallery as dg
-from designgallery.dispersion.neighbors import farthest_point
+from designgallery.dispersion._neighbors import farthest_point
 from designgallery.metrics import OutputScaling
 
 

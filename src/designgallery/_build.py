@@ -283,7 +283,7 @@ def build(system, *, out, n=None, method=None, trials=None, samples=None, batch=
         _log(progress, f"{'resuming' if resumed else 'building'} {out}: {system.name}, n = {n}, "
                        f"{method} with {budget}, batch {batch}, {where}"
                        + (f" ({resumed} batches recorded)" if resumed else ""))
-        from .dispersion.evolution import in_flight_batches
+        from .dispersion._evolution import in_flight_batches
         in_flight = batch * in_flight_batches(disp.get("inflight"), batch)
         if ev.kind == "dask" and method != "selection" and ev.n_workers > in_flight:
             _log(progress, f"the cluster has {ev.n_workers} worker threads but {in_flight} evaluations are in "

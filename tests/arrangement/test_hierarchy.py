@@ -13,7 +13,7 @@ import numpy as np
 import pytest
 
 import designgallery as dg
-from designgallery.arrangement.hierarchy import _rebalance, balanced_partition, cut_cost, edge_costs
+from designgallery.arrangement._hierarchy import _rebalance, balanced_partition, cut_cost, edge_costs
 
 
 def clustered(n_clusters, per, dim, rng, spread=6.0):

@@ -5,7 +5,7 @@ import numpy as np
 import pytest
 
 import designgallery as dg
-from designgallery.dispersion.neighbors import NeighborSet, Pool, brute_force, distance_matrix, farthest_point
+from designgallery.dispersion._neighbors import NeighborSet, Pool, brute_force, distance_matrix, farthest_point
 from designgallery.evaluation import Evaluator
 from designgallery.metrics import Metric, OutputScaling
 
@@ -281,7 +281,7 @@ def test_progress_bar_goes_to_stderr(capsys):
 
 
 def test_novelty_archive_insertion_matches_a_direct_rule():
-    from designgallery.dispersion.neighbors import novelty_add
+    from designgallery.dispersion._neighbors import novelty_add
     rng = np.random.default_rng(9)
     Z = rng.random((200, 3))
     A = np.empty((50, 3))

@@ -12,8 +12,8 @@ points with a metric):
 from __future__ import annotations
 
 from ._grid import assign_grid, grid_json, grid_shape, neighbourhood_preservation
-from .hierarchy import Hierarchy
-from .mds import MDSMap
+from ._hierarchy import Hierarchy
+from ._mds import MDSMap
 
 __all__ = ["arrange", "Hierarchy", "MDSMap", "assign_grid", "grid_json", "grid_shape",
            "neighbourhood_preservation"]

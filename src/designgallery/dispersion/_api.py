@@ -10,7 +10,7 @@ from ._run import DispersionResult, Run
 __all__ = ["disperse", "METHODS", "DEFAULT_METHOD"]
 
 METHODS = ("packing", "evolution", "selection", "hybrid", "random")
-#: the method used when none is named (see :mod:`.packing` for why)
+#: the method used when none is named (see :mod:`._packing` for why)
 DEFAULT_METHOD = "packing"
 
 _OPTIONS = {
@@ -61,10 +61,10 @@ def disperse(space: Space, mapping, *, n: int, method: str = DEFAULT_METHOD, tri
         How many input vectors to choose (≥ 2).
     method : {"packing", "evolution", "selection", "hybrid", "random"}
         ``"packing"`` (the default): explore, fig. 1, fig. 4 with steps of every scale,
-        repack (:mod:`.packing`; ``n + trials`` evaluations in all). ``"evolution"``: fig. 4 (n random inputs, then ``trials`` perturbation trials; n +
+        repack (:mod:`._packing`; ``n + trials`` evaluations in all). ``"evolution"``: fig. 4 (n random inputs, then ``trials`` perturbation trials; n +
         trials evaluations). ``"selection"``: fig. 1 (greedy farthest-point choice among
         ``samples`` random inputs, or among ``candidates``). ``"hybrid"``: the improved method
-        of :mod:`.hybrid`, ``n + trials`` (or ``samples``) evaluations in all. ``"random"``:
+        of :mod:`._hybrid`, ``n + trials`` (or ``samples``) evaluations in all. ``"random"``:
         the first n valid random inputs (the baseline).
     trials, samples : int
         The evaluation budget (see ``method``). Defaults: ``trials = 100 n`` for packing,
@@ -103,7 +103,7 @@ def disperse(space: Space, mapping, *, n: int, method: str = DEFAULT_METHOD, tri
         ``archive_max`` (4096), ``novelty_k`` (5),
         ``novel_sigma`` (0.1), ``sigma0`` (0.1), ``crowd`` (1/16), ``max_swaps`` (8),
         ``restarts`` ((0.5,)), ``polish`` (True), ``sampler`` ("random" | "sobol"),
-        ``pool_bytes`` (2.5e8: the pool's memory cap). See :mod:`.hybrid`.
+        ``pool_bytes`` (2.5e8: the pool's memory cap). See :mod:`._hybrid`.
 
     Returns
     -------
@@ -157,24 +157,24 @@ def disperse(space: Space, mapping, *, n: int, method: str = DEFAULT_METHOD, tri
     run = Run(ev, total=total, metric=metric, scaling=scaling, reject=reject, progress=progress)
     try:
         if method == "evolution":
-            from .evolution import evolution
+            from ._evolution import evolution
             X, Y, info = evolution(space, run, n=n, trials=trials, batch=batch, rng=rng, inflight=inflight,
                                    **options)
         elif method == "selection":
-            from .selection import selection
+            from ._selection import selection
             X, Y, info = selection(space, run, n=n, samples=samples, candidates=candidates, batch=batch, rng=rng,
                                    inflight=inflight)
         elif method == "packing":
-            from .packing import packing
+            from ._packing import packing
             X, Y, info = packing(space, run, n=n, budget=total, batch=batch, rng=rng, inflight=inflight, **options)
         elif method == "hybrid":
-            from .hybrid import hybrid
+            from ._hybrid import hybrid
             X, Y, info = hybrid(space, run, n=n, budget=total, batch=batch, rng=rng, inflight=inflight, **options)
         else:
             X, Y = run.first_valid(space, n, rng, chunk=n)
             X, Y = X[:n], Y[:n]
             run.fit_scaling(Y)
-            from .neighbors import NeighborSet
+            from ._neighbors import NeighborSet
             run.record(NeighborSet(run.transform(Y), metric.code), force=True)
             info = {}
     finally:

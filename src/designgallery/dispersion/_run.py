@@ -200,7 +200,7 @@ class Run:
         """``[(Y, ok)]`` of ``L`` mapped ``chunk`` rows at a time, ``inflight`` rows (at least
         one chunk) in flight; the same batches, in the same order, as one by one."""
         from collections import deque
-        from .evolution import in_flight_batches
+        from ._evolution import in_flight_batches
         depth = in_flight_batches(inflight, chunk)
         out, pending = [], deque()
         for s in range(0, len(L), chunk):

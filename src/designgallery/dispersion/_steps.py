@@ -8,7 +8,7 @@ from __future__ import annotations
 import numpy as np
 from numba import njit
 
-from .neighbors import trial
+from ._neighbors import trial
 
 __all__ = ["UnitCodec"]
 

@@ -21,7 +21,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from .neighbors import NeighborSet, farthest_point
+from ._neighbors import NeighborSet, farthest_point
 
 __all__ = ["selection"]
 

@@ -74,7 +74,7 @@ from collections import deque
 import numpy as np
 
 from ._steps import RowTrials
-from .neighbors import NeighborSet
+from ._neighbors import NeighborSet
 
 __all__ = ["evolution", "step_sizes", "in_flight_batches", "ramped", "apply_batch"]
 

@@ -57,7 +57,7 @@ protein and helix; a Riesz-energy rule for the parent
 move (members relaxing in chains) changed nothing measurable and was left out.
 
 Batches (``batch`` > 1) are proposed from the set as it stands and applied in order, as in
-:mod:`.evolution`; a child whose parent was replaced meanwhile is tested against the worst
+:mod:`._evolution`; a child whose parent was replaced meanwhile is tested against the worst
 member only. ``batch = 1`` runs one compiled trial per mapping call (:mod:`._steps`).
 """
 from __future__ import annotations
@@ -67,8 +67,8 @@ from collections import deque
 import numpy as np
 
 from ._steps import RowTrials
-from .evolution import apply_batch, in_flight_batches, ramped
-from .neighbors import NeighborSet, Pool, farthest_point, restart_from_pool, swap_refine
+from ._evolution import apply_batch, in_flight_batches, ramped
+from ._neighbors import NeighborSet, Pool, farthest_point, restart_from_pool, swap_refine
 
 __all__ = ["packing"]
 

@@ -53,8 +53,8 @@ from collections import deque
 
 import numpy as np
 
-from .evolution import in_flight_batches, ramped
-from .neighbors import NeighborSet, Pool, farthest_point, novelty_add, restart_from_pool, swap_refine
+from ._evolution import in_flight_batches, ramped
+from ._neighbors import NeighborSet, Pool, farthest_point, novelty_add, restart_from_pool, swap_refine
 
 __all__ = ["hybrid"]
 

@@ -42,7 +42,7 @@ from typing import Iterator, Sequence
 import numpy as np
 
 from ._distances import distance_matrix
-from .mds import classical_scaling
+from ._mds import classical_scaling
 
 __all__ = ["Hierarchy", "capacity", "edge_costs", "cut_cost", "balanced_partition"]
 
