@@ -84,13 +84,13 @@ def _shipped_configs():
 def test_shipped_configs_load_and_build_their_system(path, request, monkeypatch):
     """A shipped config that does not load, or whose system refuses its options, is broken:
     this fails, it never skips (only the real data being absent skips, as everywhere)."""
-    from designgallery.config import _search, resolve_system_class
+    from designgallery.config import resolve_system_class, system_search_path
     from designgallery.systems import System
     if "shared/data/" in path.read_text():
         monkeypatch.setenv("DESIGNGALLERY_DATA", str(request.getfixturevalue("shared_data")))
     monkeypatch.chdir(REPO)  # the examples name their files from the repository root
     cfg = load_config(path)
-    cls = resolve_system_class(cfg.system, search=_search(cfg.path))
+    cls = resolve_system_class(cfg.system, search=system_search_path(cfg.path))
     system = cls(**cfg.system_options)   # what run_config builds: a bad option or file raises here
     assert isinstance(system, System)
     assert cfg.system in REGISTRY and REGISTRY[cfg.system][1] == cls.__name__
@@ -140,9 +140,11 @@ def test_demo_blobs_builds_then_serve_prints_the_url_first(tmp_path):
 
 
 def test_dg_build_is_the_function_even_after_the_cli_imported_it():
+    import importlib
+
     import designgallery as dg
-    from designgallery import cli  # noqa: F401 — imports the build machinery
-    import designgallery._build  # noqa: F401
+    importlib.import_module("designgallery.cli")       # imports the build machinery
+    importlib.import_module("designgallery._build")
     assert callable(dg.build) and dg.build.__name__ == "build"
     assert dg.run_config.__name__ == "run_config"
 

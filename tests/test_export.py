@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 
 from _extras_systems import Tiny, write_tiny_gallery
-from designgallery.export import (ExportError, add_export_parser, cli_export, export_entry, system_of,
+from designgallery.export import (ExportError, add_export_parser, export_entry, system_of,
                                   write_export)
 
 

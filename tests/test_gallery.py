@@ -111,6 +111,16 @@ def test_write_refuses_a_bad_gallery_and_keeps_the_old_one(good):
     assert (folder / "gallery.json").read_text() == before
 
 
+def test_write_with_a_bad_system_names_the_system_not_the_inputs(good):
+    folder, _, _ = good
+    g = read_gallery(folder)
+    rows = [{**e, "input": list(e["input"].values())} for e in g.entries]     # rows need the space
+    with pytest.raises(GalleryError) as info:
+        Gallery.write(folder, title="x", system={**g.system, "space": "r1, k, type"}, entries=rows,
+                      arrangement=g.arrangement)
+    assert info.value.key == "system.space" and "a list of dimensions" in info.value.problem
+
+
 # -- bad folders: (how to spoil the JSON, the key path, words of the problem) ----------------
 def _set(path, value):
     def f(d):
@@ -161,6 +171,7 @@ BAD = [
     (_del(["entries", 0, "media", "animation", "frames"]), "entries[0].media.animation.frames", "is missing"),
     (_set(["entries", 0, "media", "linear", "width"], 0), "entries[0].media.linear.width", "positive integer"),
     (_set(["system", "space", 1, "kind"], "complex"), "system.space[1]", "unknown kind"),
+    (_set(["system", "space", 1, "low"], float("-inf")), "system.space[1]", "infinite bound"),
     (_del(["system", "output_names"]), "system.output_names", "is missing"),
     (_set(["arrangement", "kind"], "spiral"), "arrangement.kind", "'hierarchy' or 'map'"),
     (_set(["arrangement", "roots", 0, "entry"], "e0042"), "arrangement.roots[0].entry", "not the id of any entry"),

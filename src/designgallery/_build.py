@@ -31,7 +31,6 @@ from __future__ import annotations
 
 import math
 import os
-import platform
 import re
 import shutil
 import sys
@@ -41,27 +40,22 @@ from pathlib import Path
 
 import numpy as np
 
+from .config import ConfigError, dispersion_methods
 from .evaluation import Evaluator
 from .store import RunStore
 
+# The dispersion, the arrangement, the gallery writer and PIL are imported where they are
+# used: a worker process imports this module to run _render_task and needs none of them.
+
 __all__ = ["build", "run_config"]
+
+#: the libraries whose versions a build records (Dask's too when it runs on a cluster)
+_EXECUTOR_LIBRARIES = ("numpy", "scipy", "numba", "pymetis")
 
 
 def _log(progress, msg):
     if progress:
         print(f"designgallery: {msg}", file=sys.stderr, flush=True)
-
-
-def _versions(kind: str) -> dict:
-    from . import __version__
-    out = {"designgallery": __version__, "python": platform.python_version()}
-    import importlib.metadata as md
-    for pkg in ("numpy", "scipy", "numba", "pymetis") + (("dask", "distributed") if kind == "dask" else ()):
-        try:
-            out[pkg] = md.version(pkg)
-        except md.PackageNotFoundError:
-            pass
-    return out
 
 
 def _metric_kind(metric):
@@ -123,8 +117,7 @@ def _budget(system, disp: dict, defaults: dict) -> dict:
     return {"samples": disp["samples"]}
 
 
-def _int(name, value, lo):
-    from .config import ConfigError
+def _checked_int(name, value, lo):
     if isinstance(value, bool) or not isinstance(value, (int, np.integer)) or value < lo:
         raise ConfigError(f"{name} must be an integer ≥ {lo}, got {value!r}")
     return int(value)
@@ -132,7 +125,6 @@ def _int(name, value, lo):
 
 def _check_executor(executor, workers, cluster, timeout, chunk):
     """The executor arguments, checked before anything starts (one sentence each)."""
-    from .config import ConfigError
     from .evaluation import parse_executor
     try:
         kind, address = parse_executor(executor, cluster)
@@ -143,9 +135,9 @@ def _check_executor(executor, workers, cluster, timeout, chunk):
         raise ConfigError(f"cluster {address!r} is not a cluster; expected a scheduler address "
                           f"'tcp://host:8786' or 'local:N' with N ≥ 1")
     if workers is not None:
-        _int("workers", workers, 1)
+        _checked_int("workers", workers, 1)
     if chunk is not None:
-        _int("chunk", chunk, 1)
+        _checked_int("chunk", chunk, 1)
     if timeout is not None and (isinstance(timeout, bool) or not isinstance(timeout, (int, float))
                                 or not math.isfinite(timeout) or timeout <= 0):
         raise ConfigError(f"timeout must be a positive number of seconds, got {timeout!r}")
@@ -213,149 +205,47 @@ def build(system, *, out, n=None, method=None, trials=None, samples=None, batch=
     Path
         The gallery folder.
     """
-    from . import disperse
-    from .arrangement import arrange
-    from .gallery import Gallery, make_entries
-    from .systems import System, system as make_system
-
-    if isinstance(system, str):
-        system = make_system(system)
-    if not isinstance(system, System):
-        raise TypeError(f"build needs a designgallery.System (or a system name), got {type(system).__name__}")
-    from .config import ConfigError
+    system = _system_instance(system)
     out = Path(out)
-    d = dict(getattr(system, "defaults", {}) or {})
-    method = method if method is not None else d.get("method", "packing")
-    from .config import _methods
-    if method not in _methods():
-        raise ConfigError(f"method {method!r} is not a dispersion method; expected one of "
-                          f"{', '.join(repr(m) for m in _methods())}")
-    n = _int("n", n if n is not None else d.get("n", 64), 2)
-    batch = _int("batch", batch if batch is not None else d.get("batch", 8), 1)
-    seed = _int("seed", seed, 0)
-    disp = {"method": method, "n": n, "batch": batch, "seed": seed}
-    if inflight is not None:  # only when asked for: older run stores stay resumable
-        disp["inflight"] = _int("inflight", inflight, 1)
-    if method == "selection":
-        if trials is not None:
-            raise ConfigError("trials belong to evolution; method 'selection' takes samples")
-        disp["samples"] = _int("samples", samples if samples is not None else d.get("samples", 10 * n), n)
-    else:
-        if samples is not None:
-            raise ConfigError(f"samples belong to selection; method {method!r} takes trials")
-        disp["trials"] = _int("trials", trials if trials is not None else d.get("trials", 20 * n), 0)
-    _check_executor(executor, workers, cluster, timeout, chunk)
-    try:
-        arr = _resolve_arrangement(arrangement, d)
-    except ValueError as e:
-        raise ConfigError(str(e)) from None
-    distinct = _distinct_inputs(system.space)
-    if distinct is not None and n > distinct:
-        raise ConfigError(f"n = {n} is more than the {distinct} different input vectors system "
-                          f"{system.name!r} has here, so entries would repeat; expected n ≤ {distinct}")
+    defaults = dict(getattr(system, "defaults", {}) or {})
+    disp, arr = _checked_settings(system, defaults, method=method, n=n, batch=batch, seed=seed,
+                                  inflight=inflight, trials=trials, samples=samples, arrangement=arrangement,
+                                  executor=executor, workers=workers, cluster=cluster, timeout=timeout, chunk=chunk)
     title = title or getattr(system, "title", None) or f"{system.name} gallery"
-    from . import __version__
-    run_def = {"title": title, "designgallery": __version__,
-               "system": {"name": system.name, "class": f"{type(system).__module__}:{type(system).__qualname__}",
-                          "options": system.options()},
-               "dispersion": disp, "arrangement": arr}
-    fingerprint = system.fingerprint() if hasattr(system, "fingerprint") else None
+    run_def = _run_definition(system, title, disp, arr)
 
     t_start = time.perf_counter()
-    store = RunStore.open(out, config=run_def, seed=seed, restart=restart, fingerprint=fingerprint,
+    store = RunStore.open(out, config=run_def, seed=disp["seed"], restart=restart,
+                          fingerprint=system.fingerprint() if hasattr(system, "fingerprint") else None,
                           accept_change=accept_mapping_change)
-    if store.state == "done" and (out / "gallery.json").is_file():
-        store.close()
-        _log(True, f"the run in {out} is finished; nothing to recompute (use --restart to run it again)")
+    if _finished(store, out):
         return out
     resumed = store.n_batches()
+    ev = _open_evaluator(system, store, executor=executor, workers=workers, cluster=cluster, timeout=timeout,
+                         chunk=chunk)
     try:
-        ev = Evaluator(system.map, executor=executor, workers=workers, cluster=cluster, timeout=timeout,
-                       chunk=chunk, store=store, d_out=len(getattr(system, "output_names", []) or []) or None)
-    except BaseException:
-        store.abandon()
-        raise
-    timings = {}
-    try:
-        where = {"serial": "in this process", "processes": f"on {ev.n_workers} processes"}.get(
-            ev.kind, f"on Dask {ev.address}")
-        budget = f"{disp['trials']} trials" if "trials" in disp else f"{disp['samples']} samples"
-        _log(progress, f"{'resuming' if resumed else 'building'} {out}: {system.name}, n = {n}, "
-                       f"{method} with {budget}, batch {batch}, {where}"
-                       + (f" ({resumed} batches recorded)" if resumed else ""))
-        from .dispersion._evolution import in_flight_batches
-        in_flight = batch * in_flight_batches(disp.get("inflight"), batch)
-        if ev.kind == "dask" and method != "selection" and ev.n_workers > in_flight:
-            _log(progress, f"the cluster has {ev.n_workers} worker threads but {in_flight} evaluations are in "
-                           f"flight; set [dispersion] inflight = {ev.n_workers} to keep every worker busy "
-                           f"(docs/cluster.md)")
+        _announce(progress, out, system, disp, ev, resumed)
+        timings = {}
         t0 = time.perf_counter()
-        res = disperse(system.space, ev, n=n, method=method, **_budget(system, disp, d),
-                       batch=batch, seed=seed, metric=system.metric, scale=system.scale,
-                       inflight=disp.get("inflight"),
-                       reject=getattr(system, "reject", None), progress=progress)
-        store.flush()
+        res = _disperse(system, ev, store, disp, defaults, progress)
         timings["dispersion_s"] = time.perf_counter() - t0
 
         ids = [f"e{i:04d}" for i in range(len(res.inputs))]
-        repeats = len(res.inputs) - len(np.unique(np.asarray(res.inputs, float), axis=0))
-        if repeats:
-            _log(True, f"warning: {repeats} of the {len(ids)} entries repeat another entry's input vector "
-                       f"(the space holds fewer different inputs than n = {n} can spread over)")
+        _warn_repeats(res.inputs, disp["n"])
         t0 = time.perf_counter()
         records = _render(system, ev, store, res.inputs, ids, out, progress)
         timings["render_s"] = time.perf_counter() - t0
 
         t0 = time.perf_counter()
-        on = arr["on"]
-        points, metric = None, None
-        if on == "media":
-            points = system.arrangement_features(out / "media", res.inputs)
-            metric = _metric_kind(system.metric)
-        if points is None:
-            on, points, metric = "outputs", res.scaled_outputs, res.metric
-        A = arrange(np.asarray(points, float), kind=arr["kind"], metric=metric,
-                    **({"branching": arr["branching"], "height": arr["height"]} if arr["kind"] == "hierarchy" else {}),
-                    seed=seed)
-        arr_json = A.to_json(ids, on=on) if arr["kind"] == "map" else A.to_json(ids)
-        entries = make_entries(system.space, res.inputs, res.outputs, [records[eid] for eid in ids], ids)
-        if arr["kind"] == "map":      # the non-overlapping layout beside the raw positions
-            from .arrangement import grid_json
-            arr_json["grid"] = grid_json(ids, [arr_json["coords"][i] for i in ids])
-            if arr.get("layout"):
-                arr_json["layout"] = arr["layout"]
+        entries, arr_json = _entries_and_arrangement(system, res, records, ids, arr, out, disp["seed"])
         timings["arrangement_s"] = time.perf_counter() - t0
-        from ._atlas import write_atlases   # one file for all thumbnails: the map's first paint
-        atlas = (write_atlases(out, entries, getattr(system, "stages", None) or (), claim=store.claim)
-                 if arr["kind"] == "map" else None)
+        atlas = _atlases(out, entries, system, store) if arr["kind"] == "map" else None
 
         timings["total_s"] = time.perf_counter() - t_start
-        provenance = {
-            "config": config if config is not None else run_def, "seed": int(seed),
-            "versions": _versions(ev.kind), "timings": timings, "parent": None,
-            "evaluation": {"executor": ev.kind if ev.kind != "dask" else str(ev.address),
-                           "workers": ev.n_workers if ev.kind != "dask" else None,
-                           "n_evaluations": int(res.n_evaluations), "n_invalid": int(res.n_invalid),
-                           "first_error": res.first_error, "replayed": int(ev.n_replayed),
-                           "workers_lost": int(ev.workers_lost), "n_lost": int(ev.n_lost)},
-            "system_class": run_def["system"]["class"],
-            **(provenance or {}),
-        }
-        # claimed first: a later --restart deletes it, and a kill leaves only a recorded temporary
-        tmp = f".gallery.json.{os.getpid()}.tmp"
-        store.claim(["gallery.json"])
-        store.claim([tmp], kind="temp")
-        Gallery.write(out, title=title, system=system, entries=entries, arrangement=arr_json,
-                      trace=res.trace, provenance=provenance, atlas=atlas)
-        store.release([tmp])
-        store.set_state("done")
-        if res.n_invalid:          # said even with --quiet: counted once, the cause first
-            _log(True, f"{_readable(res.first_error)}: that and {res.n_invalid - 1} more of the "
-                       f"{res.n_evaluations} evaluations were invalid and left out")
-        lost = (f" ({ev.workers_lost} worker{'s' * (ev.workers_lost != 1)} lost, {ev.n_lost} evaluations "
-                f"run again)") if ev.workers_lost or ev.n_lost else ""
-        _log(progress, f"wrote {out / 'gallery.json'}: {len(ids)} entries from {res.n_evaluations} evaluations"
-                       f"{lost} in {timings['total_s']:.1f} s")
+        _write_gallery(out, store, title=title, system=system, entries=entries, arrangement=arr_json,
+                       trace=res.trace, atlas=atlas,
+                       provenance=_provenance(run_def, config, ev, res, timings, provenance))
+        _report_end(progress, out, ev, res, len(ids), timings["total_s"])
     except KeyboardInterrupt:
         ev.terminate()
         store.close()
@@ -370,7 +260,209 @@ def build(system, *, out, n=None, method=None, trials=None, samples=None, batch=
     return out
 
 
-def _readable(error: str | None) -> str:
+def _system_instance(system):
+    """The system a build runs: an instance, or the built-in one of that name."""
+    from .systems import System, system as make_system
+    if isinstance(system, str):
+        system = make_system(system)
+    if not isinstance(system, System):
+        raise TypeError(f"build needs a designgallery.System (or a system name), got {type(system).__name__}")
+    return system
+
+
+def _checked_settings(system, defaults: dict, *, method, n, batch, seed, inflight, trials, samples,
+                      arrangement, executor, workers, cluster, timeout, chunk) -> tuple[dict, dict]:
+    """Every argument checked before the folder is touched: the run-defining dispersion and
+    arrangement settings, and the executor's arguments (a ConfigError for the first bad one)."""
+    disp = _dispersion_settings(defaults, method=method, n=n, batch=batch, seed=seed,
+                                inflight=inflight, trials=trials, samples=samples)
+    _check_executor(executor, workers, cluster, timeout, chunk)
+    try:
+        arr = _resolve_arrangement(arrangement, defaults)
+    except ValueError as e:
+        raise ConfigError(str(e)) from None
+    _check_distinct(system, disp["n"])
+    return disp, arr
+
+
+def _dispersion_settings(defaults: dict, *, method, n, batch, seed, inflight, trials, samples) -> dict:
+    """The run-defining dispersion settings: each argument, else the system's default, else
+    the library's (method "packing", n = 64, batch = 8, trials = 20 n or samples = 10 n),
+    checked in this order so the first bad one is named."""
+    method = method if method is not None else defaults.get("method", "packing")
+    if method not in dispersion_methods():
+        raise ConfigError(f"method {method!r} is not a dispersion method; expected one of "
+                          f"{', '.join(repr(m) for m in dispersion_methods())}")
+    n = _checked_int("n", n if n is not None else defaults.get("n", 64), 2)
+    batch = _checked_int("batch", batch if batch is not None else defaults.get("batch", 8), 1)
+    seed = _checked_int("seed", seed, 0)
+    disp = {"method": method, "n": n, "batch": batch, "seed": seed}
+    if inflight is not None:  # only when asked for: older run stores stay resumable
+        disp["inflight"] = _checked_int("inflight", inflight, 1)
+    if method == "selection":
+        if trials is not None:
+            raise ConfigError("trials belong to evolution; method 'selection' takes samples")
+        disp["samples"] = _checked_int("samples", samples if samples is not None
+                                       else defaults.get("samples", 10 * n), n)
+    else:
+        if samples is not None:
+            raise ConfigError(f"samples belong to selection; method {method!r} takes trials")
+        disp["trials"] = _checked_int("trials", trials if trials is not None else defaults.get("trials", 20 * n), 0)
+    return disp
+
+
+def _check_distinct(system, n: int) -> None:
+    """Refuse an ``n`` larger than the number of different inputs: entries would repeat."""
+    distinct = _distinct_inputs(system.space)
+    if distinct is not None and n > distinct:
+        raise ConfigError(f"n = {n} is more than the {distinct} different input vectors system "
+                          f"{system.name!r} has here, so entries would repeat; expected n ≤ {distinct}")
+
+
+def _run_definition(system, title: str, disp: dict, arr: dict) -> dict:
+    """What defines the run: the run store refuses to resume under another definition."""
+    from . import __version__
+    return {"title": title, "designgallery": __version__,
+            "system": {"name": system.name, "class": f"{type(system).__module__}:{type(system).__qualname__}",
+                       "options": system.options()},
+            "dispersion": disp, "arrangement": arr}
+
+
+def _finished(store, out: Path) -> bool:
+    """Whether the run in ``out`` is done already (its store is then closed: nothing to do)."""
+    if store.state == "done" and (out / "gallery.json").is_file():
+        store.close()
+        _log(True, f"the run in {out} is finished; nothing to recompute (use --restart to run it again)")
+        return True
+    return False
+
+
+def _open_evaluator(system, store, **executor) -> Evaluator:
+    """The evaluator of ``system.map`` on the run store; a store that cannot get one is
+    taken back (a build that recorded nothing leaves nothing behind)."""
+    try:
+        return Evaluator(system.map, store=store, d_out=len(getattr(system, "output_names", []) or []) or None,
+                         **executor)
+    except BaseException:
+        store.abandon()
+        raise
+
+
+def _announce(progress, out: Path, system, disp: dict, ev, resumed: int) -> None:
+    """Say what the build runs and where; warn when a Dask cluster would sit idle."""
+    where = {"serial": "in this process", "processes": f"on {ev.n_workers} processes"}.get(
+        ev.kind, f"on Dask {ev.address}")
+    budget = f"{disp['trials']} trials" if "trials" in disp else f"{disp['samples']} samples"
+    _log(progress, f"{'resuming' if resumed else 'building'} {out}: {system.name}, n = {disp['n']}, "
+                   f"{disp['method']} with {budget}, batch {disp['batch']}, {where}"
+                   + (f" ({resumed} batches recorded)" if resumed else ""))
+    from .dispersion._evolution import in_flight_batches
+    in_flight = disp["batch"] * in_flight_batches(disp.get("inflight"), disp["batch"])
+    if ev.kind == "dask" and disp["method"] != "selection" and ev.n_workers > in_flight:
+        _log(progress, f"the cluster has {ev.n_workers} worker threads but {in_flight} evaluations are in "
+                       f"flight; set [dispersion] inflight = {ev.n_workers} to keep every worker busy "
+                       f"(docs/cluster.md)")
+
+
+def _disperse(system, ev, store, disp: dict, defaults: dict, progress):
+    """The dispersion (paper §2.1) on the evaluator; every batch it mapped is committed."""
+    from .dispersion import disperse
+    res = disperse(system.space, ev, n=disp["n"], method=disp["method"], **_budget(system, disp, defaults),
+                   batch=disp["batch"], seed=disp["seed"], metric=system.metric, scale=system.scale,
+                   inflight=disp.get("inflight"), reject=getattr(system, "reject", None), progress=progress)
+    store.flush()
+    return res
+
+
+def _warn_repeats(inputs, n: int) -> None:
+    """Warn (even with --quiet) when entries repeat an input vector: the space is too small."""
+    repeats = len(inputs) - len(np.unique(np.asarray(inputs, float), axis=0))
+    if repeats:
+        _log(True, f"warning: {repeats} of the {len(inputs)} entries repeat another entry's input vector "
+                   f"(the space holds fewer different inputs than n = {n} can spread over)")
+
+
+def _entries_and_arrangement(system, res, records: dict, ids: list, arr: dict, out: Path,
+                             seed: int) -> tuple[list, dict]:
+    """The gallery entries, and the arrangement's gallery.json object: a hierarchy, or a map
+    with its grid layout beside the raw positions.
+
+    ``arr["on"] == "media"`` arranges on the system's ``arrangement_features`` of the
+    rendered media (paper §3.3); a system that offers none falls back to the scaled outputs.
+    """
+    from .arrangement import arrange, grid_json
+    from .gallery import make_entries
+    on = arr["on"]
+    points, metric = None, None
+    if on == "media":
+        points = system.arrangement_features(out / "media", res.inputs)
+        metric = _metric_kind(system.metric)
+    if points is None:
+        on, points, metric = "outputs", res.scaled_outputs, res.metric
+    entries = make_entries(system.space, res.inputs, res.outputs, [records[eid] for eid in ids], ids)
+    if arr["kind"] == "hierarchy":
+        A = arrange(np.asarray(points, float), kind="hierarchy", metric=metric,
+                    branching=arr["branching"], height=arr["height"], seed=seed)
+        return entries, A.to_json(ids)
+    A = arrange(np.asarray(points, float), kind="map", metric=metric, seed=seed)
+    arr_json = A.to_json(ids, on=on)
+    arr_json["grid"] = grid_json(ids, [arr_json["coords"][i] for i in ids])
+    if arr.get("layout"):
+        arr_json["layout"] = arr["layout"]
+    return entries, arr_json
+
+
+def _atlases(out: Path, entries: list, system, store) -> dict:
+    """The map's thumbnail sheets (one file for all thumbnails, per stage: the first paint)."""
+    from ._atlas import write_atlases
+    return write_atlases(out, entries, getattr(system, "stages", None) or (), claim=store.claim)
+
+
+def _provenance(run_def: dict, config, ev, res, timings: dict, extra) -> dict:
+    """The gallery's provenance: configuration, seed, versions, timings and the evaluation's
+    account (executor, evaluations, invalid ones, replayed batches, lost workers)."""
+    from .gallery import library_versions
+    return {
+        "config": config if config is not None else run_def, "seed": int(run_def["dispersion"]["seed"]),
+        "versions": library_versions(_EXECUTOR_LIBRARIES + (("dask", "distributed") if ev.kind == "dask" else ())),
+        "timings": timings, "parent": None,
+        "evaluation": {"executor": ev.kind if ev.kind != "dask" else str(ev.address),
+                       "workers": ev.n_workers if ev.kind != "dask" else None,
+                       "n_evaluations": int(res.n_evaluations), "n_invalid": int(res.n_invalid),
+                       "first_error": res.first_error, "replayed": int(ev.n_replayed),
+                       "workers_lost": int(ev.workers_lost), "n_lost": int(ev.n_lost)},
+        "system_class": run_def["system"]["class"],
+        **(extra or {}),
+    }
+
+
+def _write_gallery(out: Path, store, **gallery) -> None:
+    """Write gallery.json and mark the run done.
+
+    The file and the writer's temporary are claimed in the store first: a later
+    ``--restart`` deletes them, and a kill leaves only a recorded temporary."""
+    from .gallery import Gallery
+    tmp = f".gallery.json.{os.getpid()}.tmp"
+    store.claim(["gallery.json"])
+    store.claim([tmp], kind="temp")
+    Gallery.write(out, **gallery)
+    store.release([tmp])
+    store.set_state("done")
+
+
+def _report_end(progress, out: Path, ev, res, n_entries: int, total_s: float) -> None:
+    """The closing lines: invalid evaluations (said even with --quiet, the cause first) and
+    what was written."""
+    if res.n_invalid:
+        _log(True, f"{_first_error_text(res.first_error)}: that and {res.n_invalid - 1} more of the "
+                   f"{res.n_evaluations} evaluations were invalid and left out")
+    lost = (f" ({ev.workers_lost} worker{'s' * (ev.workers_lost != 1)} lost, {ev.n_lost} evaluations "
+            f"run again)") if ev.workers_lost or ev.n_lost else ""
+    _log(progress, f"wrote {out / 'gallery.json'}: {n_entries} entries from {res.n_evaluations} evaluations"
+                   f"{lost} in {total_s:.1f} s")
+
+
+def _first_error_text(error: str | None) -> str:
     """A mapping's first error without the exception's module path (the cause first)."""
     return re.sub(r"^(?:[A-Za-z_]\w*\.)+(?=[A-Za-z_]\w*: )", "", error or "") or "an invalid output"
 
@@ -465,12 +557,11 @@ def run_config(path, *, out=None, workers=None, cluster=None, executor=None, res
     ``[output] folder`` and ``[evaluation]``; other keyword ``overrides`` go to
     :func:`build` (e.g. ``n=32``). The output folder defaults to ``galleries/<config name>``.
     """
-    from .config import ConfigError, load_config, resolve_system_class
+    from .config import load_config, resolve_system_class, system_search_path
 
     cfg = load_config(path)
     kw = cfg.build_kwargs()
-    from .config import _search
-    cls = resolve_system_class(cfg.system, search=_search(cfg.path))
+    cls = resolve_system_class(cfg.system, search=system_search_path(cfg.path))
     try:
         system = cls(**cfg.system_options)
     except (TypeError, ValueError, OSError) as e:

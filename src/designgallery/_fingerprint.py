@@ -77,7 +77,7 @@ def _module_sources(module_name: str) -> dict[str, str]:
 
 def source_hashes(cls) -> dict[str, str]:
     """``{label: sha256}`` of the source of ``cls`` and its bases (see the module docstring)."""
-    from .systems._base import System
+    from .systems import System
     out: dict[str, str] = {}
     for klass in cls.__mro__:
         if klass is System or klass is object or klass.__module__ == "builtins":
@@ -95,7 +95,7 @@ def source_hashes(cls) -> dict[str, str]:
     return out
 
 
-def _short(v, k: int = 60) -> str:
+def _clipped(v, k: int = 60) -> str:
     s = v if isinstance(v, str) else json.dumps(v, sort_keys=True, default=str)
     return s if len(s) <= k else s[:k - 1] + "…"
 
@@ -117,7 +117,7 @@ def describe_change(old: dict | None, new: dict) -> str:
         parts.append("the source of " + ", ".join(changed[:3]) + (" …" if len(changed) > 3 else "") + " changed")
     ca, cb = old.get("command") or {}, new.get("command") or {}
     if ca.get("template") != cb.get("template"):
-        parts.append(f"the command {_short(ca.get('template'))!s} → {_short(cb.get('template'))!s}")
+        parts.append(f"the command {_clipped(ca.get('template'))!s} → {_clipped(cb.get('template'))!s}")
     if ca.get("cwd") != cb.get("cwd"):
         parts.append(f"the command's folder {ca.get('cwd')} → {cb.get('cwd')}")
     sa, sb = ca.get("files") or {}, cb.get("files") or {}

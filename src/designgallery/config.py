@@ -47,7 +47,8 @@ import tomllib
 from dataclasses import dataclass, field
 from pathlib import Path
 
-__all__ = ["ConfigError", "RunConfig", "load_config", "parse_config", "resolve_system_class", "KNOWN_METHODS"]
+__all__ = ["ConfigError", "RunConfig", "load_config", "parse_config", "resolve_system_class", "KNOWN_METHODS",
+           "dispersion_methods", "system_search_path"]
 
 #: used when the dispersion package does not say which methods it has
 KNOWN_METHODS = ("packing", "selection", "evolution", "hybrid")
@@ -101,7 +102,8 @@ def _did_you_mean(word, options) -> str:
     return f" (did you mean {m[0]!r}?)" if m else ""
 
 
-def _methods() -> tuple[str, ...]:
+def dispersion_methods() -> tuple[str, ...]:
+    """The dispersion methods a config may name (``[dispersion] method``)."""
     try:
         mod = importlib.import_module("designgallery.dispersion")
     except ImportError:
@@ -244,7 +246,7 @@ def parse_config(data: dict, *, where: str = "<config>", path: Path | None = Non
         c.fail("[system] name", "is missing; expected the name of a system (see `designgallery systems`)")
     name = c.string("system", "name", sysd.pop("name"))
     try:
-        cls = resolve_system_class(name, "[system] name", search=_search(path))
+        cls = resolve_system_class(name, "[system] name", search=system_search_path(path))
     except ConfigError as e:
         raise ConfigError(f"{where}: {e}") from None
     allowed = _option_names(cls)
@@ -257,7 +259,7 @@ def parse_config(data: dict, *, where: str = "<config>", path: Path | None = Non
     _check_option_types(c, cls, sysd)
 
     disp = dict(data.get("dispersion") or {})
-    methods = _methods()
+    methods = dispersion_methods()
     if "method" in disp:
         c.choice("dispersion", "method", disp["method"], methods)
     method = disp.get("method") or (getattr(cls, "defaults", {}) or {}).get("method", "packing")
@@ -321,7 +323,7 @@ def parse_config(data: dict, *, where: str = "<config>", path: Path | None = Non
                      evaluation=ev, arrangement=arr, output=out)
 
 
-def _search(path: Path | None) -> list[Path]:
+def system_search_path(path: Path | None) -> list[Path]:
     """Where a config's ``module:Class`` system is looked for: its folder, then the current one."""
     return ([path.parent] if path is not None else []) + [Path.cwd()]
 

@@ -27,8 +27,11 @@ import json
 import os
 import sys
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 # numpy and the gallery module load on first use, so that `designgallery --help` stays fast
+if TYPE_CHECKING:
+    import numpy as np
 __all__ = ["export_entry", "write_export", "system_of", "rebuild_refusal", "entry_vector", "ExportError",
            "palette_lights",
            "add_export_parser", "cli_export"]

@@ -74,7 +74,7 @@ CREATE TABLE IF NOT EXISTS batches (
 CREATE TABLE IF NOT EXISTS media (entry TEXT PRIMARY KEY, record TEXT NOT NULL);
 CREATE TABLE IF NOT EXISTS files (path TEXT PRIMARY KEY, kind TEXT NOT NULL);
 """
-_KINDS = ("file", "dir", "temp")
+_CLAIM_KINDS = ("file", "dir", "temp")
 
 
 class RunMismatchError(BaseException):
@@ -318,8 +318,8 @@ class RunStore:
         """Record that the run is about to write ``paths`` (relative to the folder); committed
         at once, before the caller writes. A path that exists and is not the run's is
         refused with :class:`ForeignFileError` (nothing of the user's is overwritten)."""
-        if kind not in _KINDS:
-            raise ValueError(f"kind must be one of {_KINDS}, got {kind!r}")
+        if kind not in _CLAIM_KINDS:
+            raise ValueError(f"kind must be one of {_CLAIM_KINDS}, got {kind!r}")
         rows = [_rel(p) for p in paths]
         owned = self.owned()
         for p in rows:
@@ -520,7 +520,10 @@ class RunStore:
         self.close()
 
     def __del__(self):
+        # a last resort for a store nobody closed: a database or lock that fails to close now
+        # (a damaged file, a vanished folder) or a store whose open failed half-way (no
+        # attributes yet) has nothing left to save, and __del__ cannot report to anyone
         try:
             self.close()
-        except Exception:
+        except (sqlite3.Error, OSError, AttributeError):
             pass

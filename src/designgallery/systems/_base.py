@@ -12,7 +12,8 @@ them lazily.
 from __future__ import annotations
 
 from pathlib import Path
-from typing import Any, ClassVar, Sequence
+from types import MappingProxyType
+from typing import Any, ClassVar, Mapping, Sequence
 
 import numpy as np
 
@@ -40,6 +41,7 @@ class System:
         Dispersion and arrangement defaults, keys as in a config's ``[dispersion]`` and
         ``[arrangement]`` tables: ``method``, ``n``, ``trials`` or ``samples``, ``batch``,
         ``arrangement`` (``"map"`` or ``"hierarchy"``), ``branching``, ``height``.
+        A subclass assigns its own dict; the base class's is empty and read-only.
     """
 
     name: ClassVar[str] = "system"
@@ -50,7 +52,9 @@ class System:
     output_names: list[str]
     metric: Any = "euclidean"
     scale: dict | None = None
-    defaults: dict = {}
+    # read-only: a class-level dict would be one object shared by every system that does
+    # not assign its own, so one system's change would reach all of them
+    defaults: Mapping[str, Any] = MappingProxyType({})
 
     # -- the mapping ----------------------------------------------------------------
     def map(self, X: np.ndarray) -> np.ndarray:

@@ -1,337 +1,74 @@
-"""The gallery folder: write, read and validate (docs/gallery-format.md).
+"""The gallery validator: every rule of docs/gallery-format.md, checked on parsed JSON.
 
-A gallery is the product of a Design Gallery run (Marks et al. 1997): the chosen
-entries (input vector, output vector, media), their arrangement (a hierarchy, §2.3, or
-a 2-D map, §3.3), the dispersion's convergence trace and the provenance of the run. It
-lives in one folder — ``gallery.json`` plus media files — so that any program that
-writes the format can be browsed, and the viewer needs nothing outside it.
+:func:`check_gallery` walks a parsed ``gallery.json`` once, top level first (schema,
+version, title, system), then the entries, the arrangement, the trace, the provenance and
+the thumbnail sheets, and stops at the first thing wrong with one :class:`GalleryError`
+naming the file, the key path (``entries[3].media.thumb``) and the problem. Both reading
+and writing use it, so a gallery this package writes is one it can read.
 
-:func:`read_gallery` validates everything the format promises and raises one
-:class:`GalleryError` naming the file, the key path (``entries[3].media.thumb``) and
-the problem. :meth:`Gallery.write` validates with the same rules before it writes, and
-writes atomically (a temporary file renamed over ``gallery.json``).
+Invariants a valid gallery holds:
+
+- entry ids are unique and made of letters, digits, ``_`` and ``-``; every id the
+  arrangement or an atlas names is an entry's;
+- every input has a value for each dimension of ``system.space``, inside its range;
+  every output has ``len(system.output_names)`` finite numbers;
+- a hierarchy places an entry at most once, no level holds more nodes than the branching
+  factor and none lies deeper than the height; a map's grid gives each entry a distinct cell;
+- every media path is relative, uses ``/`` and has no ``..``; with ``check_media`` it also
+  resolves inside the gallery folder (through links too) to a file that exists;
+- no number anywhere is NaN or infinite (a browser's ``JSON.parse`` rejects them).
+
+The validator only reads: it never imports or runs anything a gallery names (a gallery is
+data, docs/trust.md). With ``check_media`` it opens the atlas images' headers to check
+their size.
 """
 from __future__ import annotations
 
-import datetime as _dt
 import json
 import math
-import os
-import platform
 import re
-from dataclasses import dataclass, field
 from pathlib import Path, PurePosixPath
-from typing import Any, Sequence
 
 import numpy as np
 
-from .space import Space
+from ..space import Space
+from ._format import SCHEMA, VERSION, GalleryError
 
-__all__ = ["Gallery", "GalleryError", "read_gallery", "write_gallery", "make_entries",
-           "SCHEMA", "VERSION", "GALLERY_FILE"]
+__all__ = ["check_gallery", "checked_space"]
 
-SCHEMA = "designgallery/gallery"
-VERSION = 1
-GALLERY_FILE = "gallery.json"
+#: entry ids and stage names: safe in a file name, a URL and an HTML attribute
 _ID = re.compile(r"[A-Za-z0-9_-]+\Z")
 _PATH_KINDS = ("thumb", "medium", "full", "detail")
 _RECORD_KINDS = {"linear": ("width", "height"),
                  "animation": ("frames", "fps", "columns", "width", "height")}
 _TRACE_KEYS = ("evaluations", "min_nn", "mean_nn")
 _ATLAS_KEYS = ("columns", "width", "height")
-_OUTPUT_DIGITS = 8
 _NUM_TYPES = (int, float)
-_MISSING = object()
 
 
-class GalleryError(ValueError):
-    """A gallery folder or gallery.json that breaks the format.
-
-    Attributes
-    ----------
-    file : str
-        The file (or folder) concerned.
-    key : str
-        Key path inside gallery.json, e.g. ``entries[3].media.thumb`` ("" for the whole file).
-    problem : str
-        What is wrong, in one sentence.
-    """
-
-    def __init__(self, file, key: str, problem: str):
-        self.file, self.key, self.problem = str(file), key, problem
-        super().__init__(f"{self.file}: {key}: {problem}" if key else f"{self.file}: {problem}")
-
-
-# -- the gallery object --------------------------------------------------------------
-@dataclass
-class Gallery:
-    """A validated gallery folder (see docs/gallery-format.md for every field).
-
-    Attributes
-    ----------
-    folder : Path
-    title : str
-    system : dict
-        ``name``, ``options``, ``space``, ``output_names``, ``metric``, ``media_kinds``, ``palette``.
-    entries : list of dict
-        ``id``, ``input`` (by dimension name), ``output``, ``media``, optional ``detail``.
-    arrangement : dict
-        ``{"kind": "hierarchy", ...}`` or ``{"kind": "map", ...}``.
-    trace : dict
-        Convergence trace (lists ``evaluations``, ``min_nn``, ``mean_nn``); may be empty.
-    provenance : dict
-    """
-
-    folder: Path
-    title: str
-    system: dict
-    entries: list
-    arrangement: dict
-    trace: dict = field(default_factory=dict)
-    provenance: dict = field(default_factory=dict)
-    atlas: dict = field(default_factory=dict)
-
-    @property
-    def stages(self) -> list[str]:
-        """Names of the thumbnail stages (``system.stages``; empty when the gallery has none)."""
-        return list(self.system.get("stages") or [])
-
-    @property
-    def path(self) -> Path:
-        return self.folder / GALLERY_FILE
-
-    @property
-    def space(self) -> Space:
-        return Space.from_dict_list(self.system["space"])
-
-    @property
-    def ids(self) -> list[str]:
-        return [e["id"] for e in self.entries]
-
-    def __len__(self) -> int:
-        return len(self.entries)
-
-    def index(self, id: str) -> int:
-        """Position of entry ``id`` in :attr:`entries`."""
-        idx = self.__dict__.get("_index")
-        if idx is None or len(idx) != len(self.entries):
-            idx = self.__dict__["_index"] = {e["id"]: i for i, e in enumerate(self.entries)}
-        if id not in idx:
-            raise KeyError(f"{self.path}: no entry {id!r}")
-        return idx[id]
-
-    def entry(self, id: str) -> dict:
-        """The entry record with this id."""
-        return self.entries[self.index(id)]
-
-    def inputs_array(self) -> np.ndarray:
-        """Input vectors ``(n, d_in)`` in native units (a choice as its option index)."""
-        return self.space.from_dicts([e["input"] for e in self.entries])
-
-    def outputs_array(self) -> np.ndarray:
-        """Output vectors ``(n, d_out)``."""
-        return np.array([e["output"] for e in self.entries], dtype=float).reshape(len(self.entries), -1)
-
-    def media_path(self, id: str, kind: str = "thumb") -> Path | None:
-        """Absolute path of an entry's media file of ``kind`` (None when it has none)."""
-        m = self.entry(id)["media"].get(kind)
-        if m is None:
-            return None
-        return self.folder / (m["path"] if isinstance(m, dict) else m)
-
-    # -- notebooks -------------------------------------------------------------------
-    #: how many thumbnails :meth:`_repr_html_` embeds
-    html_limit = 64
-
-    def _repr_html_(self) -> str:
-        """The gallery in a Jupyter notebook: a grid of the first :attr:`html_limit` thumbnails.
-
-        Thumbnails are embedded as ``data:`` URIs, so the page works in a static notebook
-        (nbviewer, an exported HTML file); each carries ``data-entry="<id>"`` and a tooltip
-        with its input vector. A last line says how to browse the whole gallery
-        (``designgallery serve FOLDER``).
-        """
-        from ._notebook import gallery_html
-        return gallery_html(self, limit=self.html_limit)
-
-    # -- writing ---------------------------------------------------------------------
-    @classmethod
-    def write(cls, folder, *, title: str, system, entries: Sequence[dict], arrangement,
-              trace: dict | None = None, provenance: dict | None = None,
-              atlas: dict | None = None) -> "Gallery":
-        """Validate and write ``<folder>/gallery.json`` atomically; return the :class:`Gallery`.
-
-        Parameters
-        ----------
-        folder : path
-            The gallery folder (created if missing); media files named by the entries
-            must already be in it.
-        title : str
-        system : dict or designgallery.System
-            A ``System`` instance is described by its name, options, space, output names,
-            metric, media kinds and ``palette`` attribute.
-        entries : sequence of dict
-            Gallery-format entries; ``input`` may also be a row ``(d_in,)`` in native
-            units, ``output`` an array (stored with 8 significant digits).
-        arrangement : dict, Hierarchy or MDSMap
-            An arrangement object is converted with ``to_json(ids)``.
-        trace : dict, optional
-            Lists of numbers; non-finite values are stored as ``null``.
-        provenance : dict, optional
-            ``created`` and ``versions`` are filled in when missing.
-        atlas : dict, optional
-            Thumbnail sheets (one image holding every thumbnail, so a viewer loads one file
-            instead of n; see :mod:`designgallery._atlas`), by picture name.
-        """
-        folder = Path(folder)
-        sysd = system_dict(system)
-        space = _space_or_none(sysd)
-        ents = []
-        for e in entries:
-            e = dict(e)
-            inp = e.get("input")
-            if space is not None and inp is not None and not isinstance(inp, dict):
-                try:
-                    row = np.asarray(inp, float).reshape(-1)
-                except (TypeError, ValueError):
-                    row = None                   # left as is: the validator names the problem
-                if row is not None and row.size == space.d:
-                    e["input"] = space.to_dicts(row[None])[0]
-            out = e.pop("output", _MISSING)
-            if isinstance(out, (np.ndarray, list, tuple)):
-                try:
-                    out = np.asarray(out, float).reshape(-1).tolist()
-                except (TypeError, ValueError):
-                    out = _plain(out)            # left as is: the validator names the problem
-            e = _plain(e)
-            if out is not _MISSING:
-                e["output"] = out
-            ents.append(e)
-        if hasattr(arrangement, "to_json"):
-            arrangement = arrangement.to_json([e.get("id") for e in ents])
-        tr = {k: [_finite_or_none(v) for v in np.asarray(val, float).reshape(-1).tolist()]
-              if _is_numeric_sequence(val) else val
-              for k, val in (trace or {}).items()}
-        prov = dict(provenance or {})
-        prov.setdefault("created", _dt.datetime.now(_dt.timezone.utc).strftime("%Y-%m-%dT%H:%M:%SZ"))
-        prov["versions"] = {**_versions(), **dict(prov.get("versions") or {})}
-        data = {"schema": SCHEMA, "version": VERSION, "title": title, "system": sysd,
-                "entries": ents, "arrangement": _plain(arrangement),
-                "trace": _plain(tr), "provenance": _plain(prov)}
-        if atlas:
-            data["atlas"] = _plain(atlas)
-        path = folder / GALLERY_FILE
-        _Validator(path, folder).gallery(data)
-        folder.mkdir(parents=True, exist_ok=True)
-        tmp = folder / f".{GALLERY_FILE}.{os.getpid()}.tmp"
-        try:
-            with open(tmp, "w", encoding="utf-8") as f:
-                f.write(_dumps(data))
-                f.flush()
-                os.fsync(f.fileno())
-            os.replace(tmp, path)
-        finally:
-            if tmp.exists():
-                tmp.unlink()
-        return cls(folder=folder, title=title, system=sysd, entries=ents, arrangement=data["arrangement"],
-                   trace=data["trace"], provenance=data["provenance"], atlas=data.get("atlas") or {})
-
-
-def write_gallery(folder, **kwargs) -> Gallery:
-    """Same as :meth:`Gallery.write`."""
-    return Gallery.write(folder, **kwargs)
-
-
-def read_gallery(folder, *, check_media: bool = True) -> Gallery:
-    """Read and validate a gallery folder (or its gallery.json).
-
-    Raises
-    ------
-    GalleryError
-        Naming the file, the key path and the problem, for the first thing wrong.
-    """
-    folder = Path(folder)
-    if folder.name == GALLERY_FILE and folder.is_file():
-        folder = folder.parent
-    path = folder / GALLERY_FILE
-    if not folder.is_dir():
-        raise GalleryError(folder, "", "is not a folder (a gallery is a folder holding gallery.json)")
-    if not path.is_file():
-        raise GalleryError(path, "", "is missing: this folder is not a gallery")
-    try:
-        text = path.read_text(encoding="utf-8")
-    except UnicodeDecodeError as e:
-        raise GalleryError(path, "", f"is not UTF-8 text ({e.reason} at byte {e.start})") from None
-    try:
-        data = json.loads(text)
-    except json.JSONDecodeError as e:
-        raise GalleryError(path, "", f"is not valid JSON: {e.msg} at line {e.lineno} column {e.colno}") from None
-    _Validator(path, folder, check_media=check_media).gallery(data)
-    return Gallery(folder=folder, title=data["title"], system=data["system"], entries=data["entries"],
-                   arrangement=data["arrangement"], trace=data.get("trace") or {},
-                   provenance=data.get("provenance") or {}, atlas=data.get("atlas") or {})
-
-
-def make_entries(space: Space, inputs, outputs, media: Sequence[dict] | None = None,
-                 ids: Sequence[str] | None = None) -> list[dict]:
-    """Gallery-format entries from arrays and the media records ``System.render`` returns.
+def check_gallery(data, path: Path, folder: Path, *, check_media: bool = True) -> None:
+    """Check a parsed gallery.json; raise one :class:`GalleryError` for the first thing wrong.
 
     Parameters
     ----------
-    space : Space
-    inputs : array_like, shape (n, d_in)
-        Native units.
-    outputs : array_like, shape (n, d_out)
-    media : sequence of dict, optional
-        One render record per entry; a ``"detail"`` that is a *dict* holds the pop-up's
-        key/values and becomes the entry's ``detail``; a ``"detail"`` that is a path (or a
-        dict with a ``"path"``) is the media kind ``detail`` (the system's picture).
-    ids : sequence of str, optional
-        Default ``e0000``, ``e0001``, …
+    data : object
+        The parsed JSON document.
+    path : Path
+        The gallery.json the document is (or will be) in: named in the error.
+    folder : Path
+        The gallery folder, against which media paths are resolved.
+    check_media : bool
+        Also check that every media file exists inside the folder and that the
+        thumbnail sheets are large enough.
     """
-    X = np.asarray(inputs, float).reshape(-1, space.d)
-    Y = np.asarray(outputs, float)
-    Y = Y.reshape(len(X), -1)
-    ids = list(ids) if ids is not None else [f"e{i:04d}" for i in range(len(X))]
-    out = []
-    for i, rec in enumerate(space.to_dicts(X)):
-        e = {"id": ids[i], "input": rec, "output": Y[i].tolist(), "media": {}}
-        if media is not None:
-            m = dict(media[i])
-            det = m.get("detail")
-            if isinstance(det, dict):
-                if "path" in det:
-                    m["detail"] = det["path"]        # the system's picture, as a plain path
-                else:
-                    e["detail"] = m.pop("detail")    # pop-up key/values
-            e["media"] = m
-        out.append(e)
-    return out
+    _Validator(path, folder, check_media=check_media).gallery(data)
 
 
-def system_dict(system) -> dict:
-    """The gallery.json ``system`` dict of a ``System`` instance (dicts pass through)."""
-    if isinstance(system, dict):
-        return _plain(dict(system))
-    metric = getattr(system, "metric", "euclidean")
-    if not isinstance(metric, str):
-        metric = metric.to_dict() if hasattr(metric, "to_dict") else {"kind": str(getattr(metric, "kind", metric))}
-    out = {
-        "name": system.name,
-        "options": system.options() if hasattr(system, "options") else {},
-        "space": system.space.as_dicts(),
-        "output_names": list(system.output_names),
-        "metric": metric,
-        "media_kinds": list(getattr(system, "media_kinds", ("thumb",))),
-        "palette": bool(getattr(system, "palette", False)),
-    }
-    stages = list(getattr(system, "stages", None) or ())
-    if stages:                       # thumbnails at several instants (paper §4.3)
-        out["stages"] = stages
-    return _plain(out)
+def checked_space(system: dict, path: Path, folder: Path) -> Space:
+    """Check a gallery's ``system`` object alone and return its input space."""
+    return _Validator(path, folder, check_media=False).system(system)
 
 
-# -- validation ------------------------------------------------------------------------
 def _is_num(v) -> bool:
     return isinstance(v, (int, float)) and not isinstance(v, bool)
 
@@ -353,7 +90,6 @@ class _Validator:
 
     def __init__(self, path: Path, folder: Path, check_media: bool = True):
         self.path, self.folder, self.check_media = path, folder, check_media
-        self._root = None
 
     def fail(self, key: str, problem: str):
         raise GalleryError(self.path, key, problem)
@@ -424,6 +160,9 @@ class _Validator:
                 Space.from_dict_list([rec])
             except (ValueError, TypeError) as e:
                 self.fail(f"system.space[{i}]", str(e).replace("dimension 0: ", ""))
+            except OverflowError:       # int(±Infinity): JSON readers accept Infinity
+                self.fail(f"system.space[{i}]", "has an infinite bound; an integer dimension's low and "
+                                                "high must be finite")
         try:
             space = Space.from_dict_list(dims)
         except (ValueError, TypeError) as e:
@@ -732,74 +471,3 @@ class _Validator:
                 self.finite_everywhere(v, f"{where}[{i}]")
         elif not isinstance(obj, (str, int, type(None))):
             self.fail(where, f"holds a {type(obj).__name__}, which JSON cannot store")
-
-
-# -- helpers ----------------------------------------------------------------------------
-def _space_or_none(sysd: dict) -> Space | None:
-    try:
-        return Space.from_dict_list(sysd["space"])
-    except Exception:
-        return None                      # the validator reports it with its key path
-
-
-def _plain(o: Any):
-    """Convert numpy scalars/arrays and tuples to plain JSON types (recursively)."""
-    if isinstance(o, dict):
-        return {(k if isinstance(k, str) else str(k) if isinstance(k, (int, np.integer)) else k): _plain(v)
-                for k, v in o.items()}
-    if isinstance(o, (list, tuple)):
-        return [_plain(v) for v in o]
-    if isinstance(o, np.ndarray):
-        return _plain(o.tolist())
-    if isinstance(o, np.generic):
-        return o.item()
-    if isinstance(o, Path):
-        return o.as_posix()
-    return o
-
-
-def _finite_or_none(v: float):
-    return v if math.isfinite(v) else None
-
-
-def _is_numeric_sequence(v) -> bool:
-    if isinstance(v, np.ndarray):
-        return v.dtype.kind in "fiu"
-    return isinstance(v, (list, tuple)) and all(x is None or _is_num(x) or isinstance(x, np.number) for x in v)
-
-
-def _versions() -> dict:
-    from . import __version__
-    out = {"designgallery": __version__, "python": platform.python_version(), "numpy": np.__version__}
-    for mod in ("scipy", "pymetis"):
-        try:
-            m = __import__(mod)
-            v = getattr(m, "__version__", None) or getattr(m, "version", None)
-            if v:
-                out[mod] = str(v)
-        except Exception:
-            pass
-    return out
-
-
-def _dumps(data: dict) -> str:
-    """JSON with one top-level key per line and one entry per line (readable, compact)."""
-    def d(v):
-        return json.dumps(v, ensure_ascii=False, allow_nan=False, separators=(",", ":"))
-
-    fmt = f"{{:.{_OUTPUT_DIGITS}g}}".format
-
-    def entry(e):
-        if "output" not in e:
-            return d(e)
-        rest = d({k: v for k, v in e.items() if k != "output"})
-        return rest[:-1] + (',' if len(rest) > 2 else '') + '"output":[' + ",".join(map(fmt, e["output"])) + "]}"
-
-    parts = []
-    for k, v in data.items():
-        if k == "entries":
-            body = ",\n  ".join(entry(e) for e in v)
-            parts.append(f'"entries": [\n  {body}\n ]')
-        else:
-            parts.append(f"{d(k)}: {d(v)}")
-    return "{\n " + ",\n ".join(parts) + "\n}\n"
