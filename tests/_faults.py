@@ -113,7 +113,7 @@ def _install(point: str, gate: str) -> None:
     if point == "write":
         import types
 
-        import designgallery.gallery as G
+        import designgallery.gallery._writer as G   # where the gallery file is written and synced
         real = os
 
         def fsync(fd):                       # Gallery.write: written, synced, not yet renamed

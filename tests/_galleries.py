@@ -1,6 +1,8 @@
-"""Test galleries: thin wrappers over :mod:`designgallery.viewer._sample` (written per
-docs/gallery-format.md with designgallery.media, independent of the arrangement code)."""
-from designgallery.viewer._sample import hierarchy_gallery, map_gallery, spotlight  # noqa: F401
+"""Test galleries: the viewer's sample galleries (:mod:`designgallery.viewer`), written per
+docs/gallery-format.md with designgallery.media, independent of the arrangement code."""
+from designgallery.viewer import hierarchy_gallery, map_gallery, spotlight
+
+__all__ = ["hierarchy_gallery", "map_gallery", "spotlight", "assert_spoiled_is_named"]
 
 
 def assert_spoiled_is_named(folder, spoil, key, words):

@@ -7,8 +7,8 @@ import time
 import numpy as np
 import pytest
 
-from designgallery._tasks import eval_chunk
 from designgallery.evaluation import Evaluator
+from designgallery.store import RunStore
 
 
 def smooth(X):
@@ -74,9 +74,32 @@ def test_a_raising_chunk_loses_only_its_bad_rows():
     np.testing.assert_array_equal(Y, _truth(X, bad))
     assert ev.n_invalid == int(bad.sum()) > 0
     assert ev.first_error.startswith("ValueError: x1 too big")
-    # the chunk helper reports the failing rows and their messages
-    Yc, errors, _ = eval_chunk(raise_when_big, X)
-    assert [i for i, _ in errors] == list(np.flatnonzero(bad))
+
+
+def test_a_batch_that_fails_entirely_before_any_output_is_nan_rows_not_an_exception():
+    ev = Evaluator(raise_when_big)
+    Y = ev(np.array([[0.1, 0.9], [0.2, 0.95]]))
+    # no output seen yet, so no output width: NaN rows of width 1, counted
+    assert Y.shape == (2, 1) and np.isnan(Y).all()
+    assert (ev.n_evaluations, ev.n_invalid, ev.d_out) == (2, 2, None)
+    assert ev.first_error.startswith("ValueError: x1 too big") and "0.9" in ev.first_error
+    Y = ev(np.array([[0.1, 0.1], [0.2, 0.9]]))
+    assert Y.shape == (2, 3) and np.isfinite(Y[0]).all() and np.isnan(Y[1]).all()
+    assert (ev.n_evaluations, ev.n_invalid, ev.d_out) == (4, 3, 3)
+
+
+def test_a_batch_of_unknown_width_is_not_recorded_and_maps_again_on_a_rerun(tmp_path):
+    batches = [np.array([[0.1, 0.9], [0.2, 0.95]]), np.array([[0.1, 0.1], [0.2, 0.9]])]
+    cfg = {"system": {"name": "t"}, "dispersion": {"n": 4, "seed": 1}}
+    with RunStore.open(tmp_path, config=cfg) as store:
+        ev = Evaluator(raise_when_big, store=store)
+        first = [ev(X) for X in batches]
+        assert store.n_batches() == 1  # a width-1 placeholder would set the width on replay
+    with RunStore.open(tmp_path, config=cfg) as store:
+        ev = Evaluator(raise_when_big, store=store)
+        again = [ev(X) for X in batches]
+        assert ev.n_replayed == 2 and ev.n_invalid == 3
+    assert all(a.tobytes() == b.tobytes() for a, b in zip(first, again))
 
 
 def test_wrong_shape_is_an_error_not_a_crash():

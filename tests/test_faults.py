@@ -280,7 +280,7 @@ def test_the_fault_table_covers_every_phase_with_both_signals():
 
 def test_the_gates_block_where_they_say(tmp_path, monkeypatch):
     """The wrapper's two points, in this process: they patch exactly the write and the delete."""
-    import designgallery.gallery as G
+    import designgallery.gallery._writer as G
     import designgallery.store as S
     from _faults import _install
     monkeypatch.setattr(G, "os", G.os)

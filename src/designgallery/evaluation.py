@@ -7,6 +7,10 @@ is called as ``evaluator(X)`` with a ``(b, d_in)`` batch and returns ``(b, d_out
 outputs in which every invalid candidate (the mapping raised, returned NaN/inf, or timed
 out) is a row of NaN. It never raises for a mapping's failure; it counts them
 (``n_evaluations``, ``n_invalid``) and keeps the first error message (``first_error``).
+This is the one place that handles a mapping's failures: the dispersion methods only count
+the NaN rows. Until some candidate has given an output (or ``d_out`` was given) the width is
+unknown, so a batch in which every candidate failed before then is NaN rows of width 1; it
+is counted but not recorded in a run store (a rerun maps it again).
 
 Batches in flight
 -----------------
@@ -79,7 +83,7 @@ from ._tasks import ERROR, NONFINITE, OK, OWNER, TIMEOUT, ClusterLost, Task, Tim
 __all__ = ["Evaluator", "OK", "NONFINITE", "ERROR", "TIMEOUT", "ClusterLost", "parse_executor"]
 
 
-def _short(x, k: int = 8) -> str:
+def _short_vector(x, k: int = 8) -> str:
     """An input vector for a message: ``[0.4613, 0.2946, … 21 values]``."""
     vals = ", ".join(f"{v:.6g}" for v in x[:k])
     return f"[{vals}{f', … {len(x)} values' if len(x) > k else ''}]"
@@ -140,7 +144,8 @@ class Evaluator:
     cluster : str, optional
         Scheduler address or ``"local:N"`` for ``executor="dask"``.
     d_out : int, optional
-        Output width, when known in advance (lets a first batch fail entirely).
+        Output width, when known in advance (a batch that fails entirely before any output
+        was seen then has NaN rows of this width rather than of width 1).
     min_task_s : float, optional
         Smallest worth-while task, seconds (default 0.05 for Dask, 0.005 for processes).
     start_method : {"spawn", "fork", "forkserver"}, optional
@@ -385,7 +390,7 @@ class Evaluator:
             if msg is None:
                 msg = {NONFINITE: "mapping returned a non-finite output",
                        TIMEOUT: f"timed out after {self.timeout} s"}.get(int(status[i]), "invalid output")
-            self.first_error = f"{msg} (input {_short(X[i])})"
+            self.first_error = f"{msg} (input {_short_vector(X[i])})"
 
     def _slices(self, b: int) -> list[slice]:
         if self.chunk:
@@ -406,7 +411,7 @@ class Evaluator:
                 self.d_out = Y.shape[1]
         else:
             Y, status, errors = self._evaluate(t)
-            if self.store is not None:
+            if self.store is not None and self.d_out is not None:  # else Y's width is a placeholder
                 self.store.put_batch(t.seq, t.X, Y, status, errors, time.perf_counter() - t.t0)
         self._account(t.X, status, errors)
         t.Y, t.tasks, t.replay = Y, [], None
@@ -445,10 +450,7 @@ class Evaluator:
             self.d_out = widths.pop() if len(widths) == 1 else max(widths)
         status = np.zeros(b, np.int8)
         errors: list[tuple[int, str]] = []
-        if self.d_out is None:
-            msg = next((e for _, r in parts for _, e in r[1]), "no output")
-            raise RuntimeError(f"every candidate of the first batch failed, so the output width is unknown: {msg}")
-        Y = np.full((b, self.d_out), np.nan)
+        Y = np.full((b, self.d_out or 1), np.nan)
         elapsed = 0.0
         for s, r in parts:
             # a chunk result is (Y or None, [(row, message)], seconds[, status code of its errors])

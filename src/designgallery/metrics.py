@@ -28,8 +28,8 @@ import numpy as np
 __all__ = ["Metric", "OutputScaling", "MultiResolution", "multiresolution", "luminance",
            "pyramid", "default_level_weights", "as_metric"]
 
-_KINDS = {"euclidean": "euclidean", "l2": "euclidean", "manhattan": "manhattan", "l1": "manhattan",
-          "cityblock": "manhattan"}
+_METRIC_NAMES = {"euclidean": "euclidean", "l2": "euclidean", "manhattan": "manhattan", "l1": "manhattan",
+                 "cityblock": "manhattan"}
 
 
 # ----------------------------------------------------------------------------------------
@@ -56,9 +56,9 @@ class Metric:
         if isinstance(kind, Metric):
             kind, weights = kind.kind, kind.weights if weights is None else weights
         key = str(kind).lower()
-        if key not in _KINDS:
+        if key not in _METRIC_NAMES:
             raise ValueError(f"unknown metric {kind!r}; expected 'euclidean' or 'manhattan'")
-        self.kind = _KINDS[key]
+        self.kind = _METRIC_NAMES[key]
         if weights is not None:
             weights = np.asarray(weights, float).ravel()
             if not np.all(np.isfinite(weights)) or np.any(weights < 0):

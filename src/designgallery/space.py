@@ -11,9 +11,10 @@ coordinates, so log dimensions are sampled uniformly in log space, as Marks et a
 (1997, §5) recommend for quantities with a large range.
 
 Perturbation (the ``perturb`` of the paper's fig. 4) adds Gaussian noise of a given
-relative scale in unit coordinates and **reflects** at the bounds, so that points near a
-bound are not piled up on it, as clipping would do; a ``Choice`` dimension switches to a
-random other option with probability equal to the scale.
+relative scale in unit coordinates and by default **reflects** at the bounds, so that points
+near a bound are not piled up on it; ``edges="clip"`` sets them to the bound instead, which
+is what the dispersion methods ask for (spread-out sets have members on the bounds). A
+``Choice`` dimension switches to a random other option with probability equal to the scale.
 """
 from __future__ import annotations
 

@@ -13,7 +13,9 @@ import numpy as np
 import pytest
 
 import designgallery as dg
-from designgallery.arrangement._hierarchy import _rebalance, balanced_partition, cut_cost, edge_costs
+from designgallery.arrangement import balanced_partition, cut_cost, edge_costs
+# the balancing step alone: its cheapest-move rule cannot be seen once the swaps have run
+from designgallery.arrangement._hierarchy import _rebalance
 
 
 def clustered(n_clusters, per, dim, rng, spread=6.0):
@@ -199,3 +201,12 @@ def test_duplicates_and_to_json():
 def test_bad_input_is_one_clear_error(kwargs, match):
     with pytest.raises(ValueError, match=match):
         dg.arrange(kind="hierarchy", **kwargs)
+
+
+def test_an_unbalanced_partition_stops_the_build_with_one_sentence(monkeypatch):
+    # not reachable from input (the height grows to hold every entry and the parts are
+    # exactly balanced), so the partition is spoiled: every vertex in part 0
+    monkeypatch.setattr("designgallery.arrangement._hierarchy.balanced_partition",
+                        lambda C, w, seed=0: np.zeros(len(C), np.int64))
+    with pytest.raises(RuntimeError, match=r"left 2 entries in one part at the last level of a tree of height 2"):
+        dg.arrange(np.arange(3.0)[:, None], kind="hierarchy", branching=2, height=1)

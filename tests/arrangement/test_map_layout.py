@@ -12,7 +12,7 @@ import pytest
 from designgallery.arrangement import assign_grid, grid_shape, neighbourhood_preservation
 from designgallery.cli import main
 from designgallery.gallery import read_gallery
-from designgallery.viewer._sample import map_gallery
+from designgallery.viewer import map_gallery
 
 from _galleries import assert_spoiled_is_named
 

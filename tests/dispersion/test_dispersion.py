@@ -5,13 +5,20 @@ import numpy as np
 import pytest
 
 import designgallery as dg
-from designgallery.dispersion._neighbors import NeighborSet, Pool, brute_force, distance_matrix, farthest_point
+from designgallery.dispersion import NeighborSet, farthest_point
+# the hybrid and packing methods' pool of evaluated points and novelty archive: internals
+# whose bookkeeping disperse() never shows
+from designgallery.dispersion._neighbors import Pool, novelty_add
 from designgallery.evaluation import Evaluator
 from designgallery.metrics import Metric, OutputScaling
 
 
+def _distances(Z, kind):
+    return Metric("euclidean" if kind == 0 else "manhattan").pairwise(Z)
+
+
 def _brute_nn(Z, kind):
-    D = Metric("euclidean" if kind == 0 else "manhattan").pairwise(Z)
+    D = _distances(Z, kind)
     np.fill_diagonal(D, np.inf)
     return D.min(axis=1)
 
@@ -28,14 +35,13 @@ def test_incremental_bookkeeping_equals_brute_force(kind):
         v = rng.integers(0, 4, size=d).astype(float) if step % 2 else rng.normal(size=d)
         S.replace(k, v)
         if step % 100 == 99 or step > 2990:
-            nn, idx, sums = brute_force(S.Z, kind)
-            assert np.allclose(S.nn, nn, rtol=1e-12, atol=1e-12)
-            assert np.allclose(S.sums, sums, rtol=1e-9)
-            assert np.allclose(S.D, distance_matrix(S.Z, kind))
+            D = _distances(S.Z, kind)
+            assert np.allclose(S.nn, _brute_nn(S.Z, kind), rtol=1e-12, atol=1e-12)
+            assert np.allclose(S.sums, D.sum(axis=1), rtol=1e-9)
+            assert np.allclose(S.D, D)
             # the stored index really is at the nearest distance
             assert np.allclose(S.D[np.arange(n), S.nn_idx], S.nn)
             assert np.all(S.nn_idx != np.arange(n))
-            assert np.allclose(S.nn, _brute_nn(S.Z, kind))
 
 
 def test_worst_index_and_is_better_follow_the_paper():
@@ -209,6 +215,27 @@ def test_always_failing_mapping_is_one_clear_error():
         dg.disperse(SPACE, boom, n=4, method="evolution", trials=5)
 
 
+def _raise_when_far(X):
+    if np.any(X[:, 0] > 0.3):
+        raise RuntimeError("out of range")
+    return curve(X)
+
+
+@pytest.mark.parametrize("method,kw", [
+    ("evolution", {"trials": 40}), ("selection", {"samples": 64}), ("hybrid", {"trials": 40}),
+    ("random", {}),
+    pytest.param("packing", {"trials": 40}, marks=pytest.mark.xfail(
+        strict=True, reason="_packing.py maps its exploration sample itself, not by run.explore")),
+])
+def test_a_first_batch_that_fails_entirely_is_counted_and_the_run_goes_on(method, kw):
+    # seed 4: every one of the first 4 random inputs has a > 0.3, so the evaluator sees no
+    # output (and no output width) in the first batch
+    assert (SPACE.sample(4, np.random.default_rng(4))[:, 0] > 0.3).all()
+    res = dg.disperse(SPACE, _raise_when_far, n=4, method=method, seed=4, **kw)
+    assert res.outputs.shape == (4, 3) and np.all(res.inputs[:, 0] <= 0.3)
+    assert res.n_invalid > 0 and res.first_error.startswith("RuntimeError: out of range")
+
+
 def test_scaling_is_fitted_on_the_initial_random_sample_and_used_for_distances():
     f = lambda X: np.column_stack([1000 * X[:, 0], np.exp(10 * X[:, 1])])  # noqa: E731
     res = dg.disperse(SPACE, f, n=12, method="evolution", trials=100, seed=6, scale={"log": [1]})
@@ -281,7 +308,6 @@ def test_progress_bar_goes_to_stderr(capsys):
 
 
 def test_novelty_archive_insertion_matches_a_direct_rule():
-    from designgallery.dispersion._neighbors import novelty_add
     rng = np.random.default_rng(9)
     Z = rng.random((200, 3))
     A = np.empty((50, 3))

@@ -16,7 +16,7 @@ from PIL import Image
 import designgallery as dg
 from designgallery.gallery import Gallery, make_entries, read_gallery
 from designgallery.media import write_png
-from designgallery.viewer._sample import STAGES, map_gallery
+from designgallery.viewer import STAGES, map_gallery
 
 from _galleries import assert_spoiled_is_named
 from toy_systems import Toy

@@ -13,8 +13,7 @@ import threading
 import pytest
 
 from designgallery.gallery import GalleryError
-from designgallery.viewer import STATIC, serve, start_server
-from designgallery.viewer._sample import hierarchy_gallery
+from designgallery.viewer import STATIC, hierarchy_gallery, serve, start_server
 
 from _waiting import DEADLINE, Lines, running
 

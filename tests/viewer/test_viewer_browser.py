@@ -11,7 +11,7 @@ import numpy as np
 import pytest
 
 from designgallery import media
-from designgallery.viewer._colour import kelvin_to_rgb
+from designgallery.viewer import kelvin_to_rgb
 
 from _browser import canvas_pixels, centre, drag, open_gallery, topmost_thumbs
 from _galleries import hierarchy_gallery, map_gallery

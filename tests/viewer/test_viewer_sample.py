@@ -8,8 +8,7 @@ import pytest
 
 from designgallery import media
 from designgallery.gallery import read_gallery
-from designgallery.viewer._colour import kelvin_to_rgb
-from designgallery.viewer._sample import hierarchy_gallery, map_gallery, spotlight
+from designgallery.viewer import hierarchy_gallery, kelvin_to_rgb, map_gallery, spotlight
 
 
 def test_kelvin_neutral_and_luminance():

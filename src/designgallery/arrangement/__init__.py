@@ -4,7 +4,8 @@ Two methods, both on a matrix of distances between entries (given, or measured o
 points with a metric):
 
 - ``kind="hierarchy"``: a balanced tree by recursive graph partitioning with METIS
-  (:class:`Hierarchy`, the interface of the paper's fig. 2);
+  (:class:`Hierarchy`, the interface of the paper's fig. 2; its steps :func:`edge_costs`,
+  :func:`balanced_partition` and :func:`cut_cost`);
 - ``kind="map"``: a 2-D layout by Torgerson's classical scaling (:class:`MDSMap`, the
   interface of fig. 5), and its non-overlapping variant, the MDS positions assigned to
   grid cells (:func:`assign_grid`).
@@ -12,11 +13,11 @@ points with a metric):
 from __future__ import annotations
 
 from ._grid import assign_grid, grid_json, grid_shape, neighbourhood_preservation
-from ._hierarchy import Hierarchy
+from ._hierarchy import Hierarchy, balanced_partition, capacity, cut_cost, edge_costs
 from ._mds import MDSMap
 
 __all__ = ["arrange", "Hierarchy", "MDSMap", "assign_grid", "grid_json", "grid_shape",
-           "neighbourhood_preservation"]
+           "neighbourhood_preservation", "balanced_partition", "capacity", "cut_cost", "edge_costs"]
 
 
 def arrange(points=None, *, kind="map", distances=None, metric="euclidean",

@@ -9,13 +9,13 @@ from __future__ import annotations
 import numpy as np
 from scipy.spatial.distance import pdist, squareform
 
-__all__ = ["distance_matrix"]
+__all__ = ["entry_distances"]
 
 _SCIPY_METRIC = {"euclidean": "euclidean", "manhattan": "cityblock", "cityblock": "cityblock"}
 
 
-def distance_matrix(points=None, *, distances=None, metric="euclidean") -> np.ndarray:
-    """Return a validated ``(n, n)`` distance matrix.
+def entry_distances(points=None, *, distances=None, metric="euclidean") -> np.ndarray:
+    """The ``(n, n)`` distances between the entries to arrange: measured, or given and checked.
 
     Parameters
     ----------
@@ -71,5 +71,5 @@ def distance_matrix(points=None, *, distances=None, metric="euclidean") -> np.nd
             raise ValueError(f"unknown metric {metric!r} (expected 'euclidean' or 'manhattan', or a Metric object)")
         return squareform(pdist(P, _SCIPY_METRIC[key])) if n > 1 else np.zeros((1, 1))
     if hasattr(metric, "pairwise"):
-        return distance_matrix(distances=np.asarray(metric.pairwise(P, P), float))
+        return entry_distances(distances=np.asarray(metric.pairwise(P, P), float))
     raise ValueError(f"metric must be 'euclidean', 'manhattan' or have a pairwise(A, B) method, got {metric!r}")

@@ -41,7 +41,7 @@ from typing import Iterator, Sequence
 
 import numpy as np
 
-from ._distances import distance_matrix
+from ._distances import entry_distances
 from ._mds import classical_scaling
 
 __all__ = ["Hierarchy", "capacity", "edge_costs", "cut_cost", "balanced_partition"]
@@ -133,7 +133,7 @@ def _rebalance(C: np.ndarray, labels: np.ndarray, w: int) -> np.ndarray:
         conn[:, q] += C[:, v]
 
 
-def _swap_refine(C: np.ndarray, labels: np.ndarray, w: int, max_swaps: int | None = None) -> np.ndarray:
+def _kernighan_lin_swaps(C: np.ndarray, labels: np.ndarray, w: int, max_swaps: int | None = None) -> np.ndarray:
     """Greedy pair swaps between parts while one lowers the cut (sizes stay exact).
 
     Swapping ``u ∈ p`` and ``v ∈ q`` lowers the cut by
@@ -196,7 +196,7 @@ def balanced_partition(C: np.ndarray, w: int, *, seed: int = 0) -> np.ndarray:
         options=pymetis.Options(ufactor=1, seed=int(seed)),
     )
     labels = np.asarray(parts, dtype=np.int64)
-    return _swap_refine(C, _rebalance(C, labels, w), w)
+    return _kernighan_lin_swaps(C, _rebalance(C, labels, w), w)
 
 
 def _medoid(D: np.ndarray, members: np.ndarray) -> int:
@@ -248,7 +248,7 @@ class Hierarchy:
         if int(height) != height or height < 1:
             raise ValueError(f"height must be an integer >= 1, got {height!r}")
         w, h_req = int(branching), int(height)
-        D = distance_matrix(points, distances=distances, metric=metric)
+        D = entry_distances(points, distances=distances, metric=metric)
         n = D.shape[0]
         h = h_req
         while capacity(w, h) < n:
@@ -267,7 +267,11 @@ class Hierarchy:
             nodes = []
             for p, r in zip(parts, reps):
                 rest = p[p != r]
-                assert depth_left > 1 or rest.size == 0, "tree height too small for the entries"
+                if depth_left == 1 and rest.size:
+                    # not an input condition: h holds every entry, and exactly balanced parts
+                    # of m <= capacity(w, d) entries hold at most 1 + capacity(w, d - 1)
+                    raise RuntimeError(f"balanced_partition left {rest.size + 1} entries in one part at the "
+                                       f"last level of a tree of height {h}; its parts are not balanced")
                 children, _ = build(rest, depth_left - 1)
                 nodes.append({"entry": r, "children": children})
             order = _order_siblings(D, reps)

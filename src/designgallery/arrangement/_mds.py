@@ -23,7 +23,7 @@ import scipy.linalg
 import scipy.sparse.linalg
 from scipy.spatial.distance import pdist
 
-from ._distances import distance_matrix
+from ._distances import entry_distances
 
 __all__ = ["MDSMap", "classical_scaling", "kruskal_stress"]
 
@@ -114,7 +114,7 @@ class MDSMap:
     @classmethod
     def fit(cls, points=None, *, distances=None, metric="euclidean") -> "MDSMap":
         """Lay out ``points (n, k)`` (measured with ``metric``) or a ``distances (n, n)`` matrix."""
-        D = distance_matrix(points, distances=distances, metric=metric)
+        D = entry_distances(points, distances=distances, metric=metric)
         X, lam = classical_scaling(D, 2)
         return cls(coords=X, stress=kruskal_stress(D, X), eigenvalues=lam)
 

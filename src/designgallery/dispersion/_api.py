@@ -5,7 +5,7 @@ import numpy as np
 
 from ..metrics import OutputScaling, as_metric
 from ..space import Space
-from ._run import DispersionResult, Run
+from ._run import DispersionResult, DispersionRun
 
 __all__ = ["disperse", "METHODS", "DEFAULT_METHOD"]
 
@@ -154,7 +154,7 @@ def disperse(space: Space, mapping, *, n: int, method: str = DEFAULT_METHOD, tri
 
     ev = _evaluator(mapping)
     rng = np.random.default_rng(int(seed))
-    run = Run(ev, total=total, metric=metric, scaling=scaling, reject=reject, progress=progress)
+    run = DispersionRun(ev, total=total, metric=metric, scaling=scaling, reject=reject, progress=progress)
     try:
         if method == "evolution":
             from ._evolution import evolution

@@ -20,18 +20,14 @@ distance of the set never decreases.
 Departures from the letter of fig. 4, each deliberate:
 
 - *Step size.* "Inversely proportional to i" read literally (σ₀/i) collapses the step before
-  most members were ever perturbed (measured: the final set is barely better than random;
-  see FIELD-NOTES). The default schedule is ``σ_i = σ₀ · n / (n + i)`` (σ₀ = 0.25 of each
-  dimension's range, in unit coordinates): the same 1/i decay, delayed by one pass over the
-  set. ``schedule="paper"`` gives σ₀/i.
+  most members were ever perturbed. The default schedule is ``σ_i = σ₀ · n / (n + i)``
+  (σ₀ = 0.25 of each dimension's range, in unit coordinates): the same 1/i decay, delayed
+  by one pass over the set. ``schedule="paper"`` gives σ₀/i.
 - *Bounds.* Fig. 4 does not say what a perturbation past a bound does. We clip it to
   the bound (``edges="clip"``; ``"reflect"`` mirrors it back inside), which puts a share
   of the children exactly on the bounds: spread-out sets have members there (the
   corners of the box for the identity mapping), and the inputs at a bound are often the
-  ones with the most extreme outputs. On the double pendulum (n = 256, 2 and 3 seeds)
-  clipping reached a minimum NN distance 4 % higher at 20,000 trials and 5 % higher at
-  2,000 than mirroring (``benchmarks/dispersion.py --edges``): that was why our fig. 4
-  once trailed an independent implementation of it, which clipped.
+  ones with the most extreme outputs. Clipping measured a few per cent better.
 - *Parent replacement.* Fig. 4 writes only ``O[j] ← v``; we also set ``I[j] ← u`` (otherwise
   the input and output sets disagree).
 - *Batches.* With ``batch = b > 1``, b perturbations (trial indices i … i+b-1, parents drawn
@@ -46,11 +42,8 @@ Departures from the letter of fig. 4, each deliberate:
   first: the result is a function of the seed, b and depth, on every executor. The version
   check above covers a parent replaced meanwhile, and the accept rules compare against the
   set as it stands when applied, so the minimum NN distance still never decreases. Two
-  rules keep the staleness from costing spread. Measured on ``blobs`` (n = 64, 6,400 evaluations, 64 in flight, the
-  mean final minimum NN distance against the synchronous batch of 8 over 20 seeds, ± 1.3 %):
-  without either rule 8 % lower (10 seeds), with the least-busy parents alone 4 % lower,
-  with the ramp alone 2.5 % lower, with both within 1 %; on the pendulum within 1 % with
-  both (``benchmarks/evaluation.py`` prints the last two):
+  rules keep the staleness from costing spread (with both, the final minimum NN distance
+  is within 1 % of the synchronous batch's):
 
   * *a ramp*: early on most trials succeed, so the set changes fast; a batch is proposed
     only while the evaluations in flight stay within a quarter (``1/LAG``) of the trials
@@ -65,6 +58,9 @@ Departures from the letter of fig. 4, each deliberate:
 - *Invalid outputs* (NaN rows, raising mappings, rejected outputs) are discarded; the trial
   still counts. The initial set is drawn until it holds n valid members (those extra draws
   count as evaluations too).
+
+The measurements behind the step schedule, the clipping and the two rules are in
+``docs/dispersion-tuning.md`` and ``docs/dispersion.md``.
 """
 from __future__ import annotations
 
@@ -154,7 +150,7 @@ def apply_batch(S, X, Y, version, J, seen, U, V, ok, Z, counts) -> np.ndarray:
 
 def evolution(space, run, *, n: int, trials: int, batch: int, rng, sigma0: float = 0.25,
               schedule: str = "hyperbolic", inflight: int | None = None, edges: str = "clip"):
-    """Run fig. 4; returns ``(inputs, outputs, info)``. ``run`` is a :class:`._run.Run`.
+    """Run fig. 4; returns ``(inputs, outputs, info)``. ``run`` is a :class:`._run.DispersionRun`.
 
     Up to ``inflight`` evaluations (``ceil(inflight / batch)`` batches, at least one) are
     kept in flight, ramped up and with least-busy parents (see the module docstring);

@@ -1,8 +1,7 @@
 """``hybrid``: novelty-driven sampling with a self-tuning threshold, and a pool of every
 evaluated point from which the n members are kept well spread by swaps and fig. 4's rules.
 Not in the paper: it combines its heuristics (fig. 1's farthest-point selection, fig. 4's
-accept rules) with novelty search (Lehman & Stanley 2011) and the pool swaps of FIELD-NOTES'
-"ideas that measured better".
+accept rules) with novelty search (Lehman & Stanley 2011) and swaps from the pool.
 
 1. **Explore.** Map ``explore`` (default 3 %, at least n) of the budget at uniform random
    inputs; fit the output scaling on them; pick the initial n members by fig. 1's greedy
@@ -30,22 +29,12 @@ accept rules) with novelty search (Lehman & Stanley 2011) and the pool swaps of 
    farthest-point selection from the whole pool, polished by swaps, replaces the set if it
    is better.
 
-Every rule only admits a point whose NN distance beats the member it evicts, and a restart
-is adopted only when better, so the minimum NN distance never decreases after step 1.
+Invariant: every rule only admits a point whose NN distance beats the member it evicts, and
+a restart is adopted only when better, so the minimum NN distance never decreases after
+step 1.
 
-How the defaults were chosen (``benchmarks/dispersion.py`` cases, n = 64, 3,000 evaluations,
-3 seeds; figures vary ±3 % between seed sets): random exploration of 25–65 % of the budget
-followed by adaptive perturbation of the crowded members (FIELD-NOTES' recipe) beat fig. 4
-by 9–28 % but lost to pyribs novelty search at its best threshold; sampling around a
-novelty archive instead beat both, and the self-tuning threshold removed pyribs' need to
-tune it per mapping (its best fixed threshold was 1.5 on the pendulum and 2.0 on blobs;
-a fixed 1.5 here matched pyribs, the steered one beat it). Mixing in 10–30 % crowded-member
-proposals, exploring 10 % rather than 3 %, archive goals of 4 n or 16 n rather than 8 n (at
-3,000 evaluations), and the restarts changed results within noise or for the worse. A goal
-of 8 n fell behind pyribs at 10,000 evaluations on the pendulum (its fixed threshold lets the
-archive grow with the budget), hence a goal of 1/6 of the evaluations, which is about the
-size pyribs' best thresholds reached. Novelty over the 5 nearest archive outputs did a little
-better than over 3 or 10 on both cases; novel_sigma 0.1 better than 0.05, 0.15 or 0.2.
+The defaults are the best of those measured at n = 64 and 3,000 evaluations
+(``benchmarks/dispersion.py``); the measurements are in ``docs/dispersion-tuning.md``.
 """
 from __future__ import annotations
 
@@ -96,15 +85,7 @@ def hybrid(space, run, *, n: int, budget: int, batch: int, rng, explore: float =
         X0 = space.sample(n_explore, rng)
     else:
         raise ValueError(f"unknown sampler {sampler!r}; expected 'random' or 'sobol'")
-    Xs, Ys = [], []
-    for s, (Yc, ok) in zip(range(0, n_explore, chunk), run.map_chunks(X0, chunk, inflight)):
-        Xc = X0[s:s + chunk]
-        Xs.append(Xc[ok])
-        Ys.append(Yc[ok])
-    X1, Y1 = np.vstack(Xs), np.vstack(Ys)
-    if len(X1) < n:  # too many invalid: top up to n valid
-        Xa, Ya = run.first_valid(space, n - len(X1), rng, chunk=chunk)
-        X1, Y1 = np.vstack([X1, Xa]), np.vstack([Y1, Ya])
+    X1, Y1 = run.explore(space, X0, n, rng, chunk=chunk, inflight=inflight)
     run.fit_scaling(Y1)
     Z1 = run.transform(Y1)
     chosen, _ = farthest_point(Z1, n, run.metric.code, first=0)

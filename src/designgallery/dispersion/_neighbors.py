@@ -24,16 +24,13 @@ from __future__ import annotations
 import numpy as np
 from numba import njit
 
+from .._numba import REDUCTION
+
 __all__ = ["NeighborSet", "farthest_point", "Pool", "distance_row", "distance_matrix", "trial",
-           "brute_force", "swap_refine", "restart_from_pool"]
-
-EUCLIDEAN, MANHATTAN = 0, 1
-# distance loops may be reassociated (SIMD sums); no assumptions about NaN or inf anywhere
-_FAST = {"reassoc", "contract"}
-NONE, REPLACED_WORST, REPLACED_PARENT = 0, 1, 2
+           "brute_force", "novelty_add", "swap_refine", "restart_from_pool"]
 
 
-@njit(cache=True, fastmath=_FAST)
+@njit(**REDUCTION)
 def _dist(a, b, kind):
     s = 0.0
     if kind == 0:
@@ -46,7 +43,7 @@ def _dist(a, b, kind):
     return s
 
 
-@njit(cache=True, fastmath=_FAST)
+@njit(**REDUCTION)
 def distance_row(Z, v, kind):
     """Distances ``(n,)`` from each row of ``Z (n, d)`` to ``v (d,)``."""
     n, d = Z.shape

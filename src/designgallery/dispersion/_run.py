@@ -3,7 +3,6 @@ transform (scaling + metric weights), progress, and the convergence trace."""
 from __future__ import annotations
 
 import sys
-import traceback
 from dataclasses import dataclass, field
 from typing import Callable
 
@@ -11,7 +10,7 @@ import numpy as np
 
 from ..metrics import Metric, OutputScaling
 
-__all__ = ["DispersionResult", "Run"]
+__all__ = ["DispersionResult", "DispersionRun"]
 
 
 @dataclass
@@ -88,15 +87,16 @@ class DispersionResult:
                 f"({self.n_invalid} invalid), min NN {self.min_nn:.4g}, mean NN {self.mean_nn:.4g}>")
 
 
-class Run:
-    """Evaluation bookkeeping for one dispersion run.
+class DispersionRun:
+    """Evaluation bookkeeping for one dispersion run, on an :class:`~designgallery.Evaluator`.
 
     ``evaluate(X)`` returns ``(Y, ok)``: raw outputs and a mask of rows that are valid and
     not rejected; ``submit(X)`` then ``collect(ticket)`` do the same for batches kept in
-    flight, counted (``n_evaluations``, the trace, progress) when collected, in order. A
-    mapping that raises on a batch through an evaluator that cannot yet mark rows invalid
-    (it has never seen a valid output) is bisected down to single rows, so only the raising
-    rows are lost; each row counts once.
+    flight, counted (``n_evaluations``, the trace, progress) when collected, in order. The
+    evaluator owns the mapping's failures (it isolates the failing rows and makes them NaN,
+    never raising for them); here a NaN row is counted as invalid, each row once. A batch
+    that failed entirely before any output was seen has NaN rows of width 1, so
+    :meth:`map_chunks` and :meth:`first_valid` widen such batches to the output width.
     """
 
     def __init__(self, evaluator, *, total: int, metric: Metric, scaling: OutputScaling | None,
@@ -158,47 +158,22 @@ class Run:
         return np.ascontiguousarray(self.metric.premultiply(self.scaled(Y)))
 
     # -- evaluation -------------------------------------------------------------------
-    def _call(self, X: np.ndarray) -> np.ndarray:
-        try:
-            return np.asarray(getattr(self.ev, "map_direct", self.ev)(X), float)
-        except Exception as e:
-            return self._bisect(X, e)
-
-    def _bisect(self, X: np.ndarray, e: Exception) -> np.ndarray:
-        if self.first_error is None:
-            self.first_error = "".join(traceback.format_exception_only(type(e), e)).strip()
-        if len(X) == 1:
-            return np.full((1, getattr(self.ev, "d_out", None) or 1), np.nan)
-        h = len(X) // 2
-        a, b = self._call(X[:h]), self._call(X[h:])
-        w = max(a.shape[1], b.shape[1])
-        pad = lambda A: A if A.shape[1] == w else np.full((len(A), w), np.nan)  # noqa: E731
-        return np.vstack([pad(a), pad(b)])
-
     def submit(self, X: np.ndarray):
         """Start mapping ``X`` (a batch known before the earlier ones are back); returns the
         ticket :meth:`collect` takes. Batches are counted when collected, in order."""
         X = np.atleast_2d(np.asarray(X, float))
-        submit = getattr(self.ev, "submit", None)
         self.n_submitted += len(X)
-        return X, (submit(X) if submit is not None else None)
+        return X, self.ev.submit(X)
 
     def collect(self, ticket) -> tuple[np.ndarray, np.ndarray]:
         """``(Y, ok)`` of a submitted batch (as :meth:`evaluate`)."""
         X, t = ticket
-        if t is None:
-            return self._finish(X, self._call(X))
-        try:
-            Y = np.asarray(self.ev.collect(t), float)
-        except Exception as e:
-            if getattr(self.ev, "_pending", None):
-                raise  # later batches are in flight: the bisection below would overtake them
-            Y = self._bisect(X, e)
-        return self._finish(X, Y)
+        return self._finish(X, np.asarray(self.ev.collect(t), float))
 
     def map_chunks(self, L: np.ndarray, chunk: int, inflight: int | None = None) -> list:
         """``[(Y, ok)]`` of ``L`` mapped ``chunk`` rows at a time, ``inflight`` rows (at least
-        one chunk) in flight; the same batches, in the same order, as one by one."""
+        one chunk) in flight; the same batches, in the same order, as one by one. Every
+        ``Y`` has the output width (see the class docstring)."""
         from collections import deque
         from ._evolution import in_flight_batches
         depth = in_flight_batches(inflight, chunk)
@@ -208,7 +183,8 @@ class Run:
             if len(pending) >= depth:
                 out.append(self.collect(pending.popleft()))
         out.extend(self.collect(t) for t in pending)
-        return out
+        width = max((Y.shape[1] for Y, _ in out), default=0)
+        return [(Y if Y.shape[1] == width else np.full((len(Y), width), np.nan), ok) for Y, ok in out]
 
     def evaluate(self, X: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         return self.evaluate_batch(np.atleast_2d(np.asarray(X, float)))
@@ -251,7 +227,7 @@ class Run:
     def evaluate_batch(self, X: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """:meth:`evaluate` for ``X`` that is already a float ``(b, d_in)`` array."""
         self.n_submitted += len(X)
-        return self._finish(X, self._call(X))
+        return self._finish(X, np.asarray(self.ev.map_direct(X), float))
 
     def _finish(self, X: np.ndarray, Y: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         if Y.ndim == 1:
@@ -310,9 +286,26 @@ class Run:
             X = space.sample(k, rng)
             Y, ok = self.evaluate(X)
             drawn += k
-            Xs.append(X[ok])
-            Ys.append(Y[ok])
-            got += int(ok.sum())
+            if ok.any():  # an all-invalid batch may be NaN rows of width 1 (see the class docstring)
+                Xs.append(X[ok])
+                Ys.append(Y[ok])
+                got += int(ok.sum())
+        return np.vstack(Xs), np.vstack(Ys)
+
+    def explore(self, space, X0: np.ndarray, n: int, rng, *, chunk: int, inflight: int | None = None):
+        """The valid rows ``(X, Y)`` of the exploration sample ``X0``, mapped by
+        :meth:`map_chunks` and topped up by :meth:`first_valid` to at least ``n`` rows when
+        too many were invalid."""
+        Xs, Ys = [], []
+        for s, (Y, ok) in zip(range(0, len(X0), chunk), self.map_chunks(X0, chunk, inflight)):
+            if ok.any():
+                Xs.append(X0[s:s + chunk][ok])
+                Ys.append(Y[ok])
+        got = sum(len(X) for X in Xs)
+        if got < n:
+            Xa, Ya = self.first_valid(space, n - got, rng, chunk=chunk)
+            Xs.append(Xa)
+            Ys.append(Ya)
         return np.vstack(Xs), np.vstack(Ys)
 
     def result(self, X, Y, *, method: str, seed: int, info: dict) -> DispersionResult:

@@ -97,7 +97,7 @@ class UnitCodec:
 @njit(cache=True)
 def transform_row(y, center, spread, weights, logs, floor, z):
     """``z`` ← the output row ``y`` as the metric measures it (the run's scaling, then the
-    metric's weights; see :meth:`._run.Run.transform`). Returns False when ``y`` is not
+    metric's weights; see :meth:`._run.DispersionRun.transform`). Returns False when ``y`` is not
     finite (an invalid output)."""
     for t in range(y.shape[0]):
         v = y[t]
@@ -119,13 +119,14 @@ def measured_trial(Z, D, nn, nn_idx, sums, y, j, kind, center, spread, weights, 
 
 
 class RowTrials:
-    """One-row trials for a :class:`._run.Run`: perturb a member, map the row, measure it,
-    apply fig. 4's rules.
+    """One-row trials for a :class:`._run.DispersionRun`: perturb a member, map the row,
+    measure it, apply fig. 4's rules.
 
-    Maps through the mapping itself when the run allows it (:meth:`._run.Run.direct`),
-    else through the run's evaluator; either way every row is counted, in order, as
-    :meth:`._run.Run.evaluate` counts it. :meth:`step` returns the perturbed input and the
-    raw output in buffers the next call reuses: copy what you keep.
+    Maps through the mapping itself when the run allows it
+    (:meth:`._run.DispersionRun.direct`), else through the run's evaluator; either way every
+    row is counted, in order, as :meth:`._run.DispersionRun.evaluate` counts it. :meth:`step`
+    returns the perturbed input and the raw output in buffers the next call reuses: copy
+    what you keep.
     """
 
     def __init__(self, space, run, d_out: int, clip: bool = False):

@@ -21,7 +21,7 @@ import numpy as np
 
 from .. import media
 
-__all__ = ["spotlight", "hierarchy_gallery", "map_gallery"]
+__all__ = ["spotlight", "hierarchy_gallery", "map_gallery", "STAGES"]
 
 
 def spotlight(width: int, height: int, cx: float, cy: float, z: float, cone: float,

@@ -7,9 +7,8 @@ import pytest
 pytest.importorskip("mujoco")
 
 import designgallery as dg
-from designgallery.systems.hopper import QUANTITIES, Run, desired, simulate, statistics
-from designgallery.systems.hopper._simulate import FALL_HEIGHT, MIN_HOPS, SETTLE
-from designgallery.systems.hopper._system import basic_vector
+from designgallery.systems.hopper import (FALL_HEIGHT, MIN_HOPS, QUANTITIES, SETTLE, Run, basic_vector, desired,
+                                          simulate, statistics)
 
 
 def steady(v, h, **appendages):

@@ -10,8 +10,9 @@ import pytest
 
 import designgallery as dg
 from designgallery.media import read_animation_frames
-from designgallery.systems.particles import ParticleSystem, _engine as E, _stats
-from designgallery.systems.particles._scene import compile_surfaces
+from designgallery.systems.particles import ParticleSystem, compile_surfaces
+# kernel-internal: the engine's compiled tracer and statistic sums, checked particle by particle
+from designgallery.systems.particles import _engine as E, _stats
 
 ORIGIN = np.array([0.0, 0.0, 1.0])
 

@@ -17,9 +17,9 @@ import numpy as np
 import pytest
 
 from designgallery.systems.pendulum import (MAX_SUBSTEPS, PendulumSystem, cartesian_rhs, deriv, energy,
-                                            reference_solution, simulate_statistics, simulate_trajectory,
+                                            reference_solution, simulate_statistics, simulate_statistics_scalar,
+                                            simulate_trajectory, simulate_trajectory_scalar,
                                             trajectory_statistics)
-from designgallery.systems.pendulum._scalar import simulate_statistics_scalar, simulate_trajectory_scalar
 
 G = 9.81
 
@@ -107,6 +107,7 @@ def test_polynomial_sincos_matches_numpy():
     pendulum reaches (unwrapped, |θ| ≤ 1e5), at quadrant boundaries, and gives NaN for
     non-finite input."""
     from numba import njit
+    # kernel-internal: the polynomial the lane kernel inlines, not part of the package's API
     from designgallery.systems.pendulum._sincos import sincos
 
     @njit
@@ -351,7 +352,7 @@ def test_exports(system):
 def test_render_writes_thumbnails_and_animations_that_show_the_pendulum(system, tmp_path):
     from PIL import Image
     from designgallery.media import read_animation_frames
-    from designgallery.systems.pendulum._render import world_to_pixel
+    from designgallery.systems.pendulum import world_to_pixel
     X = system.space.sample(3, rng=9)
     media = tmp_path / "media"
     recs = system.render(X, media, ["a0", "a1", "a2"])

@@ -8,8 +8,9 @@ import numpy as np
 import pytest
 from scipy.ndimage import map_coordinates
 
-from designgallery.systems.volume import _render as R
-from designgallery.systems.volume import _transfer as TF
+from designgallery.systems.volume import (
+    PROTEIN_COLOURS, RenderParams, cast_composite, cast_composite_images, cast_samples, composite,
+    composite_images, image_pixels, orbit_camera, pixel_rays, protein_tables)
 
 
 def _smooth_volume(shape=(7, 9, 11), seed=0):
@@ -33,7 +34,7 @@ def _reference_table(x, n_bins, w, step_ratio):
     y = np.interp(v, np.arange(256.0), curve)
     a = 1 - (1 - y) ** step_ratio
     band = np.searchsorted(np.sort(x[18:23]), v, side="right")
-    rgb = TF.PROTEIN_COLOURS[band]
+    rgb = PROTEIN_COLOURS[band]
     return a, rgb
 
 
@@ -81,17 +82,17 @@ def _reference_ray(vol, sp, o, d, step, a_tab, rgb_tab, lo, hi, shade, t_min, bg
 @pytest.mark.parametrize("spacing", [(1.0, 1.0, 1.0), (0.7, 1.3, 2.0)])
 def test_renderer_matches_reference_ray_caster(spacing):
     vol = _smooth_volume()
-    params = R.RenderParams(vol, spacing, 0, 255, 512, background=(0.1, 0.2, 0.3))
-    cam = R.orbit_camera(params.ext, azimuth=40, elevation=25, distance=2.5, width=24, height=20)
+    params = RenderParams(vol, spacing, 0, 255, 512, background=(0.1, 0.2, 0.3))
+    cam = orbit_camera(params.ext, azimuth=40, elevation=25, distance=2.5, width=24, height=20)
     pix = np.array([[12, 10], [5, 4], [18, 15], [3, 17], [20, 2], [0, 0], [23, 19]])
-    O, D = R.pixel_rays(cam, pix)
+    O, D = pixel_rays(cam, pix)
     x = np.array([10, 0.0, 40, 0.05, 80, 0.2, 120, 0.1, 160, 0.6, 200, 0.3, 230, 0.9, 250, 1.0, 0.02, 0.7,
                   60, 100, 140, 180, 220], float)
-    tab = TF.protein_tables(x[None], params.n_bins, 4, params.step_ratio, TF.PROTEIN_COLOURS)
+    tab = protein_tables(x[None], params.n_bins, 4, params.step_ratio, PROTEIN_COLOURS)
     a_ref, rgb_ref = _reference_table(x, params.n_bins, 4, params.step_ratio)
     np.testing.assert_allclose(tab[0, :, 3], a_ref, atol=1e-6)
     np.testing.assert_allclose(tab[0, :, :3], a_ref[:, None] * rgb_ref, atol=1e-6)
-    got = R.cast_composite(tab, *params.args(), O, D, params.t_min, params.background)[0]
+    got = cast_composite(tab, *params.args(), O, D, params.t_min, params.background)[0]
     want = np.array([_reference_ray(vol, np.array(spacing), O[i], D[i], params.step, a_ref, rgb_ref, 0, 255,
                                     params.shade, params.t_min, params.background) for i in range(len(pix))])
     np.testing.assert_allclose(got, want, atol=2e-5)
@@ -101,32 +102,32 @@ def test_renderer_matches_reference_ray_caster(spacing):
 
 def test_early_termination_is_the_only_approximation():
     vol = _smooth_volume(seed=1)
-    p_exact = R.RenderParams(vol, (1, 1, 1), 0, 255, 256, t_min=0.0)
-    p_early = R.RenderParams(vol, (1, 1, 1), 0, 255, 256)
-    cam = R.orbit_camera(p_exact.ext, width=16, height=16)
-    O, D = R.pixel_rays(cam, R.image_pixels(16, 16))
+    p_exact = RenderParams(vol, (1, 1, 1), 0, 255, 256, t_min=0.0)
+    p_early = RenderParams(vol, (1, 1, 1), 0, 255, 256)
+    cam = orbit_camera(p_exact.ext, width=16, height=16)
+    O, D = pixel_rays(cam, image_pixels(16, 16))
     x = np.array([0, 0.5, 40, 0.5, 80, 0.6, 120, 0.7, 160, 0.8, 200, 0.9, 230, 0.9, 255, 1.0, 0.5, 1.0,
                   50, 90, 130, 170, 210.])
-    tab = TF.protein_tables(x[None], 256, 3, 0.5, TF.PROTEIN_COLOURS)
-    a = R.cast_composite(tab, *p_exact.args(), O, D, 0.0, p_exact.background)
-    b = R.cast_composite(tab, *p_early.args(), O, D, p_early.t_min, p_early.background)
+    tab = protein_tables(x[None], 256, 3, 0.5, PROTEIN_COLOURS)
+    a = cast_composite(tab, *p_exact.args(), O, D, 0.0, p_exact.background)
+    b = cast_composite(tab, *p_early.args(), O, D, p_early.t_min, p_early.background)
     assert np.abs(a - b).max() <= 1.3 * p_early.t_min  # what is left behind T < t_min is at most T·(1 + k_s)
 
 
 def test_fast_path_equals_plain_path_rays_and_images():
     vol = _smooth_volume((12, 10, 14), seed=2)
-    params = R.RenderParams(vol, (1.0, 1.5, 0.8), 0, 255, 1024)
-    cam = R.orbit_camera(params.ext, azimuth=-70, elevation=50, width=32, height=24)
-    O, D = R.pixel_rays(cam, R.image_pixels(32, 24))
+    params = RenderParams(vol, (1.0, 1.5, 0.8), 0, 255, 1024)
+    cam = orbit_camera(params.ext, azimuth=-70, elevation=50, width=32, height=24)
+    O, D = pixel_rays(cam, image_pixels(32, 24))
     rng = np.random.default_rng(3)
     X = np.column_stack([rng.uniform(0, 255, (9, 1)), rng.uniform(0, 0.5, (9, 1))] * 8
                         + [rng.uniform(0, 0.5, (9, 2)), rng.uniform(0, 255, (9, 5))])
-    tabs = TF.protein_tables(X, 1024, 6, params.step_ratio, TF.PROTEIN_COLOURS)
-    S = R.cast_samples(*params.args(), O, D)
-    fast = R.composite(tabs, *S, params.t_min, params.background)
-    fast_img = R.composite_images(tabs, *S, params.t_min, params.background)
-    plain = R.cast_composite(tabs, *params.args(), O, D, params.t_min, params.background)
-    plain_img = R.cast_composite_images(tabs, *params.args(), O, D, params.t_min, params.background)
+    tabs = protein_tables(X, 1024, 6, params.step_ratio, PROTEIN_COLOURS)
+    S = cast_samples(*params.args(), O, D)
+    fast = composite(tabs, *S, params.t_min, params.background)
+    fast_img = composite_images(tabs, *S, params.t_min, params.background)
+    plain = cast_composite(tabs, *params.args(), O, D, params.t_min, params.background)
+    plain_img = cast_composite_images(tabs, *params.args(), O, D, params.t_min, params.background)
     assert np.array_equal(fast, plain) and np.array_equal(fast_img, plain_img) and np.array_equal(fast, fast_img)
     assert fast.std() > 0.01
 
@@ -181,13 +182,13 @@ def test_fast_map_equals_plain_map_both_systems(tmp_path, step):
 
 
 def test_camera_geometry():
-    cam = R.orbit_camera((10, 20, 30), azimuth=0, elevation=0, distance=4, width=11, height=11)
-    O, D = R.pixel_rays(cam, [[5, 5]])
+    cam = orbit_camera((10, 20, 30), azimuth=0, elevation=0, distance=4, width=11, height=11)
+    O, D = pixel_rays(cam, [[5, 5]])
     centre = np.array([5, 10, 15])
     r = np.linalg.norm([10, 20, 30]) / 2
     np.testing.assert_allclose(np.linalg.norm(O[0] - centre), 4 * r)
     np.testing.assert_allclose(D[0], (centre - O[0]) / np.linalg.norm(centre - O[0]), atol=1e-12)
     # the corner ray of the vertical edge is tangent to the bounding sphere at zoom 1
-    O, D = R.pixel_rays(cam, [[5, -0.5]])
+    O, D = pixel_rays(cam, [[5, -0.5]])
     assert math.isclose(np.degrees(np.arccos(D[0] @ cam["forward"])), np.degrees(np.arcsin(1 / 4)), rel_tol=1e-9)
     assert np.dot(cam["up"], [0, 0, 1]) > 0.99

@@ -18,9 +18,7 @@ import numpy as np
 import pytest
 
 import designgallery as dg
-from designgallery.systems.volume import _histogram as H
-from designgallery.systems.volume import _synthetic as SY
-from designgallery.systems.volume import _transfer as TF
+from designgallery.systems.volume import CT_COLOURS, fog_floor, histogram_warp, multi_otsu, synthetic_volume
 
 REPO = Path(__file__).resolve().parents[3]
 
@@ -110,14 +108,14 @@ def test_floor_and_warp_on_a_known_histogram():
     rng = np.random.default_rng(0)
     bg = np.zeros(70_000)  # 70 % background at exactly 0, like ironProt's solvent
     data = np.concatenate([bg, rng.uniform(20, 120, 27_000), rng.uniform(120, 255, 3_000)])
-    floor = H.fog_floor(data, 0, 255)
+    floor = fog_floor(data, 0, 255)
     assert 0 < floor < 20  # above the background, below all the data
-    kv, kt = H.histogram_warp(data, floor, 255, blend=1.0)
+    kv, kt = histogram_warp(data, floor, 255, blend=1.0)
     # equalised: half the data above the floor lie below t = 127.5
     assert np.interp(np.median(data[data > floor]), kv, kt) == pytest.approx(127.5, abs=1.5)
-    kv, kt = H.histogram_warp(data, floor, 255, blend=0.0)
+    kv, kt = histogram_warp(data, floor, 255, blend=0.0)
     np.testing.assert_allclose(kt, (kv - floor) / (255 - floor) * 255, atol=1e-9)
-    assert H.fog_floor(rng.uniform(0, 255, 50_000), 0, 255) is None  # no background mode at all
+    assert fog_floor(rng.uniform(0, 255, 50_000), 0, 255) is None  # no background mode at all
 
 
 @pytest.mark.parametrize("classes", [2, 3, 4])
@@ -127,7 +125,7 @@ def test_multi_otsu_matches_scikit_image(classes):
     v = np.concatenate([rng.normal(0, 1, 4000), rng.normal(6, 1.5, 2500), rng.normal(11, 1, 900),
                         rng.gamma(2, 2, 600) + 14])
     want = threshold_multiotsu(v, classes=classes) if classes > 2 else [threshold_otsu(v)]
-    np.testing.assert_allclose(H.multi_otsu(v, classes), want, rtol=1e-12)
+    np.testing.assert_allclose(multi_otsu(v, classes), want, rtol=1e-12)
 
 
 def _true_classes(hu):
@@ -146,8 +144,8 @@ def test_ct_not_in_hu_gets_classes_from_its_histogram(capfd):
     assert json.loads(json.dumps(s.options()))["derived"]["method"] == "data"
     from designgallery.gallery import system_dict
     assert system_dict(s)["options"]["derived"]["boundaries"] == used["boundaries"]
-    hu = SY.synthetic_volume("ct-phantom").data
-    raw = SY.synthetic_volume("ct-raw").data
+    hu = synthetic_volume("ct-phantom").data
+    raw = synthetic_volume("ct-raw").data
     body = hu > -500
     got = np.digitize(raw, used["boundaries"], right=True)  # a value on a boundary: the upper class
     assert np.mean(got[body] == _true_classes(hu)[body]) > 0.98
@@ -158,7 +156,7 @@ def test_ct_not_in_hu_gets_classes_from_its_histogram(capfd):
     img = s.images(y[None])[0].reshape(-1, 3)
     hit = img.max(axis=1) > 0.05
     rgb = img[hit] / img[hit].max(axis=1, keepdims=True)
-    ivory = TF.CT_COLOURS[3] / TF.CT_COLOURS[3].max()
+    ivory = CT_COLOURS[3] / CT_COLOURS[3].max()
     assert hit.mean() > 0.02 and np.median(np.abs(rgb - ivory).max(axis=1)) < 0.1
     # the HU thresholds applied to these values (the old behaviour) call most of the body bone
     old = dg.system("ct", data="synthetic:ct-raw", classes="hu", width=60, height=60)
@@ -176,7 +174,7 @@ def test_ct_in_hu_and_given_boundaries(capfd):
     p = u._prepare()["params"]
     for val, k in [(800.0, 1), (1700.0, 2), (2500.0, 3)]:
         row = tab[int(round((val - p.lo) * p.inv_w))]
-        assert int(np.argmin(np.abs(TF.CT_COLOURS - row[:3] / row[3]).sum(1))) == k
+        assert int(np.argmin(np.abs(CT_COLOURS - row[:3] / row[3]).sum(1))) == k
     again = dg.system("ct", **json.loads(json.dumps(u.options())))  # provenance rebuilds it
     X = u.space.sample(4, rng=1)
     np.testing.assert_array_equal(again.map(X), u.map(X))
@@ -200,7 +198,7 @@ def test_dicom_without_rescale_is_not_called_hu(tmp_path):
     import pydicom
 
     from test_volume_loaders import _write_dicom_series
-    raw = SY.synthetic_volume("ct-raw", size=24).data
+    raw = synthetic_volume("ct-raw", size=24).data
     _write_dicom_series(tmp_path, raw, (3.0, 3.0, 3.0), intercept=0.0)
     for f in tmp_path.glob("*.dcm"):
         ds = pydicom.dcmread(f)
@@ -213,6 +211,6 @@ def test_dicom_without_rescale_is_not_called_hu(tmp_path):
     s = dg.system("ct", data=str(tmp_path), width=32, height=32)
     assert s.classes_used()["method"] == "data"
     (tmp_path / "hu").mkdir()  # with the tags (intercept -1024): HU, and the rescale recorded
-    _write_dicom_series(tmp_path / "hu", SY.synthetic_volume("ct-phantom", size=24).data, (3.0, 3.0, 3.0))
+    _write_dicom_series(tmp_path / "hu", synthetic_volume("ct-phantom", size=24).data, (3.0, 3.0, 3.0))
     h = load_volume(tmp_path / "hu")
     assert h.units == "HU" and h.meta["rescale"] == [1.0, -1024.0]

@@ -92,7 +92,7 @@ def test_ct_colours_are_tissue_colours():
     hit = img.max(axis=1) > 0.05
     assert hit.mean() > 0.02
     rgb = img[hit] / img[hit].max(axis=1, keepdims=True)
-    from designgallery.systems.volume._transfer import CT_COLOURS
+    from designgallery.systems.volume import CT_COLOURS
     ivory = CT_COLOURS[3] / CT_COLOURS[3].max()
     assert np.median(np.abs(rgb - ivory).max(axis=1)) < 0.1
 

@@ -10,8 +10,8 @@ import os
 os.environ.setdefault("MUJOCO_GL", "egl")
 os.environ.setdefault("PYOPENGL_PLATFORM", os.environ["MUJOCO_GL"])
 
-from ._simulate import QUANTITIES, Run, desired, simulate, statistics
-from ._system import BASIC_MOTION, HopperSystem, full_space
+from ._simulate import FALL_HEIGHT, MIN_HOPS, QUANTITIES, SETTLE, Run, desired, simulate, statistics
+from ._system import BASIC_MOTION, HopperSystem, basic_vector, full_space
 
-__all__ = ["HopperSystem", "BASIC_MOTION", "QUANTITIES", "Run", "simulate", "statistics", "desired",
-           "full_space"]
+__all__ = ["HopperSystem", "BASIC_MOTION", "basic_vector", "QUANTITIES", "Run", "simulate", "statistics",
+           "desired", "full_space", "SETTLE", "MIN_HOPS", "FALL_HEIGHT"]
