@@ -356,7 +356,7 @@ def _announce(progress, out: Path, system, disp: dict, ev, resumed: int) -> None
     _log(progress, f"{'resuming' if resumed else 'building'} {out}: {system.name}, n = {disp['n']}, "
                    f"{disp['method']} with {budget}, batch {disp['batch']}, {where}"
                    + (f" ({resumed} batches recorded)" if resumed else ""))
-    from .dispersion._evolution import in_flight_batches
+    from .dispersion import in_flight_batches
     in_flight = disp["batch"] * in_flight_batches(disp.get("inflight"), disp["batch"])
     if ev.kind == "dask" and disp["method"] != "selection" and ev.n_workers > in_flight:
         _log(progress, f"the cluster has {ev.n_workers} worker threads but {in_flight} evaluations are in "

@@ -12,7 +12,9 @@
 Dispersion sees arrays and a metric only; it knows nothing about graphics.
 """
 from ._api import DEFAULT_METHOD, METHODS, disperse
+from ._evolution import in_flight_batches
 from ._run import DispersionResult
 from ._neighbors import NeighborSet, farthest_point
 
-__all__ = ["disperse", "DEFAULT_METHOD", "DispersionResult", "METHODS", "NeighborSet", "farthest_point"]
+__all__ = ["disperse", "DEFAULT_METHOD", "DispersionResult", "METHODS", "NeighborSet", "farthest_point",
+           "in_flight_batches"]
