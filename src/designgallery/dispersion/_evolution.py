@@ -101,7 +101,7 @@ def step_sizes(i, *, n: int, sigma0: float, schedule: str) -> np.ndarray:
     raise ValueError(f"unknown step schedule {schedule!r}; expected 'hyperbolic', 'paper' or 'constant'")
 
 
-def _one_by_one(space, run, S, X, Y, *, n, trials, rng, sigma0, schedule, counts, edges, block=1024):
+def _evolve_one_by_one(space, run, S, X, Y, *, n, trials, rng, sigma0, schedule, counts, edges, block=1024):
     """Fig. 4 at batch 1 with nothing in flight: one trial per mapping call, the parent
     indices and the perturbations' random numbers drawn ``block`` trials at a time, the
     perturbation compiled (:mod:`._steps`); the rules are those of the loop below."""
@@ -167,7 +167,7 @@ def evolution(space, run, *, n: int, trials: int, batch: int, rng, sigma0: float
     counts = {"replaced_worst": 0, "replaced_parent": 0, "rejected_trials": 0, "invalid_trials": 0}
     depth = in_flight_batches(inflight, batch)
     if depth == 1 and batch == 1:
-        _one_by_one(space, run, S, X, Y, n=n, trials=trials, rng=rng, sigma0=sigma0, schedule=schedule,
+        _evolve_one_by_one(space, run, S, X, Y, n=n, trials=trials, rng=rng, sigma0=sigma0, schedule=schedule,
                     counts=counts, edges=edges)
         trials_done = trials
     else:

@@ -46,7 +46,8 @@ def _from_unit(u, kind, lo, hi, allowed, k):
 
 
 @njit(cache=True)
-def _reflect(u):
+def _reflect_scalar(u):
+    """:func:`designgallery.space._reflect` for one number, inside compiled loops."""
     u = u % 2.0
     return 2.0 - u if u > 1.0 else u
 
@@ -70,7 +71,7 @@ def perturb_row(x, s, noise, flip, pick, kinds, lo, hi, allowed, nallowed, out, 
                 cur = (cur + 1 + int(np.floor(pick[i] * (k - 1)))) % k
             v = (cur + 0.5) / k
         else:
-            v = _clip(u + s * noise[i]) if clip else _reflect(u + s * noise[i])
+            v = _clip(u + s * noise[i]) if clip else _reflect_scalar(u + s * noise[i])
         out[i] = _from_unit(v, kind, lo[i], hi[i], allowed[i], k)
 
 
