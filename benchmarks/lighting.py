@@ -90,15 +90,17 @@ def main(argv=None):
     a = ap.parse_args(argv)
 
     from designgallery.systems.lighting import LightingSystem
-    from designgallery.systems.lighting._render import (_take, auto_stride, light_arrays, render_chunked,
-                                                        render_chunks, render_from_scratch)
+    from designgallery.systems.lighting._gbuffer import Tracer
+    from designgallery.systems.lighting._render import (_take, auto_stride, light_arrays, plan_chunks,
+                                                        render_chunked, render_from_scratch)
 
     clock = Clock()
     print(f"machine: {os.cpu_count()} cores, load average {os.getloadavg()[0]:.1f} "
           f"(shared machine: wall times vary with load)", flush=True)
     with clock("setup (scene, warm numba)"):
         s = LightingSystem(positions=a.positions)
-        s.tracer.packets = True if a.packets else None      # before the scene is first built
+        if a.packets:                                       # 16-ray packets instead of embreex's scenes
+            s.tracer = Tracer(s.scene.vertices, s.scene.faces, packets=True)
         s.map(s.candidates()[:8])
     print(f"Embree queried through {type(s.tracer.scene).__name__}", flush=True)
     tr = s.tracer
@@ -145,14 +147,14 @@ def main(argv=None):
     by_class = []
     for label, sm, count in smp_c:
         Lc = light_arrays(chosen[sm], s.types, full=True)
-        cs = [_take(Lc, c) for c in render_chunks(Lc.pos, Lc.cls)]          # the media's chunks, as render() makes them
+        cs = [_take(Lc, c) for c in plan_chunks(Lc.pos, Lc.cls)]          # the media's chunks, as render() makes them
         sh, sc = alternate(lambda: [render_chunked(tr, G_f, L, s.r0) for L in cs],
                            lambda: render_from_scratch(tr, s.scene, s.camera, 512, 400, Lc, s.r0), a.repeat)
         by_class.append((label, Lc.m, count, sh, sc))
     # per gallery light: each class's cost per light, weighted by its share of the gallery
     shared_f = tuple(sum(cnt * sh[k] / m for _, m, cnt, sh, _ in by_class) / n for k in (0, 1))
     scratch_f = tuple(sum(cnt * sc[k] / m for _, m, cnt, _, sc in by_class) / n for k in (0, 1))
-    chunks = [_take(Lf, c) for c in render_chunks(Lf.pos, Lf.cls)]
+    chunks = [_take(Lf, c) for c in plan_chunks(Lf.pos, Lf.cls)]
     rr = tr.rays
     t0 = time.perf_counter()
     for L in chunks:

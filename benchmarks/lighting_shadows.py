@@ -77,8 +77,8 @@ def embree_part(s, lights: int, repeat: int):
 def lattice_part(s, n: int, worst: int, fine_sample: int):
     import designgallery as dg
     import designgallery.systems.lighting._lattice as lattice_module
-    from designgallery.systems.lighting._render import (_take, auto_stride, light_arrays, render_chunked,
-                                                        render_chunks, render_lights)
+    from designgallery.systems.lighting._render import (_take, auto_stride, light_arrays, plan_chunks,
+                                                        render_chunked, render_lights)
     tr = s.tracer
     C = s.candidates()
     res = dg.disperse(s.space, s.map, n=n, method="selection", candidates=C, batch=s.defaults["batch"],
@@ -91,7 +91,7 @@ def lattice_part(s, n: int, worst: int, fine_sample: int):
     rays = {"lattice": np.zeros(3), "every": np.zeros(3)}      # by class: point, spot, area
     count = np.bincount(L.cls, minlength=3)
     w_l = c_l = w_e = c_e = 0.0
-    for idx in render_chunks(L.pos, L.cls):
+    for idx in plan_chunks(L.pos, L.cls):
         Lc = _take(L, idx)
         cls = int(Lc.cls[0])
         r0 = tr.rays

@@ -16,7 +16,8 @@ from PIL import Image
 from designgallery.media import tonemap
 from designgallery.systems.lighting import LightingSystem
 from designgallery.systems.lighting import _render as R
-from designgallery.systems.lighting._lattice import UNPROBED, _classify, _geometry, lattice_state
+from designgallery.systems.lighting._constants import TRACE, UNPROBED
+from designgallery.systems.lighting._lattice import _geometry, classify, lattice_state
 
 system = LightingSystem(positions=60)
 C = system.candidates()
@@ -30,11 +31,12 @@ for kind in ("point", "area-large"):
     L = R.light_arrays(x, system.types, full=True)
     img = R.render_lights(system.tracer, G, L, system.r0)[0]
     group_of, group_light, group_area = R._groups(L)
-    levels = lattice_state(system.tracer, G, R._constants(L), float(system.r0), group_light, group_area, 4, G.eps,
+    K = R.light_constants(L)
+    levels = lattice_state(system.tracer, G, K, float(system.r0), group_light, group_area, 4, G.eps,
                            system.tracer.origin.astype(float))
-    vis = np.full((G.n, len(group_light)), -1.0, np.float32)
+    vis = np.full((G.n, len(group_light)), TRACE, np.float32)
     for level in levels:
-        _classify(0, vis, *level, group_area, G.P, G.N, L.pos, L.dir, L.size, group_light)
+        classify(0, vis, level, group_area, G.P, G.N, K, group_light)
     traced = (vis[:, 0] < 0) & G.hit
     rgb = tonemap(img, system.exposure)
     over = (rgb * 0.45).astype(np.uint8).reshape(-1, 3)

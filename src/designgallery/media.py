@@ -16,8 +16,17 @@ import numba as nb
 import numpy as np
 from PIL import Image
 
-__all__ = ["to_srgb8", "tonemap", "write_png", "write_linear", "read_linear", "write_animation",
+__all__ = ["srgb_to_linear", "to_srgb8", "tonemap", "write_png", "write_linear", "read_linear", "write_animation",
            "read_animation_frames"]
+
+
+def srgb_to_linear(c) -> np.ndarray:
+    """sRGB-encoded values in [0, 1] → linear light: the inverse of the standard piecewise
+    transfer curve (linear below 0.04045, the 2.4 power above). For 8-bit codes, divide by
+    255 first. Every sRGB decoding in the package is this one (scene colours, photographs,
+    and the code thresholds of :func:`to_srgb8`)."""
+    c = np.asarray(c, float)
+    return np.where(c <= 0.04045, c / 12.92, ((c + 0.055) / 1.055) ** 2.4)
 
 
 def _srgb8_formula(x: np.ndarray) -> np.ndarray:
@@ -30,8 +39,7 @@ def _srgb8_formula(x: np.ndarray) -> np.ndarray:
 def _code_thresholds() -> np.ndarray:
     """``t[k]``: the least linear value whose 8-bit code exceeds k (k = 0..254), exact for
     :func:`_srgb8_formula` — found from the inverse curve, then nudged by ulps."""
-    s = (np.arange(255) + 0.5) / 255
-    t = np.where(s <= 0.04045, s / 12.92, ((s + 0.055) / 1.055) ** 2.4)
+    t = srgb_to_linear((np.arange(255) + 0.5) / 255)
     for k in range(255):
         while _srgb8_formula(t[k]) > k:
             t[k] = np.nextafter(t[k], 0.0)

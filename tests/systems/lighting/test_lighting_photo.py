@@ -304,6 +304,7 @@ def test_the_shadow_lattice_on_the_motorcycle_proxy_matches_tracing_every_pixel(
     light, a pixel between them must be traced, not taken as unlit or unblocked: hard
     shadows come out as tracing every pixel does, and a light that reaches nothing stays
     black."""
+    # the renderer's own entry point, private: only it takes the lattice's stride
     from designgallery.systems.lighting._render import light_arrays, render_lights
     s = PhotoLightingSystem(positions=40)
     C = s.candidates()

@@ -10,8 +10,9 @@ pytest.importorskip("trimesh")
 
 from designgallery.systems.lighting._camera import Camera  # noqa: E402
 from designgallery.systems.lighting._lights import LightType  # noqa: E402
-from designgallery.systems.lighting._render import (Tracer, auto_stride, gbuffer, light_arrays,  # noqa: E402
-                                                    render_from_scratch, render_lights)
+from designgallery.systems.lighting._gbuffer import Tracer, gbuffer  # noqa: E402
+from designgallery.systems.lighting._lattice import auto_stride  # noqa: E402
+from designgallery.systems.lighting._render import light_arrays, render_from_scratch, render_lights  # noqa: E402
 from designgallery.systems.lighting._scene import Part, Scene  # noqa: E402
 
 W, H = 80, 64
@@ -393,15 +394,15 @@ def test_the_gbuffer_writes_the_same_structure_of_arrays_copy_it_would_derive():
     assert np.array_equal(G.V, -s.camera.rays(97, 61)[1])
 
 
-def test_render_chunks_are_one_class_each_by_position_and_interleaved():
+def test_plan_chunks_are_one_class_each_by_position_and_interleaved():
     """render() renders chunks of one class (only area lights need the fine level) in
     position order (point/spot lights at one position share rays), every light once, the
     classes interleaved so that progress advances steadily."""
-    from designgallery.systems.lighting._render import render_chunks
+    from designgallery.systems.lighting._render import plan_chunks
     rng = np.random.default_rng(4)
     cls = rng.choice([0, 1, 2], 203, p=[0.3, 0.2, 0.5])
     pos = rng.integers(0, 40, (203, 3)).astype(float)
-    chunks = render_chunks(pos, cls, 8)
+    chunks = plan_chunks(pos, cls, 8)
     flat = np.concatenate(chunks)
     assert sorted(flat.tolist()) == list(range(203))
     for c in chunks:
@@ -414,4 +415,4 @@ def test_render_chunks_are_one_class_each_by_position_and_interleaved():
     for k in range(3):                                   # halfway through, every class about half done
         done = np.isin(np.flatnonzero(cls == k), half).mean()
         assert 0.3 < done < 0.7, (k, done)
-    assert render_chunks(np.zeros((0, 3)), np.zeros(0, int)) == []
+    assert plan_chunks(np.zeros((0, 3)), np.zeros(0, int)) == []

@@ -13,9 +13,8 @@ pytest.importorskip("trimesh")
 import designgallery as dg  # noqa: E402
 
 REC709 = np.array([0.2126, 0.7152, 0.0722])
-from designgallery.systems.lighting import LightingSystem  # noqa: E402
+from designgallery.systems.lighting import LightingSystem, load_scene, select_faces  # noqa: E402
 from designgallery.metrics import MultiResolution, default_level_weights  # noqa: E402
-from designgallery.systems.lighting._scene import load_obj, select_faces  # noqa: E402
 
 
 # -- an independent renderer of point lights: float64 numpy, none of the package's code -------------
@@ -144,6 +143,14 @@ def test_registered_and_palette_flag():
     assert LightingSystem(positions=500).defaults["samples"] == 4000
 
 
+def _room_box(scene):
+    """The demo room's half width W, height H and back and front wall z (Z0, Z1), read off its
+    bounds: the floor is at y = 0, the walls enclose the figures."""
+    (x0, y0, z0), (x1, y1, z1) = scene.bounds
+    assert x0 == -x1 and y0 == 0
+    return x1, y1, z0, z1
+
+
 def test_candidates_lie_on_hooks_aim_at_targets(room):
     X = room.candidates()
     T = len(room.types)
@@ -152,7 +159,7 @@ def test_candidates_lie_on_hooks_aim_at_targets(room):
     assert np.all(room.space.contains(X))
     assert np.array_equal(X[:, 6], np.tile(np.arange(T), 6))
     # Each point/spot light is the hook offset away from one of the room's six hook planes.
-    from designgallery.systems.lighting._room import H, W, Z0, Z1
+    W, H, Z0, Z1 = _room_box(room.scene)
     P = X[[t.kind != "area" for t in (room.types[int(i)] for i in X[:, 6])], :3]
     d = np.stack([P[:, 1], H - P[:, 1], W - P[:, 0], W + P[:, 0], P[:, 2] - Z0, Z1 - P[:, 2]])
     assert np.all(d > 0)
@@ -245,7 +252,7 @@ def test_obj_groups_survive(tmp_path):
     (tmp_path / "two.mtl").write_text("newmtl red # comment\nKd 0.8 0.1 0.1 # Red\nnewmtl blue\nKd 0.1 0.1 0.8\n")
     obj.write_text("mtllib two.mtl\nv 0 0 0\nv 1 0 0\nv 1 1 0\nv 0 1 0\nv 0 0 1\n"
                    "g left\nusemtl red\nf 1 2 3 4\ng right\nusemtl blue\nf -1 -4 -3\n")
-    sc = load_obj(obj)
+    sc = load_scene(obj)
     assert sc.names == ["blue", "left", "red", "right"]
     assert len(sc.faces) == 3
     assert np.allclose(sc.face_albedo()[0], [0.8, 0.1, 0.1]) and np.allclose(sc.face_albedo()[2], [0.1, 0.1, 0.8])
@@ -256,7 +263,7 @@ def test_obj_groups_survive(tmp_path):
 @pytest.mark.data
 def test_cornell_box_groups_survive(shared_data):
     path = shared_data / "scene_cornell_box" / "mcguire" / "CornellBox-Original.obj"
-    sc = load_obj(path)
+    sc = load_scene(path)
     counts = {"floor": 1, "ceiling": 1, "backWall": 1, "leftWall": 1, "rightWall": 1, "shortBox": 6, "tallBox": 6,
               "light": 1}
     for name, polys in counts.items():
@@ -428,7 +435,7 @@ def test_gltf_scene_names_material_and_camera(tmp_path):
 def test_hook_positions_are_area_uniform():
     s = LightingSystem(positions=4000, types=[{"name": "p", "kind": "point"}])
     X = s.candidates()
-    from designgallery.systems.lighting._room import H, W, Z0, Z1
+    W, H, Z0, Z1 = _room_box(s.scene)
     areas = {"floor": 2 * W * (Z1 - Z0), "ceiling": 2 * W * (Z1 - Z0), "x": 2 * H * (Z1 - Z0), "z": 2 * 2 * W * H}
     total = sum(areas.values())
     off = s.hook_offset

@@ -13,9 +13,8 @@ pytest.importorskip("cv2")
 pytest.importorskip("embreex")
 pytest.importorskip("skimage")
 
-from designgallery.systems.lighting import PhotoLightingSystem  # noqa: E402
-from designgallery.systems.lighting._planes import fit_planes  # noqa: E402
-from designgallery.systems.lighting._stereo import bad_pixel_rate, sgbm_disparity  # noqa: E402
+from designgallery.systems.lighting import (PhotoLightingSystem, bad_pixel_rate, fit_planes,  # noqa: E402
+                                             motorcycle, sgbm_disparity)
 
 # The synthetic rig: 320 × 240 pixels, f = 400 px, baseline 0.2 m, the right principal point
 # 3 px right of the left one (Middlebury's doffs), so d = f B / Z − doffs.
@@ -197,7 +196,6 @@ def test_the_bundled_pair_is_reconstructed_within_the_stated_bound(monkeypatch):
         raise AssertionError("the photo system tried to use the network")
     monkeypatch.setattr(socket.socket, "connect", no_network)
     monkeypatch.setattr(socket, "create_connection", no_network)
-    from designgallery.systems.lighting._photo import motorcycle
     s = PhotoLightingSystem(positions=2)
     assert s.geometry.startswith("stereo reconstruction (") and s.planes.count >= 4
     _, _, truth, _ = motorcycle(views=True)

@@ -22,6 +22,7 @@ import ctypes
 import ctypes.util
 import functools
 import glob
+import importlib
 import os
 
 import numba as nb
@@ -288,7 +289,7 @@ def embree_scene(vertices, faces, packets: bool | None = None):
     a :class:`PacketScene` (raises where no Embree 4 library with 16-ray packets is found;
     not safe to query from several threads at once, see the module docstring)."""
     try:
-        import embreex  # noqa: F401
+        importlib.import_module("embreex")
     except ImportError:
         raise ImportError("the lighting renderer needs embreex: pip install 'designgallery[lighting]'") from None
     lib = _library() if packets else None

@@ -20,10 +20,13 @@ from dataclasses import asdict, dataclass
 
 import numpy as np
 
+from ._constants import FALLOFF, LIGHT_CLASS
+
 __all__ = ["LightType", "default_types", "parse_types", "CLASSES", "FALLOFFS", "make_candidates"]
 
-CLASSES = ("point", "spot", "area")
-FALLOFFS = ("none", "linear", "quadratic")
+#: the names ``LightType.kind`` and ``LightType.falloff`` take: those the kernels have a code for
+CLASSES = tuple(LIGHT_CLASS)
+FALLOFFS = tuple(FALLOFF)
 
 
 @dataclass(frozen=True)

@@ -35,8 +35,12 @@ from pathlib import Path
 
 import numpy as np
 
+from ...media import srgb_to_linear
 from ._camera import Camera
-from ._scene import Part, Scene, load_scene, select_faces
+from ._mesh import Part, Scene, join_parts
+from ._planes import fit_planes
+from ._scene import load_scene
+from ._stereo import check_calibration, check_pair, fill_holes, read_calibration, sgbm_disparity
 from ._systems import LightingSystem
 
 __all__ = ["PhotoLightingSystem", "motorcycle", "depth_mesh", "reconstruct"]
@@ -75,8 +79,6 @@ def reconstruct(left, right, cal, *, planes: bool = True, block_size: int = 3, p
     """Disparity of the left view reconstructed from a rectified pair (:func:`._stereo.sgbm_disparity`,
     searching up to ``cal["ndisp"]`` px when given) and, with ``planes``, aggregated into planes
     (:func:`._planes.fit_planes`). Returns ``(dense disparity (h, w), PlaneFit or None)``."""
-    from ._planes import fit_planes
-    from ._stereo import fill_holes, sgbm_disparity
     if not (isinstance(block_size, int) and 1 <= block_size <= 11 and block_size % 2):
         raise ValueError(f"block_size must be an odd number of pixels from 1 to 11, got {block_size!r}")
     if not plane_tolerance > 0:
@@ -92,11 +94,6 @@ def reconstruct(left, right, cal, *, planes: bool = True, block_size: int = 3, p
         return fill_holes(disp), None
     fit = fit_planes(disp, tolerance=plane_tolerance, seed=seed)
     return fit.disparity, fit
-
-
-def _srgb_to_linear(u8):
-    c = np.asarray(u8, float) / 255.0
-    return np.where(c <= 0.04045, c / 12.92, ((c + 0.055) / 1.055) ** 2.4)
 
 
 def _fill_and_smooth(depth, sigma):
@@ -187,6 +184,12 @@ class PhotoLightingSystem(LightingSystem):
         Default ``["proxy", "front"]`` and ``["proxy"]``.
 
     Other keywords as :class:`LightingSystem`.
+
+    Notes
+    -----
+    Construction reads the photo and builds its proxy and camera, then runs the parent's
+    construction on them (:meth:`_hook_scene` adds the front plane to the hook surfaces);
+    the photograph is set first, since the parent's ``exposure="auto"`` renders with it.
     """
 
     name = "photo"
@@ -198,14 +201,6 @@ class PhotoLightingSystem(LightingSystem):
                  step: int = 4, smooth: float = 2.0, hooks=None, targets=None, types=None, positions: int = 500,
                  reference_distance=None, exposure="auto", cutoff: float = 0.02, supersample: int = 2,
                  hook_offset: float = 0.02, seed: int = 0):
-        self._options = {"photo": str(photo), "right": right and str(right), "depth": depth and str(depth),
-                         "disparity": disparity and str(disparity),
-                         "calibration": str(calibration) if isinstance(calibration, Path) else calibration,
-                         "proxy": proxy and str(proxy), "planes": bool(planes), "block_size": block_size,
-                         "plane_tolerance": plane_tolerance, "step": step, "smooth": smooth,
-                         "hooks": hooks, "targets": targets, "types": types, "positions": positions,
-                         "reference_distance": reference_distance, "exposure": exposure, "cutoff": cutoff,
-                         "supersample": supersample, "hook_offset": hook_offset, "seed": seed}
         image, Z, cal = self._load(photo, right, depth, disparity, calibration, proxy, smooth,
                                    dict(planes=bool(planes), block_size=block_size,
                                         plane_tolerance=float(plane_tolerance)))
@@ -214,31 +209,40 @@ class PhotoLightingSystem(LightingSystem):
         fw, fh = self.FULL
         cw, ch = (min(w, round(h * fw / fh)), min(h, round(w * fh / fw)))
         x0, y0 = (w - cw) // 2, (h - ch) // 2
-        self.photo = _srgb_to_linear(image[y0:y0 + ch, x0:x0 + cw]).astype(np.float32)   # pickled to workers
+        # the albedo texture, set before the parent's construction renders the auto exposure
+        self.photo = srgb_to_linear(np.asarray(image[y0:y0 + ch, x0:x0 + cw], float) / 255.0).astype(np.float32)
         f, cx, cy = float(cal["f"]), float(cal["cx"]) - x0, float(cal["cy"]) - y0
-        self.camera = Camera(np.zeros(3), np.eye(3), fx=f / cw, fy=f / ch, cx=(cx + 0.5) / cw, cy=(cy + 0.5) / ch)
+        camera = Camera(np.zeros(3), np.eye(3), fx=f / cw, fy=f / ch, cx=(cx + 0.5) / cw, cy=(cy + 0.5) / ch)
         if proxy is not None:
-            self.scene = load_scene(str(proxy))
+            scene = load_scene(str(proxy))
         else:
             V, F = depth_mesh(Z[y0:y0 + ch, x0:x0 + cw], f, cx, cy, int(step))
-            self.scene = proxy_scene(V, F, f"{self.geometry} of {photo}")
-        # Hooks: the proxy's own surfaces (lights sit just in front of them, like the paper's
-        # recovered planes) plus a virtual plane in front; the virtual plane casts no shadow.
+            scene = proxy_scene(V, F, f"{self.geometry} of {photo}")
+        super().__init__(scene=scene, hooks=hooks or ["proxy", "front"], targets=targets or ["proxy"], camera=camera,
+                         types=types, positions=positions, reference_distance=reference_distance, exposure=exposure,
+                         cutoff=cutoff, supersample=supersample, hook_offset=hook_offset, seed=seed)
+        self._options = {"photo": str(photo), "right": right and str(right), "depth": depth and str(depth),
+                         "disparity": disparity and str(disparity),
+                         "calibration": str(calibration) if isinstance(calibration, Path) else calibration,
+                         "proxy": proxy and str(proxy), "planes": bool(planes), "block_size": block_size,
+                         "plane_tolerance": plane_tolerance, "step": step, "smooth": smooth,
+                         "hooks": hooks, "targets": targets, "types": types, "positions": positions,
+                         "reference_distance": reference_distance, "exposure": exposure, "cutoff": cutoff,
+                         "supersample": supersample, "hook_offset": hook_offset, "seed": seed}
+
+    def _hook_scene(self) -> Scene:
+        """The proxy's own surfaces (lights sit just in front of them, like the paper's
+        recovered planes) plus a virtual plane in front, part ``front``: a hook surface only,
+        outside the traced scene, so it casts no shadow and is not seen."""
         fv, ff = _front_plane(self.scene.bounds)
-        self.hook_scene = Scene(np.vstack([self.scene.vertices, fv]),
-                                np.vstack([self.scene.faces, ff + len(self.scene.vertices)]),
-                                np.r_[self.scene.face_part, [len(self.scene.parts)] * 2],
-                                self.scene.parts + [Part(("front",))], source="photo hooks")
-        self.hook_mask = select_faces(self.hook_scene, hooks or ["proxy", "front"], "hooks")
-        self.target_mask = select_faces(self.scene, targets or ["proxy"], "targets")
-        self._setup(types, positions, reference_distance, exposure, cutoff, supersample, hook_offset, seed)
+        return Scene(*join_parts([(self.scene.vertices, self.scene.faces, self.scene.face_part, self.scene.parts),
+                                  (fv, ff, None, [Part(("front",))])]), source="photo hooks")
 
     def _load(self, photo, right, depth, disparity, calibration, proxy, smooth, stereo):
         """The photo, its depth map (filled and smoothed; None with a proxy mesh) and calibration.
         Sets ``self.geometry`` (what the proxy was made from), ``self.disparity`` (the proxy's
         dense disparity, where it came from one) and ``self.planes`` (the plane fit, or None)."""
         from PIL import Image
-        from ._stereo import check_calibration, check_pair, read_calibration
         self.disparity, self.planes = None, None
         gt = isinstance(disparity, str) and disparity.replace("_", "-") == "ground-truth"
         if isinstance(calibration, (str, Path)):
@@ -293,6 +297,7 @@ class PhotoLightingSystem(LightingSystem):
         return image, _fill_and_smooth(np.asarray(Z, float), smooth), cal
 
     def describe(self) -> dict:
+        """The parent's record plus what the proxy was made from (and its plane count)."""
         d = super().describe()
         d["geometry"] = self.geometry
         if self.planes is not None:
@@ -300,6 +305,7 @@ class PhotoLightingSystem(LightingSystem):
         return d
 
     def _albedo_image(self, width, height):
+        """The photograph, box-filtered to ``width × height``: the proxy's albedo texture."""
         from PIL import Image
         ph = self.photo.astype(np.float32)
         chans = [np.asarray(Image.fromarray(ph[:, :, c]).resize((width, height), Image.BOX)) for c in range(3)]

@@ -9,7 +9,7 @@ from __future__ import annotations
 import numpy as np
 
 from ._camera import Camera
-from ._scene import Part, Scene
+from ._mesh import Part, Scene, join_parts
 
 __all__ = ["build_room", "ROOM_CAMERA", "ROOM_HOOKS", "ROOM_TARGETS"]
 
@@ -31,25 +31,26 @@ def build_room() -> Scene:
     ``figure_ball``, ``plinth``."""
     import trimesh
 
-    pieces = []  # (vertices, faces, Part)
-    # Walls with normals pointing into the room.
-    pieces.append((*_quad((-W, 0, Z1), (W, 0, Z1), (W, 0, Z0), (-W, 0, Z0)),
-                   Part(("floor", "room"), albedo=(0.55, 0.5, 0.42))))
-    pieces.append((*_quad((-W, H, Z0), (W, H, Z0), (W, H, Z1), (-W, H, Z1)),
-                   Part(("ceiling", "room"), albedo=(0.8, 0.8, 0.8))))
-    pieces.append((*_quad((-W, 0, Z0), (W, 0, Z0), (W, H, Z0), (-W, H, Z0)),
-                   Part(("wall_back", "room"), albedo=(0.75, 0.72, 0.65))))
-    pieces.append((*_quad((W, 0, Z1), (-W, 0, Z1), (-W, H, Z1), (W, H, Z1)),
-                   Part(("wall_front", "room"), albedo=(0.75, 0.72, 0.65))))
-    pieces.append((*_quad((-W, 0, Z1), (-W, 0, Z0), (-W, H, Z0), (-W, H, Z1)),
-                   Part(("wall_left", "room"), albedo=(0.62, 0.3, 0.25))))
-    pieces.append((*_quad((W, 0, Z0), (W, 0, Z1), (W, H, Z1), (W, H, Z0)),
-                   Part(("wall_right", "room"), albedo=(0.3, 0.45, 0.6))))
+    # Walls with normals pointing into the room (the corners' order, by the right-hand rule).
+    walls = [(((-W, 0, Z1), (W, 0, Z1), (W, 0, Z0), (-W, 0, Z0)),
+              Part(("floor", "room"), albedo=(0.55, 0.5, 0.42))),
+             (((-W, H, Z0), (W, H, Z0), (W, H, Z1), (-W, H, Z1)),
+              Part(("ceiling", "room"), albedo=(0.8, 0.8, 0.8))),
+             (((-W, 0, Z0), (W, 0, Z0), (W, H, Z0), (-W, H, Z0)),
+              Part(("wall_back", "room"), albedo=(0.75, 0.72, 0.65))),
+             (((W, 0, Z1), (-W, 0, Z1), (-W, H, Z1), (W, H, Z1)),
+              Part(("wall_front", "room"), albedo=(0.75, 0.72, 0.65))),
+             (((-W, 0, Z1), (-W, 0, Z0), (-W, H, Z0), (-W, H, Z1)),
+              Part(("wall_left", "room"), albedo=(0.62, 0.3, 0.25))),
+             (((W, 0, Z0), (W, 0, Z1), (W, H, Z1), (W, H, Z0)),
+              Part(("wall_right", "room"), albedo=(0.3, 0.45, 0.6)))]
+    # (vertices, faces, None, [part]): one part each, as join_parts takes them
+    pieces = [(*_quad(*corners), None, [part]) for corners, part in walls]
 
     def add(mesh, part, at):
         mesh = mesh.copy()
         mesh.apply_translation(at)
-        pieces.append((np.asarray(mesh.vertices, float), np.asarray(mesh.faces), part))
+        pieces.append((np.asarray(mesh.vertices, float), np.asarray(mesh.faces), None, [part]))
 
     add(trimesh.creation.capsule(height=1.3, radius=0.28, count=[24, 24]).apply_transform(
         trimesh.transformations.rotation_matrix(-np.pi / 2, [1, 0, 0])),
@@ -65,12 +66,5 @@ def build_room() -> Scene:
         Part(("figure_ball", "figures"), albedo=(0.85, 0.85, 0.9), specular=(0.3, 0.3, 0.3), shininess=60),
         (1.35, 1.18, -1.7))
 
-    verts, faces, fpart, parts, nv = [], [], [], [], 0
-    for v, f, part in pieces:
-        verts.append(v)
-        faces.append(f + nv)
-        fpart.append(np.full(len(f), len(parts)))
-        parts.append(part)
-        nv += len(v)
     cam = Camera.from_config(ROOM_CAMERA, None)
-    return Scene(np.vstack(verts), np.vstack(faces), np.concatenate(fpart), parts, camera=cam, source="room")
+    return Scene(*join_parts(pieces), camera=cam, source="room")

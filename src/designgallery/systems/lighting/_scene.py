@@ -1,164 +1,31 @@
-"""Scenes for light selection and placement: triangles, names, materials and a camera.
+"""Loading scenes for light selection and placement: files, built-in scenes, compositions.
 
-Marks et al. (1997, §2.1) start from "a scene model comprising surfaces and viewing
-parameters", some of whose surfaces are designated *light hooks* (where lights may sit)
-and *light targets* (where directional lights aim). A :class:`Scene` is that model in the
-plainest form the renderer needs: one triangle soup with, per face, the index of the
-*part* it came from; each part carries the names a user may designate it by (its group,
-object and material names, and the node/geometry names of glTF files), and a Lambertian
-albedo plus a simple specular term.
+Every loader returns a :class:`._mesh.Scene` (the scene model: one triangle soup with, per
+face, the index of the named *part* it came from) and builds it through
+:func:`._mesh.join_parts`. A part's names are what a user designates hooks and targets by:
+a file's group, object and material names, and the node/geometry names of glTF files.
 
-Loaders: OBJ (+MTL) is parsed here line by line so that ``g``/``o``/``usemtl`` names
-survive (trimesh's OBJ loader drops groups when it splits a file into a scene); glTF/GLB,
-PLY, STL and ``trimesh.Scene``/``Trimesh`` objects go through trimesh.
+OBJ (+MTL) is parsed here line by line so that ``g``/``o``/``usemtl`` names survive
+(trimesh's OBJ loader drops groups when it splits a file into a scene); glTF/GLB, PLY, STL
+and ``trimesh.Scene``/``Trimesh`` objects go through trimesh. Colours a file gives in sRGB
+(MTL-less vertex/face colours, non-PBR diffuse colours) are decoded to linear albedo; glTF's
+``baseColorFactor`` is linear already.
 """
 from __future__ import annotations
 
-import fnmatch
-from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Sequence
 
 import numpy as np
 
+from ...media import srgb_to_linear
 from ._camera import Camera
+from ._mesh import Part, Scene, join_parts
+from ._room import build_room
 
-__all__ = ["Part", "Scene", "load_scene", "select_faces"]
+__all__ = ["load_scene", "compose", "load_obj", "BUILTIN"]
 
-
-@dataclass
-class Part:
-    """A named piece of a scene: its names (any of which a hook/target pattern may match)
-    and its material (linear RGB albedo, specular colour, Blinn-Phong exponent)."""
-
-    names: tuple[str, ...]
-    albedo: tuple[float, float, float] = (0.7, 0.7, 0.7)
-    specular: tuple[float, float, float] = (0.0, 0.0, 0.0)
-    shininess: float = 20.0
-
-
-@dataclass
-class Scene:
-    """A triangle scene.
-
-    Attributes
-    ----------
-    vertices : (V, 3) float64
-    faces : (F, 3) int32
-    face_part : (F,) int32
-        Index into ``parts`` of each face.
-    parts : list of Part
-    camera : Camera or None
-        The file's camera, if it had one.
-    """
-
-    vertices: np.ndarray
-    faces: np.ndarray
-    face_part: np.ndarray
-    parts: list
-    camera: Camera | None = None
-    source: str = ""
-    _cache: dict = field(default_factory=dict, repr=False)
-
-    def __post_init__(self):
-        self.vertices = np.ascontiguousarray(self.vertices, np.float64)
-        self.faces = np.ascontiguousarray(self.faces, np.int32)
-        self.face_part = np.ascontiguousarray(self.face_part, np.int32)
-        if self.faces.size == 0:
-            raise ValueError(f"scene {self.source or '(unnamed)'} has no triangles")
-
-    def __getstate__(self):
-        d = dict(self.__dict__)
-        d["_cache"] = {}
-        return d
-
-    # -- geometry facts ---------------------------------------------------------------
-    @property
-    def triangles(self) -> np.ndarray:
-        """(F, 3, 3) corner positions."""
-        return self.vertices[self.faces]
-
-    @property
-    def face_normals(self) -> np.ndarray:
-        """(F, 3) unit geometric normals (right-hand rule on the corner order)."""
-        if "fn" not in self._cache:
-            t = self.triangles
-            n = np.cross(t[:, 1] - t[:, 0], t[:, 2] - t[:, 0])
-            a = np.linalg.norm(n, axis=1)
-            self._cache["fn"] = n / np.maximum(a, 1e-300)[:, None]
-            self._cache["area"] = 0.5 * a
-        return self._cache["fn"]
-
-    @property
-    def face_areas(self) -> np.ndarray:
-        self.face_normals
-        return self._cache["area"]
-
-    @property
-    def bounds(self) -> np.ndarray:
-        """(2, 3) min and max corner."""
-        return np.array([self.vertices.min(0), self.vertices.max(0)])
-
-    @property
-    def diagonal(self) -> float:
-        b = self.bounds
-        return float(np.linalg.norm(b[1] - b[0]))
-
-    @property
-    def names(self) -> list[str]:
-        """Every name a pattern can match, sorted."""
-        return sorted({n for p in self.parts for n in p.names})
-
-    def face_albedo(self) -> np.ndarray:
-        return np.array([p.albedo for p in self.parts], np.float64)[self.face_part]
-
-    def face_specular(self) -> np.ndarray:
-        return np.array([p.specular for p in self.parts], np.float64)[self.face_part]
-
-    def face_shininess(self) -> np.ndarray:
-        return np.array([p.shininess for p in self.parts], np.float64)[self.face_part]
-
-    # -- surface sampling ---------------------------------------------------------------
-    def sample_surface(self, mask: np.ndarray, n: int, rng) -> tuple[np.ndarray, np.ndarray]:
-        """``n`` points uniformly distributed by area over the faces in ``mask``.
-
-        Returns positions ``(n, 3)`` and the face index of each ``(n,)``. Uniform by area:
-        a face is drawn with probability proportional to its area, then a point uniformly
-        in it (the square-root warp of two uniforms).
-        """
-        rng = np.random.default_rng(rng)
-        idx = np.flatnonzero(mask)
-        area = self.face_areas[idx]
-        if area.sum() <= 0:
-            raise ValueError("the selected surfaces have zero area")
-        cdf = np.cumsum(area) / area.sum()
-        f = idx[np.minimum(np.searchsorted(cdf, rng.random(n), side="right"), len(idx) - 1)]
-        r1, r2 = rng.random(n), rng.random(n)
-        s = np.sqrt(r1)
-        t = self.triangles[f]
-        p = ((1 - s)[:, None] * t[:, 0] + (s * (1 - r2))[:, None] * t[:, 1] + (s * r2)[:, None] * t[:, 2])
-        return p, f
-
-
-def select_faces(scene: Scene, patterns: Sequence[str], what: str) -> np.ndarray:
-    """Boolean ``(F,)`` mask of the faces whose part has a name matching any glob pattern.
-
-    Every pattern must match at least one name; one that matches nothing raises
-    ``ValueError`` naming the pattern and listing the scene's names.
-    """
-    if isinstance(patterns, str):
-        patterns = [patterns]
-    patterns = list(patterns)
-    if not patterns:
-        raise ValueError(f"no {what} given; the scene's names are: {', '.join(scene.names)}")
-    chosen = np.zeros(len(scene.parts), bool)
-    for pat in patterns:
-        hit = np.array([any(fnmatch.fnmatchcase(n, pat) for n in p.names) for p in scene.parts])
-        if not hit.any():
-            raise ValueError(f"{what} pattern {pat!r} matches no surface of {scene.source or 'the scene'}; "
-                             f"its names are: {', '.join(scene.names)}")
-        chosen |= hit
-    return chosen[scene.face_part]
+#: the built-in scenes, by the name a config gives as ``scene``
+BUILTIN = {"room": build_room}
 
 
 # -- loaders ---------------------------------------------------------------------------------
@@ -166,7 +33,7 @@ def select_faces(scene: Scene, patterns: Sequence[str], what: str) -> np.ndarray
 def load_scene(source) -> Scene:
     """Load a scene from a path (``.obj``, ``.gltf``, ``.glb``, ``.ply``, ``.stl``, ``.off``),
     the name of a built-in scene (``"room"``), a ``trimesh.Scene``/``Trimesh``, or a list of
-    pieces to compose (see :func:`compose`)."""
+    pieces to compose (see :func:`compose`); a :class:`Scene` is returned as it is."""
     if isinstance(source, Scene):
         return source
     if isinstance(source, (list, tuple)):
@@ -186,7 +53,7 @@ def load_scene(source) -> Scene:
         return load_obj(path)
     try:
         loaded = trimesh.load(str(path))
-    except Exception as e:
+    except Exception as e:   # each of trimesh's parsers fails in its own way; the file is at fault
         raise ValueError(f"cannot read scene file {path}: {e}") from None
     return _from_trimesh(loaded, str(path))
 
@@ -200,7 +67,9 @@ def compose(pieces) -> Scene:
     in that box, resting on its bottom. ``name`` is added to every part's names (so a
     single-mesh file can be a hook or target), ``albedo`` overrides its materials.
     """
-    V, F, FP, parts, nv, src = [], [], [], [], 0, []
+    if not pieces:
+        raise ValueError("an empty list of scene pieces")
+    joined, src = [], []
     for i, piece in enumerate(pieces):
         if isinstance(piece, (str, Path)):
             piece = {"path": str(piece)}
@@ -222,19 +91,15 @@ def compose(pieces) -> Scene:
             a = np.radians(float(piece.get("rotate_y", 0.0)))
             R = np.array([[np.cos(a), 0, np.sin(a)], [0, 1, 0], [-np.sin(a), 0, np.cos(a)]])
             v = v @ R.T + np.asarray(piece.get("translate", (0, 0, 0)), float)
+        parts = []
         for p in sc.parts:
             names = p.names + ((piece["name"],) if piece.get("name") else ())
             alb = tuple(piece["albedo"]) if "albedo" in piece else p.albedo
             parts.append(Part(names=tuple(dict.fromkeys(names)), albedo=alb, specular=p.specular,
                               shininess=p.shininess))
-        V.append(v)
-        F.append(sc.faces + nv)
-        FP.append(sc.face_part + len(parts) - len(sc.parts))
-        nv += len(v)
+        joined.append((v, sc.faces, sc.face_part, parts))
         src.append(Path(str(piece["path"])).name)
-    if not V:
-        raise ValueError("an empty list of scene pieces")
-    return Scene(np.vstack(V), np.vstack(F), np.concatenate(FP), parts, source=" + ".join(src))
+    return Scene(*join_parts(joined), source=" + ".join(src))
 
 
 def load_obj(path) -> Scene:
@@ -327,7 +192,12 @@ def _parse_mtl(path: Path) -> dict:
 
 
 def _material_of(geom) -> tuple[str | None, tuple, tuple, float]:
-    """(name, albedo, specular, shininess) from a trimesh geometry's visual, best effort."""
+    """(name, albedo, specular, shininess) from a trimesh geometry's visual.
+
+    A PBR material's ``baseColorFactor`` is linear albedo; a plain material's ``diffuse``
+    and vertex/face colours (their mean over the faces) are sRGB, decoded. A geometry with
+    neither keeps the default grey.
+    """
     albedo, spec, shin, name = (0.7, 0.7, 0.7), (0.0, 0.0, 0.0), 20.0, None
     vis = getattr(geom, "visual", None)
     mat = getattr(vis, "material", None)
@@ -340,27 +210,18 @@ def _material_of(geom) -> tuple[str | None, tuple, tuple, float]:
             bc = np.asarray(bc, float)[:3]
             if bc.max() > 1.0:
                 bc = bc / 255.0
-            albedo = tuple(_srgb_to_linear(bc)) if getattr(mat, "baseColorFactor", None) is None else tuple(bc)
+            albedo = tuple(srgb_to_linear(bc)) if getattr(mat, "baseColorFactor", None) is None else tuple(bc)
     elif vis is not None and getattr(vis, "kind", None) in ("vertex", "face"):
-        try:
-            c = np.asarray(vis.face_colors, float)[:, :3].mean(0) / 255.0
-            albedo = tuple(_srgb_to_linear(c))
-        except Exception:
-            pass
+        c = np.asarray(vis.face_colors, float)[:, :3].mean(0) / 255.0
+        albedo = tuple(srgb_to_linear(c))
     return name, albedo, spec, shin
-
-
-def _srgb_to_linear(c):
-    c = np.asarray(c, float)
-    return np.where(c <= 0.04045, c / 12.92, ((c + 0.055) / 1.055) ** 2.4)
 
 
 def _from_trimesh(obj, source: str) -> Scene:
     import trimesh
     if isinstance(obj, trimesh.Trimesh):
         obj = trimesh.Scene({Path(source).stem if source != "scene object" else "mesh": obj})
-    verts, faces, fpart, parts = [], [], [], []
-    nv = 0
+    pieces = []
     for node in obj.graph.nodes_geometry:
         transform, gname = obj.graph[node]
         geom = obj.geometry[gname]
@@ -371,25 +232,16 @@ def _from_trimesh(obj, source: str) -> Scene:
         meta = getattr(geom, "metadata", {}) or {}
         extra = [meta.get("name"), meta.get("node")] if isinstance(meta, dict) else []
         names = tuple(dict.fromkeys(str(n) for n in (node, gname, mname, *extra) if n))
-        parts.append(Part(names=names, albedo=albedo, specular=spec, shininess=shin))
-        verts.append(v)
-        faces.append(np.asarray(geom.faces) + nv)
-        fpart.append(np.full(len(geom.faces), len(parts) - 1))
-        nv += len(v)
-    if not faces:
+        pieces.append((v, geom.faces, None, [Part(names=names, albedo=albedo, specular=spec, shininess=shin)]))
+    if not pieces:
         raise ValueError(f"{source}: no triangle meshes found")
     camera = None
     if getattr(obj, "has_camera", False) and source.lower().endswith((".gltf", ".glb")):
         try:
             camera = Camera.from_trimesh(obj)
-        except Exception:
+        except (KeyError, ValueError):
+            # trimesh keeps a camera whose node its scene graph cannot reach (KeyError: a node it
+            # does not know; ValueError: one not connected to the root); the geometry is still
+            # good, so the scene is framed as if the file had no camera
             camera = None
-    return Scene(np.vstack(verts), np.vstack(faces), np.concatenate(fpart), parts, camera=camera, source=source)
-
-
-def _room() -> Scene:
-    from ._room import build_room
-    return build_room()
-
-
-BUILTIN = {"room": _room}
+    return Scene(*join_parts(pieces), camera=camera, source=source)

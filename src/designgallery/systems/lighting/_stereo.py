@@ -10,7 +10,7 @@ for the right view as reference — and a left pixel is kept only where the two 
 ``lr_tolerance`` px (the left-right consistency check: it removes occlusions and mismatches).
 Both views are padded on the side OpenCV leaves unmatched (the first ``numDisparities``
 columns), so pixels near the image borders whose match lies in the other view are matched
-too (on the motorcycle pair this took the kept share from 75 % to 88 %).
+too (what that gains is in ``docs/systems/lighting-system-notes.md``).
 Holes are filled along the scanline with the smaller (farther) of the nearest kept
 disparities to the left and to the right, since most holes are regions the right camera
 cannot see, which belong to the background.

@@ -11,23 +11,32 @@ exposure, so 1.0 is white).
 """
 from __future__ import annotations
 
+import numbers
 from pathlib import Path
 from typing import Sequence
 
 import numpy as np
 
+from ...export import palette_lights
 from ...media import tonemap, write_linear, write_png
 from .._base import System
 from ...space import Choice, Real, Space
 from ._camera import Camera
+from ._constants import LIGHT_CLASS
+from ._export import export_lights
+from ._gbuffer import Tracer, gbuffer
 from ._lights import make_candidates, parse_types
-from ._output import mean_luminance_functional, output_vectors
-from ._render import CHUNK, Tracer, downsample, gbuffer, light_arrays, render_chunked, render_chunks
-from ._scene import load_scene, select_faces
+from ._mesh import Scene, select_faces
+from ._output import luminance, mean_luminance_functional, output_vectors
+from ._render import LIGHTS_PER_CHUNK, downsample, light_arrays, plan_chunks, render_chunked
+from ._room import ROOM_HOOKS, ROOM_TARGETS
+from ._scene import load_scene
 
 __all__ = ["LightingSystem"]
 
 DIMS = ("px", "py", "pz", "ax", "ay", "az")
+#: the media's chunk class of lights outside the space: rendered black, apart from every light class
+OUTSIDE_SPACE = max(LIGHT_CLASS.values()) + 1
 
 
 class LightingSystem(System):
@@ -35,16 +44,17 @@ class LightingSystem(System):
 
     Parameters
     ----------
-    scene : str, path, list or trimesh object
-        ``"room"`` (the built-in demo room), a ``.obj``/``.gltf``/``.glb``/``.ply`` file, or a
-        list of files placed by tables (:func:`compose`: a mesh set into a box).
+    scene : str, path, list, trimesh object or Scene
+        ``"room"`` (the built-in demo room), a ``.obj``/``.gltf``/``.glb``/``.ply`` file, a
+        list of files placed by tables (:func:`compose`: a mesh set into a box), or a scene
+        already loaded.
     hooks, targets : list of str
         Glob patterns over the scene's group/object/material/node names: the light-hook
         and light-target surfaces. Default for the room: floor, ceiling, walls / figures
         and back wall.
-    camera : dict, optional
-        ``{"position", "target", "up", "fov"}``; default the file's camera, else one that
-        frames the bounding box.
+    camera : dict or Camera, optional
+        ``{"position", "target", "up", "fov"}`` (or the camera itself); default the file's
+        camera, else one that frames the bounding box.
     types : list of dict, optional
         The light-type group (see :class:`LightType`); default the 8 types of
         :func:`default_types`.
@@ -53,9 +63,9 @@ class LightingSystem(System):
     reference_distance : float, optional
         r0 of the falloff laws; default a quarter of the scene's diagonal.
     exposure : float or "auto"
-        Display exposure of the PNGs (linear images are stored unscaled). ``"auto"``: the
-        exposure that maps the 99th percentile of thumbnail luminance over the first 64
-        candidates to 0.9 (fixed per system, so all entries share it).
+        Display exposure of the media: ``"auto"``, :meth:`auto_exposure`'s, computed once
+        here at construction (it renders 64 thumbnails) and stored as ``exposure``, a float,
+        so all entries share it and the dim-light cutoff never changes.
     cutoff : float
         Dim-light cutoff c: lights whose thumbnail's mean luminance is under c × the maximum
         luminance value (the luminance shown as white, 1 / exposure) are dropped.
@@ -63,6 +73,13 @@ class LightingSystem(System):
         Thumbnail G-buffer supersampling (2 → 64×50 rays box-filtered to 32×25).
     seed : int
         Seed of the candidate set.
+
+    Notes
+    -----
+    Construction is one sequence: load the scene, select the hook and target faces (on
+    :meth:`_hook_scene`, the scene itself here; the photo system adds a virtual plane), fix
+    the camera, then the light types, the space, the tracer and the exposure. A subclass
+    that makes its own scene and camera (:class:`PhotoLightingSystem`) passes them in.
     """
 
     name = "lighting"
@@ -77,44 +94,55 @@ class LightingSystem(System):
     FULL = (512, 400)
 
     def __init__(self, *, scene="room", hooks: Sequence[str] | None = None, targets: Sequence[str] | None = None,
-                 camera: dict | None = None, types=None, positions: int = 500, reference_distance: float | None = None,
-                 exposure="auto", cutoff: float = 0.02, supersample: int = 2, hook_offset: float = 0.01,
-                 seed: int = 0):
-        self._options = {"scene": scene if isinstance(scene, (str, Path, list, tuple)) else f"<{type(scene).__name__}>",
+                 camera: dict | Camera | None = None, types=None, positions: int = 500,
+                 reference_distance: float | None = None, exposure="auto", cutoff: float = 0.02,
+                 supersample: int = 2, hook_offset: float = 0.01, seed: int = 0):
+        self._options = {"scene": str(scene) if isinstance(scene, Path) else
+                         scene if isinstance(scene, (str, list, tuple)) else f"<{type(scene).__name__}>",
                          "hooks": hooks, "targets": targets, "camera": camera, "types": types,
                          "positions": positions, "reference_distance": reference_distance, "exposure": exposure,
                          "cutoff": cutoff, "supersample": supersample, "hook_offset": hook_offset, "seed": seed}
-        if isinstance(self._options["scene"], Path):
-            self._options["scene"] = str(self._options["scene"])
+        auto = isinstance(exposure, str) and exposure == "auto"
+        if not (auto or isinstance(exposure, numbers.Real) and not isinstance(exposure, bool) and exposure > 0):
+            raise ValueError(f'exposure must be "auto" or a positive number, got {exposure!r}')
         self.scene = load_scene(str(scene) if isinstance(scene, Path) else scene)
-        if scene == "room":
-            from ._room import ROOM_HOOKS, ROOM_TARGETS
+        if isinstance(scene, str) and scene == "room":
             hooks = ROOM_HOOKS if hooks is None else hooks
             targets = ROOM_TARGETS if targets is None else targets
         for what, val in (("hooks", hooks), ("targets", targets)):
             if val is None:
                 raise ValueError(f"the lighting system needs {what}= (glob patterns); the scene's names are: "
                                  f"{', '.join(self.scene.names)}")
-        self.hook_scene = self.scene
-        self.hook_mask = select_faces(self.scene, hooks, "hooks")
+        self.hook_scene = self._hook_scene()
+        self.hook_mask = select_faces(self.hook_scene, hooks, "hooks")
         self.target_mask = select_faces(self.scene, targets, "targets")
         aspect = self.FULL[0] / self.FULL[1]
-        if camera is not None:
+        if isinstance(camera, Camera):
+            self.camera = camera
+        elif camera is not None:
             self.camera = Camera.from_config(camera, self.scene.bounds, aspect)
         elif self.scene.camera is not None:
             self.camera = self.scene.camera
         else:
             self.camera = Camera.frame(self.scene.bounds, aspect)
-        self._setup(types, positions, reference_distance, exposure, cutoff, supersample, hook_offset, seed)
+        self._setup(types, positions, reference_distance, cutoff, supersample, hook_offset, seed)
+        # resolved once, here: every entry's media and the dim-light cutoff share it
+        self.exposure = self.auto_exposure() if auto else float(exposure)
 
-    def _setup(self, types, positions, reference_distance, exposure, cutoff, supersample, hook_offset, seed):
+    def _hook_scene(self) -> Scene:
+        """The scene whose faces the hook patterns select: the scene itself."""
+        return self.scene
+
+    def _setup(self, types, positions, reference_distance, cutoff, supersample, hook_offset, seed):
+        """The light types, the space (a box around the scene, the hooks and the eye), the
+        eq. 1 layout, the dispersion defaults and the tracer: what follows from the scene,
+        its hooks and targets and the camera."""
         diag = self.scene.diagonal
         self.types = parse_types(types, diag)
         self.positions = int(positions)
         if self.positions < 1:
             raise ValueError(f"positions must be >= 1, got {positions}")
         self.r0 = float(reference_distance) if reference_distance else diag / 4
-        self._exposure = exposure if exposure == "auto" else float(exposure)
         self.cutoff = float(cutoff)
         self.supersample = int(supersample)
         self.hook_offset = float(hook_offset) * diag
@@ -139,6 +167,7 @@ class LightingSystem(System):
         self._gb = {}
 
     def __getstate__(self):
+        # workers retrace the G-buffers they need rather than receive every one pickled
         d = dict(self.__dict__)
         d["_gb"] = {}
         return d
@@ -148,6 +177,8 @@ class LightingSystem(System):
     shadow_bias = 1e-4
 
     def _albedo_image(self, width, height):
+        """A per-pixel albedo ``(height, width, 3)`` replacing the surfaces' (the photo
+        system's photograph), or None: the parts' materials."""
         return None
 
     def gbuffer(self, width: int, height: int):
@@ -158,15 +189,13 @@ class LightingSystem(System):
                                     self._albedo_image(width, height), self.shadow_bias)
         return self._gb[key]
 
-    @property
-    def exposure(self) -> float:
-        if self._exposure == "auto":
-            X = self.candidates()[:64]
-            from ._output import luminance
-            Y = luminance(self.images(X, *self.THUMB, self.supersample))
-            p = float(np.percentile(Y, 99))
-            self._exposure = 0.9 / p if p > 0 else 1.0
-        return self._exposure
+    def auto_exposure(self) -> float:
+        """The exposure that maps the 99th percentile of thumbnail luminance over the first 64
+        candidates to 0.9 (1.0 where they are all black). Renders those 64 thumbnails; the
+        constructor calls it once for ``exposure="auto"`` and stores the result."""
+        Y = luminance(self.images(self.candidates()[:64], *self.THUMB, self.supersample))
+        p = float(np.percentile(Y, 99))
+        return 0.9 / p if p > 0 else 1.0
 
     # -- candidates and the cutoff --------------------------------------------------------------
     def candidates(self, seed: int | None = None) -> np.ndarray:
@@ -223,22 +252,23 @@ class LightingSystem(System):
 
     # -- media ------------------------------------------------------------------------------------
     def render(self, X, folder, ids, progress=None):
-        """Media of the gallery lights, rendered in chunks of 16 from the shared 512×400
-        G-buffer (:func:`._render.render_chunks`: one class each, by position); files are
-        encoded on two writer threads (zlib and PNG encoding release the GIL) while the next
-        chunk renders. Records come back in the order of ``X``."""
+        """Media of the gallery lights, rendered in chunks of ``LIGHTS_PER_CHUNK`` from the
+        shared 512×400 G-buffer (:func:`._render.plan_chunks`: one light class each, by
+        position); files are encoded on two writer threads (zlib and PNG encoding release the
+        GIL) while the next chunk renders, and at most about four chunks of images wait for
+        them. Records come back in the order of ``X``."""
         from concurrent.futures import ThreadPoolExecutor
         X = self._check(X)
         folder = Path(folder)
         folder.mkdir(parents=True, exist_ok=True)
         fw, fh = self.FULL
-        chunk = CHUNK
+        chunk = LIGHTS_PER_CHUNK
         exposure = self.exposure
         futures = []
         ok = self.space.contains(X)
-        cls = np.full(len(X), 3)                                # lights outside the space: a class of their own
+        cls = np.full(len(X), OUTSIDE_SPACE)
         cls[ok] = light_arrays(X[ok], self.types).cls
-        chunks = render_chunks(X[:, :3], cls, chunk)          # the files do not care in which order
+        chunks = plan_chunks(X[:, :3], cls, chunk)            # the files do not care in which order
         done = 0
         with ThreadPoolExecutor(2, thread_name_prefix="dg-media") as writer:
             for rows in chunks:
@@ -262,9 +292,8 @@ class LightingSystem(System):
         exposure (one constant for all entries, so sums stay physical): 1.0 is white, and
         the viewer's palette at exposure 1 shows what the PNGs show."""
         img = np.asarray(img, np.float32) * np.float32(exposure)
-        # writing the media, not rendering, is most of a gallery's time: PNGs at zlib level 3
-        # (not 6) and the thumbnail from the medium image took the demo's media phase from
-        # ~21 to ~16 s, for 1.7 % more bytes
+        # PNGs at zlib level 3, not 6: writing media, not rendering, bounds a gallery's time
+        # (docs/systems/lighting-system-notes.md has the measurements)
         lin = write_linear(folder / f"{eid}.full.f16.gz", img)
         write_png(folder / f"{eid}.full.png", tonemap(img), level=3)
         medium = downsample(img, self.FULL[0] // self.MEDIUM[0])
@@ -282,7 +311,6 @@ class LightingSystem(System):
     # -- export -----------------------------------------------------------------------------------
     def export(self, x, fmt="json"):
         """One light (or a ``(k, 7)`` set) as ``.json`` or ``.gltf`` (KHR_lights_punctual)."""
-        from ._export import export_lights
         return export_lights(self, np.atleast_2d(np.asarray(x, float)), fmt)
 
     def export_palette(self, design, fmt: str = "gltf") -> tuple[str, bytes]:
@@ -293,14 +321,14 @@ class LightingSystem(System):
         The display exposure (the palette's × the gallery's) is kept as ``exposure`` (JSON)
         or in the glTF asset's ``extras``.
         """
-        from ._export import export_lights
-        from ...export import palette_lights
         X, gains, rgb, design = palette_lights(design, self.space)
         cols = [np.asarray(self.types[int(x[6])].colour) * np.asarray(c) for x, c in zip(X, rgb)]
         exposure = float(design.get("exposure", 1.0)) * self.exposure
         return export_lights(self, X, fmt, intensities=gains, colours=cols, exposure=exposure)
 
     def describe(self) -> dict:
+        """The gallery's record of the scene: its source and names, the camera, the light
+        types and the reference distance."""
         return {"scene": self.scene.source, "names": self.scene.names, "camera": self.camera.to_dict(),
                 "types": [t.to_dict() for t in self.types], "reference_distance": self.r0}
 

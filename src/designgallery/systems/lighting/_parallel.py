@@ -1,6 +1,6 @@
-"""The lighting renderer's thread pool, shared by the Embree queries, the shadow lattice
-and the tiles (numba kernels are ``nogil`` and Embree releases the GIL), and the numba
-options its kernels compile with."""
+"""The lighting renderer's thread pool, shared by the Embree queries, the shadow probes
+and the tiles: numba kernels are ``nogil`` and Embree releases the GIL, so threads run
+them side by side. Work is cut into contiguous spans of pixels (or rays, or pairs)."""
 from __future__ import annotations
 
 import os
@@ -8,11 +8,9 @@ from concurrent.futures import ThreadPoolExecutor
 
 import numpy as np
 
-_POOL: ThreadPoolExecutor | None = None
+__all__ = ["threads", "pool", "spans", "each_span", "unoccluded"]
 
-# Reassociation lets LLVM vectorise the sums over a light's samples (about 2.7× on the area-light
-# loop); no-NaN/no-inf flags stay off, so a degenerate sample still compares as it should.
-_FAST = dict(cache=True, nogil=True, error_model="numpy", fastmath={"reassoc", "contract", "arcp", "afn", "nsz"})
+_POOL: ThreadPoolExecutor | None = None
 
 
 def threads() -> int:
@@ -21,6 +19,7 @@ def threads() -> int:
 
 
 def pool() -> ThreadPoolExecutor:
+    """The renderer's pool of :func:`threads` workers, made on first use."""
     global _POOL
     if _POOL is None:
         _POOL = ThreadPoolExecutor(threads(), thread_name_prefix="dg-rays")
@@ -39,7 +38,8 @@ def each_span(n: int, fn) -> None:
     list(pool().map(lambda ab: fn(*ab), spans(n)))
 
 
-def occluded(scene, O, D, T) -> np.ndarray:
-    """Embree's ``OCCLUDED`` answers (int32, 0 = blocked) for float32 rays in the scene's
-    frame (:mod:`._embree`), on the calling thread (empty in, empty out)."""
+def unoccluded(scene, O, D, T) -> np.ndarray:
+    """Embree's ``OCCLUDED`` answers (int32, nonzero where the ray is free, 0 where it is
+    blocked) for float32 rays in the scene's frame (:mod:`._embree`), on the calling
+    thread (empty in, empty out)."""
     return scene.occluded(O, D, T) if len(O) else np.zeros(0, np.int32)
