@@ -24,12 +24,14 @@ from pathlib import Path
 
 from ._args import Parser, cluster, port, serve_hint, workers_flag
 
-__all__ = ["main"]
+__all__ = ["main", "parser"]
 
 DEMOS = Path(__file__).resolve().parent / "demos"
 
 
-def _parser() -> argparse.ArgumentParser:
+def parser() -> argparse.ArgumentParser:
+    """The ``designgallery`` command's argument parser (the docs' tests and the viewer's run
+    endpoint read the same one)."""
     common = argparse.ArgumentParser(add_help=False)
     common.add_argument("--debug", action="store_true", default=argparse.SUPPRESS,
                         help="show full tracebacks on errors")
@@ -195,7 +197,7 @@ def _closed_pipe() -> int:
 def main(argv=None) -> int:
     """Entry point of the ``designgallery`` command; returns the exit code."""
     argv = list(sys.argv[1:] if argv is None else argv)
-    a = _parser().parse_args(argv)
+    a = parser().parse_args(argv)
     debug = getattr(a, "debug", False)
     from ._errors import report, user_errors
     from ._tasks import ClusterLost

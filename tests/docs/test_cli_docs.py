@@ -22,7 +22,7 @@ def _parsers():
     from designgallery import cli
     from designgallery.export import add_export_parser
     from designgallery.refine import add_refine_parser
-    p = cli._parser()
+    p = cli.parser()
     subs = next(a for a in p._actions if isinstance(a, argparse._SubParsersAction)).choices
     out = dict(subs)
     for name, add in (("refine", add_refine_parser), ("export", add_export_parser)):

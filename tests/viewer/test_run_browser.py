@@ -6,7 +6,7 @@ import shlex
 import pytest
 
 import designgallery as dg
-from designgallery.cli import _parser
+from designgallery.cli import parser
 from designgallery.gallery import read_gallery
 
 pytestmark = pytest.mark.browser
@@ -36,7 +36,7 @@ def test_refine_command_is_shown_and_parses(page, serve_gallery, blobs):
     cmd = _popup(page, "e0005")
     assert cmd == f"designgallery refine {shlex.quote(str(blobs.resolve()))} e0005 --radius 0.2 --n 64"
     argv = shlex.split(cmd)
-    a = _parser().parse_args(argv[1:])                  # what the shell would hand the CLI
+    a = parser().parse_args(argv[1:])                  # what the shell would hand the CLI
     assert (a.command, a.gallery, a.entry, a.radius, a.n) == ("refine", str(blobs.resolve()), "e0005", 0.2, 64)
     page.fill(".dg-n", "12")
     assert page.text_content(".dg-refine-cmd").endswith("--radius 0.2 --n 12")

@@ -214,9 +214,9 @@ def test_serve_prints_the_token_url_first(blobs, capsys):
 
 
 def test_cli_serve_has_the_flag():
-    from designgallery.cli import _parser
-    assert _parser().parse_args(["serve", "g", "--allow-runs"]).allow_runs is True
-    assert _parser().parse_args(["serve", "g"]).allow_runs is False
+    from designgallery.cli import parser
+    assert parser().parse_args(["serve", "g", "--allow-runs"]).allow_runs is True
+    assert parser().parse_args(["serve", "g"]).allow_runs is False
 
 
 def test_runs_need_a_loopback_host(blobs):

@@ -53,7 +53,7 @@ def test_queries_match_geometry(packets, n):
 
 
 def test_packets_answer_as_embreex_on_the_demo_room():
-    from designgallery.systems.lighting._room import build_room
+    from designgallery.systems.lighting import build_room
     room = build_room()
     V = room.vertices - room.vertices.mean(0)
     ours, theirs = embree_scene(V, room.faces, packets=True), embree_scene(V, room.faces, packets=False)
