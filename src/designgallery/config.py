@@ -119,7 +119,7 @@ def resolve_system_class(name: str, where: str = "[system] name", *, search=()):
     config's folder and the current directory, for a config), which are added to it.
     """
     import sys
-    from .systems import REGISTRY, System, _load
+    from .systems import REGISTRY, System, load_system_class
     if ":" in name:
         mod_name, _, cls_name = name.partition(":")
         for folder in search:
@@ -149,7 +149,7 @@ def resolve_system_class(name: str, where: str = "[system] name", *, search=()):
         raise ConfigError(f"{where} = {name!r} is not a known system{_did_you_mean(name, REGISTRY)}; "
                           f"expected one of {', '.join(sorted(REGISTRY))} or 'module:Class'")
     try:
-        return _load(name)
+        return load_system_class(name)
     except ValueError as e:
         raise ConfigError(f"{where} = {name!r}: {e}") from None
 

@@ -112,7 +112,7 @@ def system_of(gallery, system=None, *, allow_command: bool = False):
         When the system is not the caller's to run, or cannot be re-created, saying why.
     """
     from .gallery import Gallery, read_gallery
-    from .systems import REGISTRY, System, _load
+    from .systems import REGISTRY, System, load_system_class
     g = gallery if isinstance(gallery, Gallery) else read_gallery(gallery, check_media=False)
     if isinstance(system, System):
         return system
@@ -125,7 +125,7 @@ def system_of(gallery, system=None, *, allow_command: bool = False):
         if why:
             raise ExportError(why)
         try:
-            cls = _load(name)                    # a registry name: the package's own code
+            cls = load_system_class(name)       # a registry name: the package's own code
         except (ImportError, ValueError) as e:
             raise ExportError(f"{where} cannot be loaded: {e}") from None
         assert name in REGISTRY
@@ -269,12 +269,11 @@ def write_export(gallery_folder, entry_id: str, fmt: str = "json", out=None, *, 
 # -- command line ---------------------------------------------------------------------------
 def add_export_parser(subparsers, parents=()):
     """Add ``export GALLERY ENTRY --format F [--out PATH]`` to an argparse ``subparsers``."""
-    p = subparsers.add_parser(
-        "export", parents=list(parents), help="export one entry (JSON, or the system's own formats)",
+    p = add_entry_command(
+        subparsers, "export", parents, help="export one entry (JSON, or the system's own formats)",
         description="Export the input vector of one gallery entry in a format its system offers "
-                    "(json always; e.g. a ParaView transfer-function preset, glTF lights).")
-    p.add_argument("gallery", metavar="GALLERY", help="gallery folder")
-    p.add_argument("entry", metavar="ENTRY", help="entry id, e.g. e0012")
+                    "(json always; e.g. a ParaView transfer-function preset, glTF lights).",
+        gallery_help="gallery folder", entry_help="entry id, e.g. e0012")
     p.add_argument("--format", "-f", dest="format", default="json", metavar="F",
                    help="export format (default json); a wrong one lists the system's formats")
     p.add_argument("--out", "-o", metavar="PATH",
@@ -282,6 +281,16 @@ def add_export_parser(subparsers, parents=()):
     p.add_argument("--force", action="store_true", help="replace an existing --out file")
     add_code_flags(p)
     p.set_defaults(func=cli_export)
+    return p
+
+
+def add_entry_command(subparsers, name: str, parents=(), *, help: str, description: str, gallery_help: str,
+                      entry_help: str):
+    """Add the command ``name GALLERY ENTRY …`` (one entry of a gallery folder) to an argparse
+    ``subparsers``; returns its parser, for the command's own flags."""
+    p = subparsers.add_parser(name, parents=list(parents), help=help, description=description)
+    p.add_argument("gallery", metavar="GALLERY", help=gallery_help)
+    p.add_argument("entry", metavar="ENTRY", help=entry_help)
     return p
 
 

@@ -100,13 +100,12 @@ def refine(gallery_folder, entry_id: str, *, radius: float = 0.2, n: int = 64, o
 def add_refine_parser(subparsers, parents=()):
     """Add ``refine GALLERY ENTRY [--radius R] [--n N] [--out DIR] …`` to an argparse ``subparsers``."""
     from ._args import at_least, fraction, workers_flag
-    from .export import add_code_flags
-    p = subparsers.add_parser(
-        "refine", parents=list(parents), help="build a gallery around one entry of a gallery",
+    from .export import add_code_flags, add_entry_command
+    p = add_entry_command(
+        subparsers, "refine", parents, help="build a gallery around one entry of a gallery",
         description="Build a new gallery in the neighbourhood of one entry's input vector (each "
-                    "dimension within ±radius of its range), linked to its parent gallery.")
-    p.add_argument("gallery", metavar="GALLERY", help="the parent gallery folder")
-    p.add_argument("entry", metavar="ENTRY", help="entry id to refine around, e.g. e0012")
+                    "dimension within ±radius of its range), linked to its parent gallery.",
+        gallery_help="the parent gallery folder", entry_help="entry id to refine around, e.g. e0012")
     p.add_argument("--radius", type=fraction(MIN_RADIUS), default=0.2,
                    help=f"fraction of each range, in [{MIN_RADIUS:g}, 1] (default 0.2)")
     p.add_argument("--n", type=at_least(2), default=64, help="entries of the new gallery (default 64)")

@@ -51,7 +51,7 @@ class SystemCheckError(AssertionError):
         super().__init__("\n".join(lines))
 
 
-def _sample(system, n, seed):
+def _input_batch(system, n, seed):
     return system.space.sample(n, rng=seed)
 
 
@@ -63,7 +63,7 @@ def _check_space(system, ctx):
 
 
 def _check_batch_shape(system, ctx):
-    X = _sample(system, ctx["n"], ctx["seed"])
+    X = _input_batch(system, ctx["n"], ctx["seed"])
     Y = np.asarray(system.map(X))
     if Y.shape != (len(X), len(system.output_names)):
         raise AssertionError(f"map of a ({len(X)}, {system.space.d}) batch returned shape {Y.shape}, "

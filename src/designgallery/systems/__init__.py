@@ -10,7 +10,7 @@ import importlib.util
 from ._base import System
 from ._restrict import Restricted
 
-__all__ = ["System", "Restricted", "system", "available", "REGISTRY"]
+__all__ = ["System", "Restricted", "system", "available", "load_system_class", "REGISTRY"]
 
 #: name → ("module", "class", one-line summary). Heavy systems import their extras only here.
 REGISTRY: dict[str, tuple[str, str, str]] = {
@@ -39,7 +39,17 @@ REGISTRY: dict[str, tuple[str, str, str]] = {
 }
 
 
-def _load(name: str):
+def load_system_class(name: str) -> type[System]:
+    """The class of the built-in system ``name``, its module imported on first use.
+
+    Raises
+    ------
+    ValueError
+        When ``name`` is not in :data:`REGISTRY`.
+    ImportError
+        When the system needs an optional package that is not installed (the message names
+        it), or when a module of the package itself cannot be imported.
+    """
     if name not in REGISTRY:
         raise ValueError(f"unknown system {name!r}; built-in systems are: {', '.join(sorted(REGISTRY))}")
     module, cls, _ = REGISTRY[name]
@@ -58,7 +68,7 @@ def _load(name: str):
 
 def system(name: str, **options) -> System:
     """Build the built-in system ``name`` with its keyword options."""
-    return _load(name)(**options)
+    return load_system_class(name)(**options)
 
 
 def available() -> dict[str, str]:

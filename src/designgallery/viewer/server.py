@@ -98,7 +98,7 @@ class _State:
     runs: Runs | None = None
 
 
-def _resolve(root: Path, rel: str) -> Path:
+def _served_file(root: Path, rel: str) -> Path:
     """Map a decoded, ``/``-separated relative path to a file inside ``root`` or raise."""
     if "\x00" in rel or "\\" in rel:
         raise _Refused(HTTPStatus.FORBIDDEN, "NUL or backslash in path")
@@ -253,9 +253,9 @@ class _Handler(BaseHTTPRequestHandler):
             if path == "/gallery":
                 raise _Refused(HTTPStatus.NOT_FOUND, "no such file")
             if path.startswith("/gallery/"):
-                target = _resolve(gallery, path[len("/gallery/"):])
+                target = _served_file(gallery, path[len("/gallery/"):])
             else:
-                target = _resolve(self.static, path[1:])
+                target = _served_file(self.static, path[1:])
         except _Refused as e:
             return self._refuse(e.status, e.why, head, location=e.location)
         except UnicodeDecodeError:

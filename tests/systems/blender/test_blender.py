@@ -207,7 +207,7 @@ def test_a_palette_design_exported_as_blend_adds_its_lights(tmp_path):
     r = subprocess.run([sys.executable, "-c", code, str(tmp_path / "lit.blend"), json.dumps(paths)],
                        capture_output=True, text=True, timeout=300)
     got = json.loads([x for x in r.stdout.splitlines() if x.startswith("VALUES=")][0][7:])
-    base = [_lights.TYPES[int(x[6])].intensity * _lights._BASE * (L.diagonal / 4) ** 2 for x in X]
+    base = [_lights.TYPES[int(x[6])].intensity * _lights._BASE_POWER * (L.diagonal / 4) ** 2 for x in X]
     assert np.allclose(got[0], X[0][:3], atol=1e-5) and np.allclose(got[3], X[1][:3], atol=1e-5)
     assert got[1] == pytest.approx(base[0], rel=1e-5) and got[4] == pytest.approx(0.25 * base[1], rel=1e-5)
     assert np.allclose(got[2], [1, 1, 1]) and np.allclose(got[5], [1.0, 0.5, 0.2])

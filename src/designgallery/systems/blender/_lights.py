@@ -28,18 +28,19 @@ from typing import Sequence
 import numpy as np
 
 from ...space import Choice, Real, Space
+from ..lighting._output import mean_luminance_functional
+from ..lighting._systems import DIMS
 from . import _bpy
-from ._render import mean_luminance_functional, output_size, output_vector, write_media
+from ._render import LEVELS, output_size, render_output_vector, write_media
 from ._system import _Blend, _save_copy
 
-__all__ = ["BlenderLightsSystem", "LightType", "TYPES"]
+__all__ = ["BlenderLightsSystem", "BlenderLightType", "TYPES"]
 
-DIMS = ("px", "py", "pz", "ax", "ay", "az")
 STAGE = "dg-lights"
 
 
 @dataclass(frozen=True)
-class LightType:
+class BlenderLightType:
     """A light type: Blender light ``kind`` (POINT, SPOT, AREA), shadows, size (radius of a
     point or spot light, side of a square area light) and spot cone, relative to the
     scene's diagonal; ``intensity`` multiplies the power P = intensity × (diagonal / 4)²."""
@@ -54,21 +55,21 @@ class LightType:
 
 
 TYPES = (
-    LightType("point", "POINT", True, 0.005),
-    LightType("point-soft", "POINT", True, 0.04),
-    LightType("point-unshadowed", "POINT", False, 0.005, intensity=0.7),
+    BlenderLightType("point", "POINT", True, 0.005),
+    BlenderLightType("point-soft", "POINT", True, 0.04),
+    BlenderLightType("point-unshadowed", "POINT", False, 0.005, intensity=0.7),
     # a Blender spot of power P is as bright on its axis as a point light of P, masked by its
     # cone: the narrower ones get more power, so they are not all lost to the dim-light cutoff
-    LightType("spot-narrow", "SPOT", True, 0.005, spot=24.0, blend=0.1, intensity=24.0),
-    LightType("spot-medium", "SPOT", True, 0.01, spot=50.0, blend=0.2, intensity=8.0),
-    LightType("spot-wide", "SPOT", True, 0.02, spot=100.0, blend=0.3, intensity=3.0),
-    LightType("area-small", "AREA", True, 0.03, intensity=2.0),
-    LightType("area-large", "AREA", True, 0.08, intensity=2.0),
+    BlenderLightType("spot-narrow", "SPOT", True, 0.005, spot=24.0, blend=0.1, intensity=24.0),
+    BlenderLightType("spot-medium", "SPOT", True, 0.01, spot=50.0, blend=0.2, intensity=8.0),
+    BlenderLightType("spot-wide", "SPOT", True, 0.02, spot=100.0, blend=0.3, intensity=3.0),
+    BlenderLightType("area-small", "AREA", True, 0.03, intensity=2.0),
+    BlenderLightType("area-large", "AREA", True, 0.08, intensity=2.0),
 )
 
 #: Cycles' point light of power P gives radiance P / (4π² r²) on a white diffuse surface at
 #: distance r; the base power makes that ≈ 1 at the reference distance (exposure 'auto' sets the rest)
-_BASE = 4 * math.pi ** 2
+_BASE_POWER = 4 * math.pi ** 2
 
 
 def _triangles(bpy, objects) -> np.ndarray:
@@ -114,7 +115,7 @@ def _select(bpy, patterns, what) -> list:
     return list(chosen.values())
 
 
-def _sample(tris: np.ndarray, k: int, rng) -> tuple[np.ndarray, np.ndarray]:
+def _surface_points(tris: np.ndarray, k: int, rng) -> tuple[np.ndarray, np.ndarray]:
     """``k`` area-weighted uniform points on triangles, with the triangles' unit normals."""
     e1, e2 = tris[:, 1] - tris[:, 0], tris[:, 2] - tris[:, 0]
     n = np.cross(e1, e2)
@@ -148,14 +149,14 @@ def _stage(bpy):
         ob.hide_render = True
 
 
-def place(bpy, ob, t: LightType, x, diag: float, gain: float = 1.0, rgb=(1.0, 1.0, 1.0)) -> None:
+def place(bpy, ob, t: BlenderLightType, x, diag: float, gain: float = 1.0, rgb=(1.0, 1.0, 1.0)) -> None:
     """Set light object ``ob`` to type ``t`` at ``x[:3]`` aimed at ``x[3:6]``."""
     from mathutils import Vector
     L = ob.data
     if L.type != t.kind:
         L.type = t.kind
     r0 = diag / 4
-    L.energy = float(t.intensity * gain * _BASE * r0 * r0)
+    L.energy = float(t.intensity * gain * _BASE_POWER * r0 * r0)
     L.color = tuple(float(c) for c in rgb)
     L.use_shadow = bool(t.shadows)
     if t.kind == "AREA":
@@ -244,7 +245,7 @@ class BlenderLightsSystem(_Blend):
                            + [Choice("type", [t.name for t in TYPES])])
         w, h = self.thumbnail[0] // self.supersample, self.thumbnail[1] // self.supersample
         self.output_names = [f"y{i}" for i in range(output_size(h, w, False))]
-        self._lum_c = mean_luminance_functional(h, w)
+        self._lum_c = mean_luminance_functional((h, w), levels=LEVELS)
         n_cand = self.positions * len(TYPES)
         self.defaults = {"method": "selection", "n": min(584, n_cand), "samples": n_cand, "candidates": True,
                          "batch": 16, "arrangement": "hierarchy", "branching": 8, "height": 3,
@@ -252,7 +253,7 @@ class BlenderLightsSystem(_Blend):
 
     #: Lone lights are rendered with few samples: indirect light is clamped per sample at the
     #: reference radiance (a light of intensity 1 at a quarter of the diagonal gives ≈ 1, see
-    #: _BASE; white is several times that), and caustics are off, so a stray path through the
+    #: _BASE_POWER; white is several times that), and caustics are off, so a stray path through the
     #: glossy props does not leave white fireflies. Both are per-light-path operations, so
     #: images still add (the palette test holds the sum to the noise of a render of both).
     cycles_settings = {"sample_clamp_direct": 0.0, "sample_clamp_indirect": 1.0,
@@ -267,8 +268,8 @@ class BlenderLightsSystem(_Blend):
         its surface (towards the side the target lies on), one aim point per position,
         every light type. Same seed, same set."""
         rng = np.random.default_rng(self.seed if seed is None else seed)
-        p, n = _sample(self.hook_tris, self.positions, rng)
-        a, _ = _sample(self.target_tris, self.positions, rng)
+        p, n = _surface_points(self.hook_tris, self.positions, rng)
+        a, _ = _surface_points(self.target_tris, self.positions, rng)
         side = np.sign(np.einsum("ij,ij->i", a - p, n))
         side[side == 0] = 1
         X = []
@@ -317,7 +318,7 @@ class BlenderLightsSystem(_Blend):
         ok = self.space.contains(X)
         bpy = self._session() if ok.any() else None
         for i in np.flatnonzero(ok):
-            Y[i] = output_vector(self._image(X[i], bpy), self.supersample, False, None)
+            Y[i] = render_output_vector(self._image(X[i], bpy), self.supersample, False, None)
         return Y
 
     def render(self, X, folder, ids, progress=None):
@@ -384,11 +385,12 @@ def _snippet(specs, diag, exposure) -> str:
     src = inspect.getsource(place).replace("np.asarray(x[:3], float).tolist()", "list(x[:3])") \
         .replace("np.asarray(x[3:6], float).tolist()", "list(x[3:6])")
     lines = ["# lights chosen in a Design Gallery (designgallery blender-lights)", "import math", "import bpy",
-             "from types import SimpleNamespace as LightType", f"_BASE = {_BASE!r}", "", src, "",
+             "from types import SimpleNamespace as BlenderLightType", f"_BASE_POWER = {_BASE_POWER!r}", "",
+             src, "",
              "coll = bpy.data.collections.new('Design Gallery')", "bpy.context.scene.collection.children.link(coll)",
              f"diag = {diag!r}"]
     for i, (t, x, g, c) in enumerate(specs):
-        lines.append(f"t = LightType(**{t!r})")
+        lines.append(f"t = BlenderLightType(**{t!r})")
         name = f"DG {t['name']} {i}"
         lines.append(f"ob = bpy.data.objects.new({name!r}, bpy.data.lights.new({name!r}, t.kind))")
         lines.append("coll.objects.link(ob)")

@@ -113,7 +113,7 @@ def parse_params(spec) -> list[Param]:
     return out
 
 
-def _resolve(bpy, path: str, full: str | None = None):
+def _resolve_data_path(bpy, path: str, full: str | None = None):
     """``bpy.data.path_resolve``, or a sentence naming the parameter's ``full`` path and
     saying how far it resolved."""
     full = full or path
@@ -176,7 +176,7 @@ def check(bpy, params: list[Param]) -> list:
     current = []
     for p in params:
         head, attr, index, key = p.split()
-        owner = _resolve(bpy, head, p.path)
+        owner = _resolve_data_path(bpy, head, p.path)
         lo_hi, enum, kind = None, None, None
         if attr is not None:
             prop = _rna_prop(owner, attr)

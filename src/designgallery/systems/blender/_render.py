@@ -17,7 +17,7 @@ import numpy as np
 from ...media import tonemap, write_linear, write_png
 from ...metrics import luminance, multiresolution
 
-__all__ = ["box", "output_vector", "output_size", "mean_luminance_functional", "write_media", "file_hash"]
+__all__ = ["box", "render_output_vector", "output_size", "write_media", "file_hash"]
 
 LEVELS = 3
 
@@ -30,7 +30,7 @@ def box(img: np.ndarray, f: int) -> np.ndarray:
     return img.reshape(*lead, h // f, f, w // f, f, c).mean(axis=(-4, -2))
 
 
-def output_vector(img: np.ndarray, supersample: int, colour: bool, clip: float | None) -> np.ndarray:
+def render_output_vector(img: np.ndarray, supersample: int, colour: bool, clip: float | None) -> np.ndarray:
     """One linear render ``(h, w, 3)`` → its eq. 1 output vector ``(k,)``. ``clip``: the
     linear value shown as white; above it the display saturates, so the vector does too
     (``None`` keeps linear light, as the light-placement system wants)."""
@@ -45,16 +45,6 @@ def output_vector(img: np.ndarray, supersample: int, colour: bool, clip: float |
 def output_size(h: int, w: int, colour: bool) -> int:
     n = len(multiresolution(np.zeros((1, h, w)), levels=LEVELS)[0])
     return 3 * n if colour else n
-
-
-def mean_luminance_functional(h: int, w: int) -> np.ndarray:
-    """c ``(k,)`` with ``y · c`` = the thumbnail's mean luminance: eq. 1 is linear in the
-    image (Y = M vec(img)), so c solves Mᵀ c = 1/n by least squares (exact: the first level
-    is a scaled copy of the image)."""
-    n = h * w
-    M = multiresolution(np.eye(n).reshape(n, h, w), levels=LEVELS)
-    c, *_ = np.linalg.lstsq(M, np.full(n, 1.0 / n), rcond=None)
-    return c
 
 
 def write_media(folder: Path, eid: str, img: np.ndarray, exposure: float, linear: bool, medium: int) -> dict:

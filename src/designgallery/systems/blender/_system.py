@@ -3,7 +3,7 @@
 Input vector: one dimension per parameter (a Blender data path with a range, see
 :mod:`._params`). Mapping: for each input vector, set every parameter in the open file,
 render a thumbnail with Cycles on the CPU (fixed seed, fixed sample count, one thread per
-worker) and return the eq. 1 output vector of it (:func:`._render.output_vector`; Manhattan
+worker) and return the eq. 1 output vector of it (:func:`._render.render_output_vector`; Manhattan
 metric). Each worker process opens the file once, on its first batch, and renders every
 input it is sent (:func:`._bpy.session`). Media: the chosen entries rendered at full size
 (more samples, optionally denoised), with medium and thumbnail images filtered from them.
@@ -18,7 +18,7 @@ import numpy as np
 from .._base import System
 from ...space import Space
 from . import _bpy, _params
-from ._render import file_hash, output_size, output_vector, write_media
+from ._render import file_hash, output_size, render_output_vector, write_media
 
 __all__ = ["BlenderSystem"]
 
@@ -168,7 +168,7 @@ class BlenderSystem(_Blend):
         ok = self.space.contains(X)
         bpy = self._session() if ok.any() else None
         for i in np.flatnonzero(ok):
-            Y[i] = output_vector(self.image(X[i], bpy), self.supersample, self.colour, 1.0)
+            Y[i] = render_output_vector(self.image(X[i], bpy), self.supersample, self.colour, 1.0)
         return Y
 
     def image(self, x, bpy=None, full: bool = False) -> np.ndarray:

@@ -74,7 +74,7 @@ def _splitmix(z):
 
 
 @njit(cache=True, inline="always")
-def _uniform(seed, k, j):
+def _hash_uniform(seed, k, j):
     """A uniform in (0, 1) that depends only on (seed, particle k, stream j)."""
     h = _splitmix(_splitmix(np.uint64(seed) ^ (np.uint64(k) * np.uint64(0xD1B54A32D192ED03)))
                   + np.uint64(j))
@@ -83,7 +83,8 @@ def _uniform(seed, k, j):
 
 @njit(cache=True)
 def _normal3(seed, k):
-    u0, u1, u2, u3 = _uniform(seed, k, 0), _uniform(seed, k, 1), _uniform(seed, k, 2), _uniform(seed, k, 3)
+    u0, u1 = _hash_uniform(seed, k, 0), _hash_uniform(seed, k, 1)
+    u2, u3 = _hash_uniform(seed, k, 2), _hash_uniform(seed, k, 3)
     r0 = math.sqrt(-2.0 * math.log(u0))
     r1 = math.sqrt(-2.0 * math.log(u2))
     return (r0 * math.cos(2 * math.pi * u1), r0 * math.sin(2 * math.pi * u1),

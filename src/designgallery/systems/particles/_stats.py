@@ -21,7 +21,7 @@ from __future__ import annotations
 
 import numpy as np
 
-__all__ = ["MEASURES", "output_names", "output_vector"]
+__all__ = ["MEASURES", "output_names", "output_vectors_from_sums"]
 
 MEASURES = ("log_count", "log_dist", "log_dist_sd", "spread", "log_speed", "log_speed_sd")
 
@@ -46,7 +46,7 @@ def measures(sums: np.ndarray, stride: int) -> np.ndarray:
     return out
 
 
-def output_vector(sums: np.ndarray, stride: int) -> np.ndarray:
+def output_vectors_from_sums(sums: np.ndarray, stride: int) -> np.ndarray:
     """Raw sums ``(B, I, 8)`` from the engine → output vectors ``(B, 6·I)``."""
     m = measures(sums, stride)
     logged = np.log1p(m)

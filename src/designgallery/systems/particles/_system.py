@@ -46,9 +46,6 @@ NORMAL_RANGE = (-1.0, 1.0)             # each component of a surface-normal pert
 DRAFT = {"speed": 10.0, "speed_sd": 1.0, "lateral_sd": 0.5, "accel_x": 0.0, "accel_y": 0.0,
          "accel_z": -4.0, "rate": 20_000.0, "lifetime": 1.5, "resilience": 0.5, "friction": 0.3}
 
-_BASE = ("speed", "speed_sd", "lateral_sd", "accel_x", "accel_y", "accel_z", "rate", "lifetime",
-         "resilience", "friction")
-
 
 class ParticleSystem(System):
     """A particle beam refined around an animator's sketch.
@@ -254,8 +251,8 @@ class ParticleSystem(System):
         P[bad, _engine.I_RATE] = 1.0
         P[bad, _engine.I_LIFE] = 1.0
         P[bad] = np.nan_to_num(P[bad])
-        Y = _stats.output_vector(_engine.stats_sums(P, self.beam, self.surf, self.dt, self.js, self.stride),
-                                 self.stride)
+        sums = _engine.stats_sums(P, self.beam, self.surf, self.dt, self.js, self.stride)
+        Y = _stats.output_vectors_from_sums(sums, self.stride)
         Y[bad] = np.nan
         return Y
 

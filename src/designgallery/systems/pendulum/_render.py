@@ -26,10 +26,10 @@ from numba import njit, prange
 
 from ...media import write_animation, write_png
 
-__all__ = ["render_media", "draw_frames", "world_to_pixel", "STAGES", "STAGE_FRACTIONS"]
+__all__ = ["render_media", "draw_frames", "world_to_pixel", "STAGE_FRACTIONS"]
 
-STAGES = ("start", "middle", "end")
-STAGE_FRACTIONS = (0.125, 0.5, 1.0)
+#: stage name → the fraction of the run its thumbnail shows (the last stage is the thumbnail)
+STAGE_FRACTIONS = {"start": 0.125, "middle": 0.5, "end": 1.0}
 
 # A dark ground like the viewer's (overlapping thumbnails on the map stay legible).
 BACKGROUND = np.array([24.0, 26.0, 31.0])
@@ -40,7 +40,7 @@ TRAIL = np.array([255.0, 135.0, 80.0])
 
 
 @njit(cache=True, inline="always")
-def _blend(img, i, j, col, c):
+def _blend_pixel(img, i, j, col, c):
     for k in range(3):
         img[i, j, k] += (col[k] - img[i, j, k]) * c
 
@@ -67,7 +67,7 @@ def _segment(img, x0, y0, x1, y1, hw, col, alpha):
             ey = py - (y0 + t * dy)
             c = hw + 0.5 - math.sqrt(ex * ex + ey * ey)
             if c > 0.0:
-                _blend(img, i, j, col, min(c, 1.0) * alpha)
+                _blend_pixel(img, i, j, col, min(c, 1.0) * alpha)
 
 
 @njit(cache=True)
@@ -79,7 +79,7 @@ def _disc(img, cx, cy, rad, col):
             ey = i + 0.5 - cy
             c = rad + 0.5 - math.sqrt(ex * ex + ey * ey)
             if c > 0.0:
-                _blend(img, i, j, col, min(c, 1.0))
+                _blend_pixel(img, i, j, col, min(c, 1.0))
 
 
 @njit(cache=True, parallel=True)
@@ -157,15 +157,16 @@ def _radii(m1, m2, h):
 
 def _stages(pool, pending, folder, eid, pts, n_frames, draw, cols, thumb_path) -> dict:
     """Write the stage thumbnails other than the last (which is the thumbnail); their records."""
-    ends = [min(n_frames - 1, max(0, int(round(f * (n_frames - 1))))) for f in STAGE_FRACTIONS]
+    *drawn, last = STAGE_FRACTIONS
+    ends = [min(n_frames - 1, max(0, int(round(f * (n_frames - 1))))) for f in STAGE_FRACTIONS.values()]
     n_trail, a, b, lw, h, w = draw
     imgs = draw_frames(pts, np.array(ends[:-1]), n_trail, a, b, lw, h, w, *cols)
     out = {}
-    for name, img in zip(STAGES[:-1], imgs):
+    for name, img in zip(drawn, imgs):
         path = folder / f"{eid}.{name}.png"
         pending.append(pool.submit(write_png, path, img))
         out[name] = f"media/{path.name}"
-    out[STAGES[-1]] = thumb_path
+    out[last] = thumb_path
     return out
 
 

@@ -18,57 +18,17 @@ import numpy as np
 from numba import njit, prange
 
 from ._physics import deriv
-from ._stats import N_ACC, TWO_PI
+from ._stats import N_ACC, add_sample, start_acc
 
 __all__ = ["simulate_statistics_scalar", "simulate_trajectory_scalar"]
 
 
 @njit(cache=True, inline="always")
-def _sign(w):
-    return 1.0 if w > 0.0 else (-1.0 if w < 0.0 else 0.0)
-
-
-@njit(cache=True, inline="always")
-def _init_acc(a, th1, th2, w1, w2, r1, r2):
-    """Start the accumulator ``a`` (N_ACC,) with the initial sample."""
-    for j in range(N_ACC):
-        a[j] = 0.0
-    a[6] = _sign(w1)
-    a[7] = _sign(w2)
-    a[10] = math.floor((th1 + math.pi) / TWO_PI)
-    a[11] = math.floor((th2 + math.pi) / TWO_PI)
-    _accumulate(a, th1, th2, w1, w2, r1, r2)
-
-
-@njit(cache=True, inline="always")
 def _accumulate(a, th1, th2, w1, w2, r1, r2):
-    """Add one sample to the accumulator ``a``."""
+    """Add one sample to the accumulator ``a``, its bob positions from the C library's sines."""
     x1 = r1 * math.sin(th1)
     y1 = -r1 * math.cos(th1)
-    a[0] += x1
-    a[1] += y1
-    a[2] += x1 + r2 * math.sin(th2)
-    a[3] += y1 - r2 * math.cos(th2)
-    a[4] += abs(w1)
-    a[5] += abs(w2)
-    s = _sign(w1)
-    if s != 0.0:
-        if a[6] != 0.0 and s != a[6]:
-            a[8] += 1.0
-        a[6] = s
-    s = _sign(w2)
-    if s != 0.0:
-        if a[7] != 0.0 and s != a[7]:
-            a[9] += 1.0
-        a[7] = s
-    k = math.floor((th1 + math.pi) / TWO_PI)
-    a[12] += abs(k - a[10])
-    a[10] = k
-    k = math.floor((th2 + math.pi) / TWO_PI)
-    a[13] += abs(k - a[11])
-    a[11] = k
-    a[14] += 1.0
-
+    add_sample(a, th1, th2, w1, w2, x1, y1, x1 + r2 * math.sin(th2), y1 - r2 * math.cos(th2))
 
 
 @njit(cache=True, inline="always")
@@ -107,6 +67,13 @@ def _unpack(P, i, g):
     W1 = 2.0 * math.pi * P[i, 9]
     W2 = 2.0 * math.pi * P[i, 12]
     return r1, r2, m1, m2, A1, W1, P[i, 10], A2, W2, P[i, 13]
+
+
+@njit(cache=True, inline="always")
+def _motors(ph1, W1, ph2, W2, dt):
+    """The motors' phases at t = 0 as (sin, cos) pairs, and their rotation by half a step ``dt``."""
+    return (math.sin(ph1), math.cos(ph1), math.sin(ph2), math.cos(ph2),
+            math.sin(0.5 * W1 * dt), math.cos(0.5 * W1 * dt), math.sin(0.5 * W2 * dt), math.cos(0.5 * W2 * dt))
 
 
 @njit(cache=True, inline="always")
@@ -151,38 +118,17 @@ def _macro(th1, th2, w1, w2, S1, C1, S2, C2, msub, sh1, ch1, sh2, ch2,
 def simulate_statistics_scalar(P, n_steps, dt, g, dtheta, max_sub):
     """Integrate every row of ``P`` and return its accumulated statistics.
 
-    Parameters
-    ----------
-    P : float64 array (b, 14)
-        Input vectors in native units, columns as ``PendulumSystem.space`` (r1, r2, m1, m2,
-        th1, th2, w1, w2, a1, f1, phi1, a2, f2, phi2).
-    n_steps : int
-        Number of output steps (duration = ``n_steps * dt`` s); statistics are sampled
-        after each.
-    dt : float
-        Output step (s).
-    g : float
-        Gravity (m/s²).
-    dtheta : float
-        Largest angle (rad) a rod may turn in one RK4 sub-step (see ``_macro``).
-    max_sub : int
-        Cap on the sub-steps per output step.
-
-    Returns
-    -------
-    acc : float64 array (b, N_ACC)
-        Raw accumulators (see ``_stats``); ``finalize`` turns them into output vectors.
-        A row whose state became non-finite is all NaN.
+    Parameters and result as :func:`._lanes.simulate_statistics`, of which this is the
+    scalar yardstick (the sub-step rule that ``dtheta`` and ``max_sub`` set: :func:`_macro`).
     """
     b = P.shape[0]
     acc = np.empty((b, N_ACC))
     for i in prange(b):
         r1, r2, m1, m2, A1, W1, ph1, A2, W2, ph2 = _unpack(P, i, g)
         th1 = P[i, 4]; th2 = P[i, 5]; w1 = P[i, 6]; w2 = P[i, 7]
-        _init_acc(acc[i], th1, th2, w1, w2, r1, r2)
-        S1 = math.sin(ph1); C1 = math.cos(ph1); S2 = math.sin(ph2); C2 = math.cos(ph2)
-        sh1 = math.sin(0.5 * W1 * dt); ch1 = math.cos(0.5 * W1 * dt)
-        sh2 = math.sin(0.5 * W2 * dt); ch2 = math.cos(0.5 * W2 * dt)
+        start_acc(acc[i], th1, th2, w1, w2)
+        _accumulate(acc[i], th1, th2, w1, w2, r1, r2)
+        S1, C1, S2, C2, sh1, ch1, sh2, ch2 = _motors(ph1, W1, ph2, W2, dt)
         ok = True
         nsub = 0
         msub = 1
@@ -219,9 +165,7 @@ def simulate_trajectory_scalar(P, n_steps, dt, g, every, dtheta, max_sub):
         r1, r2, m1, m2, A1, W1, ph1, A2, W2, ph2 = _unpack(P, i, g)
         th1 = P[i, 4]; th2 = P[i, 5]; w1 = P[i, 6]; w2 = P[i, 7]
         traj[i, 0, 0] = th1; traj[i, 0, 1] = th2; traj[i, 0, 2] = w1; traj[i, 0, 3] = w2
-        S1 = math.sin(ph1); C1 = math.cos(ph1); S2 = math.sin(ph2); C2 = math.cos(ph2)
-        sh1 = math.sin(0.5 * W1 * dt); ch1 = math.cos(0.5 * W1 * dt)
-        sh2 = math.sin(0.5 * W2 * dt); ch2 = math.cos(0.5 * W2 * dt)
+        S1, C1, S2, C2, sh1, ch1, sh2, ch2 = _motors(ph1, W1, ph2, W2, dt)
         j = 1
         msub = 1
         for k in range(n_steps):

@@ -28,8 +28,8 @@ from numba import njit, prange
 
 from ._sincos import sincos
 
-__all__ = ["N_ACC", "OUTPUT_NAMES", "init_acc", "accumulate", "finalize", "trajectory_statistics",
-           "finalize_batch"]
+__all__ = ["N_ACC", "OUTPUT_NAMES", "start_acc", "add_sample", "init_acc", "accumulate", "finalize",
+           "trajectory_statistics", "finalize_batch"]
 
 N_ACC = 16   # the last slot is left to the integrator (its count of RK4 sub-steps)
 TWO_PI = 2.0 * math.pi
@@ -45,30 +45,25 @@ def _sign(w):
 
 
 @njit(cache=True, inline="always")
-def init_acc(a, th1, th2, w1, w2, r1, r2):
-    """Start the accumulator ``a`` (N_ACC,) with the initial sample."""
+def start_acc(a, th1, th2, w1, w2):
+    """Clear the accumulator ``a`` (N_ACC,) and set the signs and turn counts the first
+    sample starts from (the sample itself is added by :func:`add_sample`)."""
     for j in range(N_ACC):
         a[j] = 0.0
     a[6] = _sign(w1)
     a[7] = _sign(w2)
     a[10] = np.floor((th1 + math.pi) / TWO_PI)
     a[11] = np.floor((th2 + math.pi) / TWO_PI)
-    accumulate(a, th1, th2, w1, w2, r1, r2)
 
 
 @njit(cache=True, inline="always")
-def accumulate(a, th1, th2, w1, w2, r1, r2):
-    """Add one sample to the accumulator ``a``."""
-    # the kernel's own sincos, so that statistics of a recorded trajectory equal the
-    # on-the-fly ones bit for bit (_lanes reuses these sines for its next RK4 stage)
-    s1, c1 = sincos(th1)
-    s2, c2 = sincos(th2)
-    x1 = r1 * s1
-    y1 = -r1 * c1
+def add_sample(a, th1, th2, w1, w2, x1, y1, x2, y2):
+    """Add one sample to the accumulator ``a``, its bob positions ``(x1, y1)``, ``(x2, y2)``
+    given: how they are computed (which sines) is the caller's."""
     a[0] += x1
     a[1] += y1
-    a[2] += x1 + r2 * s2
-    a[3] += y1 - r2 * c2
+    a[2] += x2
+    a[3] += y2
     a[4] += abs(w1)
     a[5] += abs(w2)
     s = _sign(w1)
@@ -88,6 +83,25 @@ def accumulate(a, th1, th2, w1, w2, r1, r2):
     a[13] += abs(k - a[11])
     a[11] = k
     a[14] += 1.0
+
+
+@njit(cache=True, inline="always")
+def init_acc(a, th1, th2, w1, w2, r1, r2):
+    """Start the accumulator ``a`` (N_ACC,) with the initial sample."""
+    start_acc(a, th1, th2, w1, w2)
+    accumulate(a, th1, th2, w1, w2, r1, r2)
+
+
+@njit(cache=True, inline="always")
+def accumulate(a, th1, th2, w1, w2, r1, r2):
+    """Add one sample to the accumulator ``a``."""
+    # the kernel's own sincos, so that statistics of a recorded trajectory equal the
+    # on-the-fly ones bit for bit (_lanes reuses these sines for its next RK4 stage)
+    s1, c1 = sincos(th1)
+    s2, c2 = sincos(th2)
+    x1 = r1 * s1
+    y1 = -r1 * c1
+    add_sample(a, th1, th2, w1, w2, x1, y1, x1 + r2 * s2, y1 - r2 * c2)
 
 
 @njit(cache=True)

@@ -11,6 +11,7 @@ import numpy as np
 from ...space import Real, Space
 from .._base import System
 from ._physics import simulate_statistics, simulate_trajectory
+from ._render import STAGE_FRACTIONS, render_media
 from ._stats import OUTPUT_NAMES, finalize_batch
 
 __all__ = ["PendulumSystem", "DEFAULT_DT", "DEFAULT_DTHETA", "MAX_SUBSTEPS", "pendulum_space"]
@@ -141,10 +142,9 @@ class PendulumSystem(System):
 
     # -- media ------------------------------------------------------------------------
     #: thumbnail stages: the state and trail at T/8, T/2 and T (the thumbnail); see ._render
-    stages = ("start", "middle", "end")
+    stages = tuple(STAGE_FRACTIONS)
 
     def render(self, X: np.ndarray, folder: Path, ids: Sequence[str], progress=None) -> list[dict]:
-        from ._render import render_media
         return render_media(self, self._check(X), Path(folder), list(ids), progress=progress)
 
     # -- exports -----------------------------------------------------------------------

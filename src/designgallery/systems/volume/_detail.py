@@ -17,12 +17,12 @@ from . import _transfer as TF
 
 __all__ = ["detail_image"]
 
-W, H = 360, 240
-L, R, T, B = 34, 10, 10, 62  # plot margins
-STRIP = 20
+_WIDTH, _HEIGHT = 360, 240
+_LEFT, _RIGHT, _TOP, _BOTTOM = 34, 10, 10, 62  # plot margins
+_STRIP = 20
 
 
-def _histogram(system, lo, hi):
+def _log_counts(system, lo, hi):
     c = system._prepare()
     if "hist" not in c:
         counts, _ = np.histogram(c["params"].vol, bins=120, range=(lo, hi))
@@ -35,31 +35,32 @@ def detail_image(system, x) -> Image.Image:
     x = np.asarray(x, float)
     p = system._prepare()["params"]
     lo, hi = p.lo, p.hi
-    im = Image.new("RGB", (W, H), (24, 24, 28))
+    im = Image.new("RGB", (_WIDTH, _HEIGHT), (24, 24, 28))
     d = ImageDraw.Draw(im)
-    pw, ph = W - L - R, H - T - B
+    pw, ph = _WIDTH - _LEFT - _RIGHT, _HEIGHT - _TOP - _BOTTOM
 
     def sx(v):
-        return L + (np.asarray(v, float) - lo) / (hi - lo) * pw
+        return _LEFT + (np.asarray(v, float) - lo) / (hi - lo) * pw
 
     def sy(a):
-        return T + (1 - np.asarray(a, float)) * ph
+        return _TOP + (1 - np.asarray(a, float)) * ph
 
-    hist = _histogram(system, lo, hi)
+    hist = _log_counts(system, lo, hi)
     bw = pw / len(hist)
     for i, hv in enumerate(hist):
         if hv > 0:
-            d.rectangle([L + i * bw, T + ph * (1 - hv), L + (i + 1) * bw - 1, T + ph], fill=(58, 58, 66))
-    d.rectangle([L, T, L + pw, T + ph], outline=(110, 110, 120))
+            d.rectangle([_LEFT + i * bw, _TOP + ph * (1 - hv), _LEFT + (i + 1) * bw - 1, _TOP + ph],
+                        fill=(58, 58, 66))
+    d.rectangle([_LEFT, _TOP, _LEFT + pw, _TOP + ph], outline=(110, 110, 120))
     for a in (0.25, 0.5, 0.75):
-        d.line([L, sy(a), L + pw, sy(a)], fill=(45, 45, 52))
-    d.text((4, T - 2), "1", fill=(180, 180, 190))
-    d.text((4, T + ph - 10), "0", fill=(180, 180, 190))
-    d.text((2, T + ph / 2 - 6), "op", fill=(180, 180, 190))
+        d.line([_LEFT, sy(a), _LEFT + pw, sy(a)], fill=(45, 45, 52))
+    d.text((4, _TOP - 2), "1", fill=(180, 180, 190))
+    d.text((4, _TOP + ph - 10), "0", fill=(180, 180, 190))
+    d.text((2, _TOP + ph / 2 - 6), "op", fill=(180, 180, 190))
 
     floor = system._prepare()["floor"]
     if floor is not None:  # the background: transparent whatever the input vector
-        d.rectangle([L, T + ph - 3, sx(floor), T + ph], fill=(90, 90, 150))
+        d.rectangle([_LEFT, _TOP + ph - 3, sx(floor), _TOP + ph], fill=(90, 90, 150))
     if system.name == "protein":
         # the curve lives on the histogram-warped axis: drawn at the data values it reaches
         xs, ys = x[0:16:2], x[1:16:2]
@@ -89,20 +90,20 @@ def detail_image(system, x) -> Image.Image:
         edges = np.concatenate([[lo], system.boundaries, [hi]])
         colours, names = TF.CT_COLOURS, TF.CT_CLASSES
         label = True
-    y0 = T + ph + 6
+    y0 = _TOP + ph + 6
     for k in range(len(edges) - 1):
         a, b = sx(edges[k]), sx(edges[k + 1])
         if b <= a:
             continue
         col = tuple(int(255 * c) for c in colours[k])
-        d.rectangle([a, y0, b, y0 + STRIP], fill=col)
+        d.rectangle([a, y0, b, y0 + _STRIP], fill=col)
         if label and b - a > 22:
             d.text((a + 2, y0 + 4), names[k], fill=(0, 0, 0))
-    d.rectangle([L, y0, L + pw, y0 + STRIP], outline=(110, 110, 120))
+    d.rectangle([_LEFT, y0, _LEFT + pw, y0 + _STRIP], outline=(110, 110, 120))
     f_lo, f_hi = system.to_file_units([lo, hi])
-    d.text((L, y0 + STRIP + 4), f"{f_lo:.4g}", fill=(180, 180, 190))
+    d.text((_LEFT, y0 + _STRIP + 4), f"{f_lo:.4g}", fill=(180, 180, 190))
     txt = f"{f_hi:.4g}"
-    d.text((L + pw - 6 * len(txt), y0 + STRIP + 4), txt, fill=(180, 180, 190))
+    d.text((_LEFT + pw - 6 * len(txt), y0 + _STRIP + 4), txt, fill=(180, 180, 190))
     cap = "data value" + (f" ({system.volume.units})" if system.volume.units else "")
-    d.text((L + pw / 2 - 3 * len(cap), y0 + STRIP + 4), cap, fill=(180, 180, 190))
+    d.text((_LEFT + pw / 2 - 3 * len(cap), y0 + _STRIP + 4), cap, fill=(180, 180, 190))
     return im

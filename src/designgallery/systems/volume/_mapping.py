@@ -46,6 +46,21 @@ def _px32(px):
 
 
 @njit(cache=True, inline="always")
+def _plain_buffers(B, P, n_rows, n_work):
+    """The plain paths' output ``(B, 3P)``, table ``(n_rows, 4)``, table workspace and pixel."""
+    return np.empty((B, 3 * P)), np.empty((n_rows, 4), np.float32), np.empty(n_work), np.empty(3)
+
+
+@njit(cache=True, inline="always")
+def _cast_yuv(tab, vol, sp, ext, step, lo, inv_w, bmax, shade, O, D, t_min, bg, px, out_row):
+    """YUV of every ray ``(O, D)`` sampled afresh through table ``tab``, into ``out_row``."""
+    for p in range(O.shape[0]):
+        _cast_ray(tab, vol, sp, ext, step, lo, inv_w, bmax, shade, O[p], D[p], t_min, bg, px)
+        _px32(px)
+        _yuv_into(px, out_row, 3 * p)
+
+
+@njit(cache=True, inline="always")
 def _pixels_lazy(A, bounds, pv, pj, pf, r, colours, tab, stamp, i, starts, bins, dif, spec, t_min, bg, out):
     """YUV of the precomputed rays into ``out[i]``, on a table whose rows are made when first read.
 
@@ -141,34 +156,18 @@ def ct_map_fast(X, pv, pj, pt, thresholds, step_ratio, colours, starts, bins, di
 @njit(cache=True)
 def protein_map_plain(X, pv, pj, pf, w, step_ratio, colours, vol, sp, ext, step, lo, inv_w, bmax, shade, O, D,
                       t_min, bg):
-    B = X.shape[0]
-    P = O.shape[0]
-    out = np.empty((B, 3 * P))
-    tab = np.empty((pv.shape[0], 4), np.float32)
-    work = np.empty(_WORK + pv.shape[0])
-    px = np.empty(3)
-    for i in range(B):
+    out, tab, work, px = _plain_buffers(X.shape[0], O.shape[0], pv.shape[0], _WORK + pv.shape[0])
+    for i in range(X.shape[0]):
         protein_rows_into(X[i], pv, pj, pf, w, step_ratio, colours, work, tab)
-        for p in range(P):
-            _cast_ray(tab, vol, sp, ext, step, lo, inv_w, bmax, shade, O[p], D[p], t_min, bg, px)
-            _px32(px)
-            _yuv_into(px, out[i], 3 * p)
+        _cast_yuv(tab, vol, sp, ext, step, lo, inv_w, bmax, shade, O, D, t_min, bg, px, out[i])
     return out
 
 
 @njit(cache=True)
 def ct_map_plain(X, pv, pj, pt, thresholds, step_ratio, colours, vol, sp, ext, step, lo, inv_w, bmax, shade, O, D,
                  t_min, bg):
-    B = X.shape[0]
-    P = O.shape[0]
-    out = np.empty((B, 3 * P))
-    tab = np.empty((pv.shape[0], 4), np.float32)
-    work = np.empty(X.shape[1] + 3 + pv.shape[0])
-    px = np.empty(3)
-    for i in range(B):
+    out, tab, work, px = _plain_buffers(X.shape[0], O.shape[0], pv.shape[0], X.shape[1] + 3 + pv.shape[0])
+    for i in range(X.shape[0]):
         ct_rows_into(X[i], pv, pj, pt, thresholds, step_ratio, colours, work, tab)
-        for p in range(P):
-            _cast_ray(tab, vol, sp, ext, step, lo, inv_w, bmax, shade, O[p], D[p], t_min, bg, px)
-            _px32(px)
-            _yuv_into(px, out[i], 3 * p)
+        _cast_yuv(tab, vol, sp, ext, step, lo, inv_w, bmax, shade, O, D, t_min, bg, px, out[i])
     return out

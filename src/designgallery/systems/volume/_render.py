@@ -187,7 +187,7 @@ def _pow(c, p):
 
 
 @njit(cache=True)
-def _sample(vol, sp, o, d, t, lo, inv_w, bmax, shade):
+def _shade_sample(vol, sp, o, d, t, lo, inv_w, bmax, shade):
     """Bin, diffuse and specular factor of the sample at ``o + t d``."""
     px = (o[0] + t * d[0]) / sp[0]
     py = (o[1] + t * d[1]) / sp[1]
@@ -226,7 +226,7 @@ def cast_samples(vol, sp, ext, step, lo, inv_w, bmax, shade, O, D):
     spec = np.empty(n, np.float32)
     for p in prange(P):
         for k in range(counts[p]):
-            b, df, sc = _sample(vol, sp, O[p], D[p], t0s[p] + (k + 0.5) * step, lo, inv_w, bmax, shade)
+            b, df, sc = _shade_sample(vol, sp, O[p], D[p], t0s[p] + (k + 0.5) * step, lo, inv_w, bmax, shade)
             bins[starts[p] + k] = b
             dif[starts[p] + k] = df
             spec[starts[p] + k] = sc
@@ -302,7 +302,7 @@ def _cast_ray(tab, vol, sp, ext, step, lo, inv_w, bmax, shade, o, d, t_min, bg, 
     bl = 0.0
     T = 1.0
     for k in range(n):
-        b, df, sc = _sample(vol, sp, o, d, t0 + (k + 0.5) * step, lo, inv_w, bmax, shade)
+        b, df, sc = _shade_sample(vol, sp, o, d, t0 + (k + 0.5) * step, lo, inv_w, bmax, shade)
         if tab[b, 3] > 0.0:
             r, g, bl, T = over(r, g, bl, T, tab, b, df, sc)
             if T < t_min:

@@ -36,7 +36,7 @@ from ._loaders import load_volume
 __all__ = ["VolumeSystem", "ProteinSystem", "CTSystem", "yuv", "choose_pixels"]
 
 
-def _resolve(data: str) -> str:
+def _locate_data_file(data: str) -> str:
     """A path as given; a missing ``…/shared/data/REST`` is looked up under ``$DESIGNGALLERY_DATA``.
 
     The example configs name the real data as ``../shared/data/...`` (from a checkout next
@@ -183,7 +183,7 @@ class VolumeSystem(System):
         if self._cache is not None:
             return self._cache
         o = self._options
-        vol = load_volume(_resolve(o["data"]), **o["loader_options"])
+        vol = load_volume(_locate_data_file(o["data"]), **o["loader_options"])
         data, lo, hi = self._values(vol)
         floor = self._floor_value(vol, data, lo, hi)
         ka, kd, ks, p = o["shading"]
