@@ -26,6 +26,7 @@ def _has_tbb_wheel() -> bool:
 
 @pytest.mark.skipif(not sys.platform.startswith("linux") or not _has_tbb_wheel(),
                     reason="the tbb wheel (a Linux x86-64 dependency) is not installed")
+@pytest.mark.slow
 def test_numba_uses_tbb_from_the_wheel_whatever_the_loader_path():
     """Inside a venv the loader does not look in <venv>/lib; importing designgallery must
     still give numba the TBB layer (a clean interpreter, no LD_LIBRARY_PATH)."""

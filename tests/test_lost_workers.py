@@ -85,6 +85,7 @@ def _smooth(X):
 
 
 # -- the processes executor ------------------------------------------------------------------
+@pytest.mark.slow
 def test_a_killed_pool_worker_costs_no_evaluation(tmp_path):
     """Four chunks of two rows on two workers; the worker running the second chunk is killed
     mid-call: the pool is rebuilt, the lost chunks run again, every row is right."""

@@ -2,7 +2,6 @@
 import base64
 from html.parser import HTMLParser
 
-import numpy as np
 
 from _extras_systems import write_tiny_gallery
 from designgallery.gallery import read_gallery

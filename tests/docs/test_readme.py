@@ -6,6 +6,8 @@ import re
 import subprocess
 from pathlib import Path
 
+import pytest
+
 REPO = Path(__file__).resolve().parents[2]
 
 
@@ -23,6 +25,7 @@ def test_readme_opens_with_the_two_commands():
     assert tests.startswith("python3 -m pip install -e") and tests.endswith("python3 -m pytest")
 
 
+@pytest.mark.slow
 def test_ci_runs_the_readme_test_command(tmp_path):
     """Run .ci/run with apt-get and bash stubbed, and see which command it runs."""
     text = (REPO / "README.md").read_text()

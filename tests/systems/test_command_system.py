@@ -50,6 +50,7 @@ def test_example_star_program_maps_in_parallel(tmp_path):
     assert np.abs(Y[0] - Y[1]).sum() > 0.1
 
 
+@pytest.mark.slow
 def test_failing_hanging_and_garbage_programs_are_invalid_and_recorded(tmp_path):
     """The hanging program sleeps HANG_S; the others end as soon as Python has started, which a
     10 s timeout leaves room for on a busy machine (a timed-out good one would be NaN)."""

@@ -42,6 +42,7 @@ def _small(**kw):
     return dg.system("blender", thumbnail=[32, 24], samples=8, **kw)
 
 
+@pytest.mark.slow
 def test_the_same_input_renders_the_same_image_in_two_worker_processes():
     s = _small()
     A, B = s.space.sample(2, np.random.default_rng(3))
@@ -184,6 +185,7 @@ def test_the_palette_sum_of_two_lone_lights_is_cycles_rendering_both(tmp_path):
         assert np.abs(one - together).mean() > 3 * d0, (np.abs(one - together).mean(), d0)
 
 
+@pytest.mark.slow
 def test_a_palette_design_exported_as_blend_adds_its_lights(tmp_path):
     """The viewer's lighting.json → a .blend whose 'Design Gallery' collection holds the
     slots' lights at their positions, power × the slot's intensity, colour the slot's."""

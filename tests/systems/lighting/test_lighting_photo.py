@@ -94,6 +94,7 @@ def flat_photo(tmp_path, rng=0):
     return img
 
 
+@pytest.mark.slow
 def test_proxy_illumination_modulates_the_photograph(tmp_path):
     img = flat_photo(tmp_path)
     types = [{"name": "p", "kind": "point", "shadows": True, "falloff": "quadratic", "intensity": 2.0}]
@@ -180,6 +181,7 @@ def test_a_proxy_mesh_shadows_the_photograph(tmp_path):
     assert np.allclose(out[clear], expected[clear], rtol=1e-4, atol=1e-6)
 
 
+@pytest.mark.slow
 def test_disparity_gives_depth_by_the_stereo_formula(tmp_path):
     from PIL import Image
     Image.fromarray(np.zeros((400, 512, 3), np.uint8) + 128).save(tmp_path / "p.png")
@@ -298,6 +300,7 @@ def test_motorcycle_demo_needs_no_network(monkeypatch):
             assert np.any(np.isclose(y, want[j][p], rtol=1e-4, atol=1e-5 * top)), (j, p, y, want[j][p])
 
 
+@pytest.mark.slow
 def test_the_shadow_lattice_on_the_motorcycle_proxy_matches_tracing_every_pixel():
     """A depth map's proxy is rough: lights at grazing angles reach few of its lattice
     pixels, and bumps shadow each other. Where the lattice's corners see nothing of a

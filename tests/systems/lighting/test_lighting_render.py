@@ -231,6 +231,7 @@ def test_the_stride_is_one_below_256_pixels_so_output_vectors_trace_every_pixel(
     assert auto_stride(512) == 4 and auto_stride(4096) == 4
 
 
+@pytest.mark.slow
 def test_the_shadow_lattice_gives_hard_shadows_as_tracing_every_pixel_with_far_fewer_rays():
     """On the demo room at 256 × 200, lattice every 4 pixels: point and spot lights come out
     as tracing every pixel does (a shadow thinner than a cell could differ), for a
@@ -282,6 +283,7 @@ def _area_against_reference(positions, width, height):
     return ref, every, rays_every, lattice, s.tracer.rays, (s, G, L)
 
 
+@pytest.mark.slow
 def test_the_shadow_lattice_renders_area_lights_as_well_as_tracing_every_pixel():
     """Area lights: the lattice blends the visible fraction across penumbrae, so its image
     differs from tracing every pixel by that image's own sampling noise. Against a
@@ -332,6 +334,7 @@ def test_the_fine_level_probes_exactly_the_coarse_cells_that_cannot_be_blended()
     assert len(got) == len(set(got)) and set(got) == want and len(want) > 0
 
 
+@pytest.mark.slow
 def test_the_fine_level_blends_penumbra_edges_with_fewer_rays_and_no_more_error(monkeypatch):
     """Area lights on the demo room at 512 × 400 (stride 4): against a converged reference
     (144 samples per pixel) the two-level lattice's error is no worse than tracing every
@@ -354,6 +357,7 @@ def test_the_fine_level_blends_penumbra_edges_with_fewer_rays_and_no_more_error(
     assert near(lattice) <= 1.1 * near(traced), (near(lattice), near(traced))
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("kind", ["area", "point/spot"])
 def test_glossy_lights_shade_the_same_in_the_vector_and_the_one_node_paths(kind):
     """A whole shininess takes the vector loops (over the glossy pixels, and over a rough
@@ -380,6 +384,7 @@ def test_glossy_lights_shade_the_same_in_the_vector_and_the_one_node_paths(kind)
     assert np.allclose(a, b, rtol=1e-5, atol=1e-6 * a.max())
 
 
+@pytest.mark.slow
 def test_the_gbuffer_writes_the_same_structure_of_arrays_copy_it_would_derive():
     """gbuffer() writes the SoA copies with the hits (over the pool); a G-buffer replaced
     otherwise derives them from its rows: both must agree, row for row."""

@@ -38,6 +38,7 @@ def test_srgb_to_linear_inverts_the_8_bit_encoding():
     assert np.all(np.diff(linear) > 0) and linear[0] == 0 and linear[-1] == pytest.approx(1.0)
 
 
+@pytest.mark.slow
 def test_a_loaded_scene_and_camera_are_taken_as_they_are():
     scene = build_room()
     camera = Camera.look_at((0.0, 1.5, 2.0), (0.0, 1.0, -2.0), fov=50.0, aspect=512 / 400)

@@ -260,6 +260,7 @@ def test_obj_groups_survive(tmp_path):
     assert np.array_equal(sc.faces[2], [4, 1, 2])
 
 
+@pytest.mark.slow
 @pytest.mark.data
 def test_cornell_box_groups_survive(shared_data):
     path = shared_data / "scene_cornell_box" / "mcguire" / "CornellBox-Original.obj"

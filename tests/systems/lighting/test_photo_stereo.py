@@ -187,6 +187,7 @@ def test_without_planes_the_proxy_is_the_matched_disparity(tmp_path, pair):
     assert bad_pixel_rate(s.disparity, pair[2], 1.0) < 0.05
 
 
+@pytest.mark.slow
 def test_the_bundled_pair_is_reconstructed_within_the_stated_bound(monkeypatch):
     """The demo's default: the motorcycle's proxy from its two views, no network; against the
     Middlebury ground truth (the yardstick, on its valid pixels) the planar proxy's bad-pixel

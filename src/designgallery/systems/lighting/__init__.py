@@ -1,4 +1,4 @@
-"""Light selection and placement (Marks et al. 1997, §2) and relighting a photograph (fig. 11).
+r"""Light selection and placement (Marks et al. 1997, §2) and relighting a photograph (fig. 11).
 
 ``dg.system("lighting", scene=PATH, hooks=[...], targets=[...])`` and ``dg.system("photo")``.
 See ``docs/systems/lighting.md``; the renderer's measurements are in
