@@ -3,7 +3,6 @@ import argparse
 import re
 from pathlib import Path
 
-import pytest
 
 DOCS = Path(__file__).resolve().parents[2] / "docs"
 
