@@ -55,13 +55,13 @@ def embree_part(s, lights: int, repeat: int):
     Tf = np.full(len(O), 1.0 - 1e-4, np.float32)
     ours = embree_scene(tr.vertices - tr.origin, tr.faces, packets=True)
     theirs = EmbreexScene(tr.vertices - tr.origin, tr.faces)
-    ours.occluded(O[:64], D[:64], Tf[:64])                      # compile / warm
-    theirs.occluded(O[:64], D[:64], Tf[:64])
+    ours.unoccluded(O[:64], D[:64], Tf[:64])                      # compile / warm
+    theirs.unoccluded(O[:64], D[:64], Tf[:64])
     a, b = [], []
     for _ in range(repeat):
-        r_ours, w, c = _timed(lambda: ours.occluded(O, D, Tf))
+        r_ours, w, c = _timed(lambda: ours.unoccluded(O, D, Tf))
         a.append((w, c))
-        r_theirs, w, c = _timed(lambda: theirs.occluded(O, D, Tf))
+        r_theirs, w, c = _timed(lambda: theirs.unoccluded(O, D, Tf))
         b.append((w, c))
     (wo, co), (wt, ct) = np.median(a, axis=0), np.median(b, axis=0)
     n = len(O)

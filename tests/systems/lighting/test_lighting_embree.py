@@ -46,7 +46,7 @@ def test_queries_match_geometry(packets, n):
     # shadow rays: blocked only where the square lies before the ray's end
     T = (t * np.random.default_rng(1).uniform(0.5, 1.5, n)).astype(np.float32)
     far = np.abs(T - t) > 1e-3 * t
-    occ = s.occluded(O, D, T)
+    occ = s.unoccluded(O, D, T)
     assert occ.dtype == np.int32 and occ.shape == (n,)
     want = hit & (t < T)
     assert np.array_equal((occ == 0)[clear & far], want[clear & far])
@@ -69,7 +69,7 @@ def test_packets_answer_as_embreex_on_the_demo_room():
     same = p1 == p2
     assert np.allclose(t1[same & (p1 >= 0)], t2[same & (p1 >= 0)], rtol=1e-5)
     T = (rng.uniform(0.1, 1.0, n) * np.ptp(V)).astype(np.float32)
-    o1, o2 = ours.occluded(O, D, T), theirs.occluded(O, D, T)
+    o1, o2 = ours.unoccluded(O, D, T), theirs.unoccluded(O, D, T)
     assert 0.2 < (o1 == 0).mean() < 0.9
     assert ((o1 == 0) == (o2 == 0)).mean() > 0.999
 
@@ -117,13 +117,13 @@ def test_default_scene_answers_alike_from_two_threads_at_once():
     D = (-O + rng.normal(size=O.shape) * 0.3).astype(np.float32)
     D /= np.linalg.norm(D, axis=1, keepdims=True)
     T = np.full(len(O), 10, np.float32)
-    want_occ, (want_prim, want_t) = s.occluded(O, D, T), s.intersect(O, D)
+    want_occ, (want_prim, want_t) = s.unoccluded(O, D, T), s.intersect(O, D)
     assert 0 < (want_occ == 0).sum() < len(O)             # both answers occur
     wrong = []
 
     def work():
         for _ in range(15):
-            occ, (prim, t) = s.occluded(O, D, T), s.intersect(O, D)
+            occ, (prim, t) = s.unoccluded(O, D, T), s.intersect(O, D)
             wrong.append(int((occ != want_occ).sum() + (prim != want_prim).sum() + (t != want_t).sum()))
 
     threads = [threading.Thread(target=work) for _ in range(2)]

@@ -189,7 +189,7 @@ def _answers(library) -> bool:
         O[1, 0] = 2.0
         D = np.tile(np.float32([0, 0, 1]), (2, 1))
         prim, _ = s.intersect(O + np.float32([0.25, 0.25, 0]), D)
-        occ = s.occluded(O + np.float32([0.25, 0.25, 0]), D, np.full(2, 2.0, np.float32))
+        occ = s.unoccluded(O + np.float32([0.25, 0.25, 0]), D, np.full(2, 2.0, np.float32))
         return prim.tolist() == [0, -1] and occ.tolist() == [0, -1]
     except Exception:  # pragma: no cover - a broken library: fall back to embreex
         return False
@@ -246,8 +246,9 @@ class PacketScene:
                 self._lib.rtcReleaseScene(getattr(self, name))
                 setattr(self, name, None)
 
-    def occluded(self, O, D, T) -> np.ndarray:
-        """int32 ``(n,)``: 0 where the float32 ray (O, D) is blocked before T, −1 where not."""
+    def unoccluded(self, O, D, T) -> np.ndarray:
+        """Embree's ``OCCLUDED`` answer, int32 ``(n,)``: 0 where the float32 ray (O, D) is blocked
+        before T, −1 where it is free (so the answer is true where the ray is unoccluded)."""
         out = np.empty(len(O), np.int32)
         _occluded16(self._occ, self._scene, O, D, T, out)
         return out
@@ -271,7 +272,7 @@ class EmbreexScene:
         self._robust = rtcore_scene.EmbreeScene(robust=True)
         mesh_construction.TriangleMesh(scene=self._robust, vertices=V, indices=F)
 
-    def occluded(self, O, D, T) -> np.ndarray:
+    def unoccluded(self, O, D, T) -> np.ndarray:
         if len(O) == 0:
             return np.zeros(0, np.int32)
         return np.asarray(self._s.run(O, D, dists=T, query="OCCLUDED"), np.int32)

@@ -42,4 +42,4 @@ def unoccluded(scene, O, D, T) -> np.ndarray:
     """Embree's ``OCCLUDED`` answers (int32, nonzero where the ray is free, 0 where it is
     blocked) for float32 rays in the scene's frame (:mod:`._embree`), on the calling
     thread (empty in, empty out)."""
-    return scene.occluded(O, D, T) if len(O) else np.zeros(0, np.int32)
+    return scene.unoccluded(O, D, T) if len(O) else np.zeros(0, np.int32)
