@@ -39,6 +39,10 @@ _LAZY = {
     "run_config": "designgallery._build",
 }
 
+# the public subpackages and modules, reachable as ``dg.dispersion`` etc. without an import
+_SUBMODULES = ("arrangement", "config", "dispersion", "evaluation", "export", "gallery", "media",
+               "metrics", "refine", "space", "store", "systems", "testing", "viewer")
+
 __all__ = ["Space", "Real", "Integer", "Choice", "__version__", *_LAZY]
 
 
@@ -47,6 +51,8 @@ def __getattr__(name):
         value = getattr(importlib.import_module(_LAZY[name]), name)
         globals()[name] = value
         return value
+    if name in _SUBMODULES:
+        return importlib.import_module(f"{__name__}.{name}")
     raise AttributeError(f"module 'designgallery' has no attribute {name!r}")
 
 
