@@ -28,6 +28,7 @@ method reaches the best peer's 20,000-evaluation minimum NN distance.
 from __future__ import annotations
 
 import argparse
+import json
 import os
 import sys
 import time
@@ -71,7 +72,7 @@ def fitted_scaling(case, seed=12345):
     return scaling.fit(Y[np.all(np.isfinite(Y), axis=1)])
 
 
-def run_method(kind, case, metric, scaling, *, n, budget, seed, threshold=None, method=None):
+def run_method(kind, case, metric, scaling, *, n, budget, seed, threshold=None, method=None, options=None):
     """One run: ``(min NN, mean NN, outside-mapping wall s, CPU s)``."""
     f = Timed(case.map)
     w0, c0 = time.perf_counter(), time.process_time()
@@ -82,7 +83,7 @@ def run_method(kind, case, metric, scaling, *, n, budget, seed, threshold=None, 
     else:
         kw = {"selection": dict(method="selection", samples=budget),
               "evolution": dict(method="evolution", trials=budget - n, batch=1)}.get(
-                  kind, dict(method=method, trials=budget - n))
+                  kind, dict(method=method, trials=budget - n, **(options or {})))
         r = dg.disperse(case.space, f, n=n, seed=seed, metric=metric,
                         scale=None if scaling is None else OutputScaling.from_dict(scaling.to_dict()), **kw)
         Z = transformed(r.outputs, metric, scaling)
@@ -90,7 +91,7 @@ def run_method(kind, case, metric, scaling, *, n, budget, seed, threshold=None, 
     return (*nn_stats(Z, metric), wall, cpu)
 
 
-def bench(case, *, n, budget, seeds, thresholds, method, match):
+def bench(case, *, n, budget, seeds, thresholds, method, match, options=None):
     metric = as_metric(case.metric)
     scaling = fitted_scaling(case)
     contenders = [("fig. 1 (selection)", "selection", None), ("fig. 4 (evolution, b=1)", "evolution", None)]
@@ -102,7 +103,7 @@ def bench(case, *, n, budget, seeds, thresholds, method, match):
         for s in seeds:
             try:
                 res.append(run_method(kind, case, metric, scaling, n=n, budget=budget, seed=s, threshold=thr,
-                                      method=method))
+                                      method=method, options=options))
             except ValueError as e:  # e.g. fewer than n valid outputs in the whole budget
                 print(f"  ({label}, seed {s}: {str(e)[-120:]})")
                 res.append((np.nan,) * 4)
@@ -122,7 +123,8 @@ def bench(case, *, n, budget, seeds, thresholds, method, match):
     if match and budget == 20000:
         out["to_match"] = None
         for b2 in (2500, 5000, 10000):
-            got = np.mean([run_method("ours", case, metric, scaling, n=n, budget=b2, seed=s, method=method)[0]
+            got = np.mean([run_method("ours", case, metric, scaling, n=n, budget=b2, seed=s, method=method,
+                                      options=options)[0]
                            for s in seeds])
             if got >= bmin:
                 out["to_match"] = b2
@@ -142,6 +144,8 @@ def main(argv=None):
     ap.add_argument("--method", default="packing", help="the product's method (default: packing)")
     ap.add_argument("--ribs-thresholds", type=float, nargs="+", default=[0.5, 1.0, 2.0])
     ap.add_argument("--no-match", action="store_true", help="skip the evaluations-to-match runs")
+    ap.add_argument("--options", type=json.loads, default=None,
+                    help='options of the product\'s method, as JSON (e.g. \'{"late": 0.5}\')')
     args = ap.parse_args(argv)
     print(f"machine: {os.cpu_count()} cores, load average {os.getloadavg()[0]:.2f}; every method runs on one "
           f"core here (the mappings may use more); times are outside the mapping")
@@ -152,7 +156,8 @@ def main(argv=None):
         for spec in args.runs:
             n, budget = (int(v) for v in spec.split(":"))
             summary.append(bench(case, n=n, budget=budget, seeds=range(args.seeds),
-                                 thresholds=args.ribs_thresholds, method=args.method, match=not args.no_match))
+                                 thresholds=args.ribs_thresholds, method=args.method, match=not args.no_match,
+                                 options=args.options))
     print(f"\n== summary: {args.method} against the best peer (mean of {args.seeds} seeds)")
     print(f"  {'case':10s} {'n':>4s} {'evals':>7s} {'min NN ÷ best':>14s} {'mean NN ÷ best':>15s} "
           f"{'to match':>9s} {'outside µs/eval CPU':>20s}  best peer")

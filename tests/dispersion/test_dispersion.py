@@ -223,9 +223,7 @@ def _raise_when_far(X):
 
 @pytest.mark.parametrize("method,kw", [
     ("evolution", {"trials": 40}), ("selection", {"samples": 64}), ("hybrid", {"trials": 40}),
-    ("random", {}),
-    pytest.param("packing", {"trials": 40}, marks=pytest.mark.xfail(
-        strict=True, reason="_packing.py maps its exploration sample itself, not by run.explore")),
+    ("random", {}), ("packing", {"trials": 40}),
 ])
 def test_a_first_batch_that_fails_entirely_is_counted_and_the_run_goes_on(method, kw):
     # seed 4: every one of the first 4 random inputs has a > 0.3, so the evaluator sees no
@@ -288,7 +286,7 @@ def test_bad_arguments_raise_clear_errors(kwargs, match):
 def test_unknown_option_names_the_allowed_ones():
     with pytest.raises(TypeError, match="allowed: edges, schedule, sigma0"):
         dg.disperse(SPACE, curve, n=8, method="evolution", trials=5, sigma_zero=0.1)
-    with pytest.raises(TypeError, match="allowed: adapt_steps, crowded, explore, late, polish, pool_bytes, shrink, sigma$"):
+    with pytest.raises(TypeError, match="allowed: adapt_steps, crowded, explore, late, polish, pool_bytes, race, shrink, sigma$"):
         dg.disperse(SPACE, curve, n=8, trials=5, sigma_zero=0.1)  # the default method's own
 
 

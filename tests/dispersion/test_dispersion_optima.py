@@ -9,6 +9,7 @@ import numpy as np
 import pytest
 
 import designgallery as dg
+from designgallery.dispersion import DEFAULT_METHOD
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[2] / "benchmarks"))
 from _dispersion_cases import InvalidIslands, ThinHelix  # noqa: E402
@@ -36,7 +37,7 @@ OPTIMA = {
 }
 
 # mean over 5 seeds of min NN / optimum with 1,000 evaluations must reach this; measured
-# (December 2026): selection 0.64-0.77, evolution 0.64-0.97, packing 0.81-0.98
+# (24 December 2026): selection 0.64-0.77, evolution 0.66-0.98, packing 0.81-1.00
 FLOOR = {"selection": 0.55, "evolution": 0.55, "packing": 0.75}
 
 
@@ -71,7 +72,7 @@ def test_the_default_method_spreads_at_least_as_far_as_fig4_at_equal_budget(name
         Y = mapping(space.sample(1000, np.random.default_rng(99)))
         scale = dg.OutputScaling.coerce(scale).fit(Y[np.all(np.isfinite(Y), axis=1)])
     got = {}
-    for method in ("evolution", dg.dispersion.DEFAULT_METHOD):
+    for method in ("evolution", DEFAULT_METHOD):
         got[method] = np.mean([dg.disperse(space, mapping, n=n, method=method, trials=budget - n, seed=seed,
                                            metric=metric, scale=scale).min_nn for seed in range(3)])
-    assert got[dg.dispersion.DEFAULT_METHOD] >= got["evolution"], got
+    assert got[DEFAULT_METHOD] >= got["evolution"], got

@@ -18,7 +18,7 @@ _OPTIONS = {
     "hybrid": {"explore", "sigma0", "max_swaps", "crowd", "polish", "sampler", "novel_sigma",
                "novelty", "novelty_k", "archive", "archive_max", "sources", "restarts",
                "pool_bytes"},
-    "packing": {"explore", "sigma", "crowded", "late", "polish", "pool_bytes", "adapt_steps", "shrink"},
+    "packing": {"explore", "sigma", "crowded", "late", "polish", "pool_bytes", "adapt_steps", "shrink", "race"},
     "selection": set(),
     "random": set(),
 }
@@ -95,8 +95,9 @@ def disperse(space: Space, mapping, *, n: int, method: str = DEFAULT_METHOD, tri
         on it at all.
     **options
         Method options: packing ``explore`` (None: 10 %, at least n),
-        ``sigma`` ((0.01, 0.3)), ``crowded`` (0.5), ``late`` (0.5), ``polish`` (True),
-        ``pool_bytes`` (2.5e8), ``adapt_steps`` (True), ``shrink`` (True); evolution
+        ``sigma`` ((0.01, 0.3)), ``crowded`` (0.5), ``late`` (0.25), ``polish`` (True),
+        ``pool_bytes`` (2.5e8), ``adapt_steps`` (True), ``shrink`` (True), ``race`` (2.0: trials
+        per member in the race against fig. 4's step; 0: none); evolution
         ``sigma0`` (0.25), ``schedule`` ("hyperbolic" | "paper" | "constant"), ``edges``
         ("clip" | "reflect": a step past a bound); hybrid ``explore`` (0.03), ``sources``
         ({"novel": 1.0}; None adapts them), ``novelty`` (1.5), ``archive`` (1/6 of the evaluations; None: fixed threshold),

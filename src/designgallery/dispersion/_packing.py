@@ -2,31 +2,42 @@
 
 Not in the paper: fig. 1 and fig. 4 (Marks et al. 1997) put together, with the changes
 that measured best at the paper's scale (n = 256 and 584 entries, 2,000 to 100,000
-evaluations; ``benchmarks/dispersion_scale.py``, table in docs/dispersion.md).
+evaluations; ``benchmarks/dispersion_scale.py``, table and history in docs/dispersion.md).
 
 1. **Explore.** Map ``explore`` of the budget at uniform random inputs (default 10 %, at
    least n): the exploration sample.
 2. **Select.** The initial set is fig. 1's greedy farthest-point choice of n among the
    exploration sample, instead of fig. 4's n random inputs.
 3. **Evolve.** Fig. 4's loop on the rest of the budget: perturb a member, map, replace the
-   worst member if ``is_better``, else the parent if ``is_better``. Three departures:
+   worst member if ``is_better``, else the parent if ``is_better``. Departures:
 
    - *steps of every scale*: each perturbation's relative step (unit coordinates) is drawn
      log-uniformly within one of 8 equal bins of log σ between a floor and 0.3, the bin in
      proportion to its success rate so far (accepted over tried, Laplace-smoothed, each
      bin at least a quarter of its uniform share). The floor is fig. 4's own step,
-     ``0.25 n / (n + i)`` at trial i, until it reaches 0.01: the first trials make only
-     large moves, later ones moves of every scale down to 1 % of the range. Fig. 4's one
-     shrinking step stops trying the large moves (the worst member jumping into a hole)
-     once it has shrunk; here they go on, while the small ones polish, and the bins'
-     success rates steer away from the scales that mostly fall on invalid inputs;
-   - *clipped at the bounds*: a step pushed past a bound stops on it instead of being
-     mirrored back (:meth:`~designgallery.Space.perturb`'s ``edges="clip"``), since the
-     best spread sets put members on the bounds (the corners of a box, for the identity
-     mapping) and a mirrored step never lands exactly there;
-   - *crowded parents late*: after ``late`` (half) of the budget, each parent is, with
-     probability ``crowded`` (0.5), one of the n/16 members with the smallest NN
-     distance (ties: smaller mean distance), since only moving those raises the minimum.
+     ``0.25 n / (n + i)`` at trial i, until it reaches 0.01. Fig. 4's one shrinking step
+     stops trying the large moves (the worst member jumping into a hole) once it has
+     shrunk; here they go on while the small ones polish;
+   - *clipped at the bounds*: a step pushed past a bound stops on it
+     (:meth:`~designgallery.Space.perturb`'s ``edges="clip"``), since the best spread sets
+     put members on the bounds and a mirrored step never lands exactly there;
+   - *crowded parents, each with its own step*: after ``late`` (a quarter) of the budget,
+     each parent is, with probability ``crowded`` (0.5), one of the n/16 members with the
+     smallest NN distance (ties: smaller mean distance), since only moving those raises the
+     minimum. Such a trial uses the member's own step (first the step that made it), doubled
+     for the child when the child is kept and × 0.84 for the member when it is not (about
+     a 1/5 success rate at equilibrium): a trust region per crowded member, which finds the
+     small relaxing moves a chain of members needs (the helix) without shrinking the other
+     trials' steps;
+   - *a race against fig. 4's step*, when the loop has at least 10 × ``race`` n trials
+     (``race`` = 2: from about 5,000 trials at n = 256): its first ``race`` n trials run as
+     above, the next ``race`` n run fig. 4 exactly (its step, random parents) on a copy of
+     the initial set; if the copy's mean NN distance is then more than 1.1 × the set's, the
+     copy goes on with fig. 4's loop for the rest of the budget, else the set goes on. Some
+     mappings reward only a slow climb (the lighting system's continuous space: its spread
+     grows tenfold from 2,000 to 20,000 evaluations under fig. 4, and any step above fig.
+     4's, even 4 × it, halves it); the race finds them, and costs the others ``race`` n
+     trials.
 
 4. **Repack.** Every valid evaluated output joins a pool (up to ``pool_bytes``). At the
    end, members of the closest pair are swapped for the pool points farthest from the
@@ -35,30 +46,38 @@ evaluations; ``benchmarks/dispersion_scale.py``, table in docs/dispersion.md).
 
 Every rule only admits a point whose NN distance beats that of the member it evicts, and
 the repacked set is kept only when better, so the minimum NN distance never decreases
-after step 2.
+after step 2 (within each of the race's two sets).
 
-How the defaults were chosen (n = 256, 2,000 and 20,000 evaluations, 1 to 4 seeds, each
-against the alternatives in the same run; seed-to-seed spread about ±3 %): fig. 4's
-shrinking schedule in place of the steps of every scale gave 0.82-1.0 of the result
-(blobs 0.82, protein 0.94); a 1/5-success rule on one step size collapsed the step on the
-protein (0.27 of fig. 4's spread); a floor of 0.001 rather than 0.01 was within noise on
-the helix and islands and 6 % lower on blobs; the floor following fig. 4's schedule
-rather than fixed gained 12 % on blobs at 2,000 evaluations and 1-4 % at 20,000, and cost
-5 % on the helix at 2,000; a ceiling of 0.3 rather than 0.5 gained 5 % on the islands at
-2,000 and was within noise elsewhere; the success-weighted bins gained 2 % on the islands
-(4 seeds) and were within noise elsewhere; clipping rather than mirroring gained 1-3 %
-(and -2 to +7 % at the known optima of ``tests/dispersion/test_dispersion_optima.py``); crowded
-parents gained 3 % on the helix and were within noise elsewhere; exploring half of a
-2,000 budget (fig. 1 then picks from 1,000) instead of 10 % (at least n, so no choice at
-all) lost 4-7 % on the pendulum, 1-5 % on blobs and 15-20 % on the lighting system's
-continuous space, and gained 2-3 % on the islands; a ceiling of 0.1 rather than 0.3 gained
-5 % on the islands and 33 % on the lighting space and lost 3-8 % on the pendulum, blobs,
-protein and helix; a Riesz-energy rule for the parent
-move (members relaxing in chains) changed nothing measurable and was left out.
+How the defaults were chosen (n = 256, min NN ÷ the best peer's, mean of 2 seeds unless
+said, each against the alternatives in the same run; seed-to-seed spread about ±3 %):
+
+- own steps for crowded parents: helix 1.079 rather than 1.056 at 20,000, islands and
+  pendulum within 1 %;
+- ``late`` 0.25 rather than 0.5 (with own steps): helix 1.099 rather than 1.079 at 20,000
+  and 1.010 rather than 0.965 at 2,000, protein +1.6 % and blobs −1.5 % at 2,000, islands
+  and pendulum within 1 %;
+- the race at 20,000: lighting 0.730 rather than 0.43 (fig. 4 went on for one seed of the
+  two: 0.84); it costs the pendulum about 2 %. A race of 4 n trials went fig. 4's way on
+  both lighting seeds (0.88) and cost the pendulum and the islands another 1-1.5 %.
+  Shorter races, at 2,000 evaluations (10 % of the loop, 174 trials a side), did not tell
+  the lighting space apart (fig. 4 ahead by 1-20 %) and cost blobs 3 %, so none runs there;
+  fig. 4 leads the islands and the pendulum early by 1-5 % and then loses
+  (islands 1.041 rather than 1.067 at 20,000 when it went on), hence the margin of 1.1;
+- not adopted, within noise or worse: a floor of 0.0005 rather than 0.01 (helix +0.2 %,
+  islands −0.6 % at 100,000, 1 seed); bins weighted by the NN gain of their accepted trials
+  or by the rise of the lowest eighth of NN distances (lighting at 2,000: 0.69-0.76
+  against 0.70, none better elsewhere); a self-adapted step for every parent (lighting
+  0.73-0.83 at 2,000, noisy); fig. 4's step as a ninth bin (lighting 0.75-0.80); a Sobol
+  exploration sample (helix +1 %); fixed bins of log σ rather than bins between the
+  floor and the ceiling (within noise).
+
+Earlier measurements (fig. 4's schedule alone, the 1/5 rule, floors, ceilings, exploring
+half the budget, the Riesz-energy move) are in docs/dispersion.md.
 
 Batches (``batch`` > 1) are proposed from the set as it stands and applied in order, as in
 :mod:`._evolution`; a child whose parent was replaced meanwhile is tested against the worst
-member only. ``batch = 1`` runs one compiled trial per mapping call (:mod:`._steps`).
+member only; the race and the crowded members' own steps are for ``batch = 1`` only, which
+runs one compiled trial per mapping call (:mod:`._steps`).
 """
 from __future__ import annotations
 
@@ -134,10 +153,13 @@ def _explore_size(n, budget, explore):
 
 
 def packing(space, run, *, n: int, budget: int, batch: int, rng, explore: float | None = None,
-            sigma=(0.01, 0.3), crowded: float = 0.5, late: float = 0.5, polish: bool = True,
-            pool_bytes: float = 2.5e8, inflight: int | None = None, adapt_steps: bool = True, shrink: bool = True):
+            sigma=(0.01, 0.3), crowded: float = 0.5, late: float = 0.25, polish: bool = True,
+            pool_bytes: float = 2.5e8, inflight: int | None = None, adapt_steps: bool = True, shrink: bool = True,
+            race: float = 2.0):
     """Run ``packing`` with ``budget`` evaluations in all; returns ``(inputs, outputs, info)``."""
     lo, hi = (float(s) for s in sigma)
+    if not race >= 0:
+        raise ValueError(f"race must be >= 0 (trials per member), got {race!r}")
     if not 0 < lo <= hi:
         raise ValueError(f"sigma must be (low, high) with 0 < low <= high, got {sigma!r}")
     if not 0 <= crowded <= 1 or not 0 <= late <= 1:
@@ -145,14 +167,7 @@ def packing(space, run, *, n: int, budget: int, batch: int, rng, explore: float 
     n_explore = _explore_size(n, budget, explore)
     chunk = max(int(batch), 256)
     X0 = space.sample(n_explore, rng)
-    Xs, Ys = [], []
-    for s, (Yc, ok) in zip(range(0, n_explore, chunk), run.map_chunks(X0, chunk, inflight)):
-        Xs.append(X0[s:s + chunk][ok])
-        Ys.append(Yc[ok])
-    X1, Y1 = np.vstack(Xs), np.vstack(Ys)
-    if len(X1) < n:  # too many invalid: top up to n valid
-        Xa, Ya = run.first_valid(space, n - len(X1), rng, chunk=chunk)
-        X1, Y1 = np.vstack([X1, Xa]), np.vstack([Y1, Ya])
+    X1, Y1 = run.explore(space, X0, n, rng, chunk=chunk, inflight=inflight)  # valid rows, at least n
     run.fit_scaling(Y1)
     Z1 = run.transform(Y1)
     chosen, _ = farthest_point(Z1, n, run.metric.code, first=0)
@@ -168,18 +183,25 @@ def packing(space, run, *, n: int, budget: int, batch: int, rng, explore: float 
     steps = _Steps(lo, hi, rng, n=n, sigma0=0.25 if shrink else 0.0, adapt=adapt_steps)
     depth = in_flight_batches(inflight, batch)
 
-    def parents(b):
+    def parents(b, S):
         J = rng.integers(0, n, size=b)
+        pick = np.zeros(b, np.bool_)
         if crowded and run.n_submitted >= late_at:
             pick = rng.random(b) < crowded
             if pick.any():
                 order = np.lexsort((S.sums, S.nn))
                 J[pick] = order[rng.integers(0, n_crowd, size=int(pick.sum()))]
-        return J
+        return J, pick
 
     if batch == 1 and depth == 1:
+        r = int(race * n)
+        i0, r = 0, (r if budget - n_explore >= 10 * r else 0)
+        msig = np.full(n, np.nan)  # a member's own step, for crowded parents
+        if r > 0:
+            S, X, Y, steps, parents, i0, msig = _race(space, run, S, X, Y, pool, r, rng=rng, parents=parents,
+                                                      steps=steps, counts=counts)
         _one_by_one(space, run, S, X, Y, pool, budget=budget, rng=rng, parents=parents, steps=steps,
-                    counts=counts)
+                    counts=counts, i0=i0, msig=msig)
     else:
         version = np.zeros(n, np.int64)
         pending = deque()
@@ -187,7 +209,7 @@ def packing(space, run, *, n: int, budget: int, batch: int, rng, explore: float 
             while run.n_submitted < budget and len(pending) < depth and (
                     not pending or ramped(len(pending) + 1, batch, run.n_submitted - n_explore)):
                 b = int(min(batch, budget - run.n_submitted))
-                J = parents(b)
+                J, _ = parents(b, S)
                 bins, sig = steps.draw(b, run.n_submitted - n_explore)
                 U = space.perturb(X[J], sig, rng, edges="clip")
                 pending.append((J, version[J].copy(), bins, U, run.submit(U)))
@@ -208,7 +230,51 @@ def packing(space, run, *, n: int, budget: int, batch: int, rng, explore: float 
     return X, Y, info
 
 
-def _one_by_one(space, run, S, X, Y, pool, *, budget, rng, parents, steps, counts, block=256):
+#: how much larger fig. 4's mean NN distance must be after the race for it to go on
+_RACE_MARGIN = 1.1
+
+
+class _Fig4Steps:
+    """Fig. 4's one shrinking step, ``σ₀ n / (n + i)`` at trial i, as :class:`_Steps` draws."""
+
+    def __init__(self, n, sigma0=0.25):
+        self.n, self.sigma0 = n, sigma0
+
+    def draw(self, b, i):
+        return np.zeros(b, np.int64), self.sigma0 * self.n / (self.n + i + np.arange(b))
+
+    def tell(self, bins, success):
+        pass
+
+
+def _race(space, run, S, X, Y, pool, r, *, rng, parents, steps, counts):
+    """Step 3's first ``2 r`` trials: ``r`` with steps of every scale on the set, ``r`` with fig.
+    4's step and parents on a copy; the one whose mean NN distance is larger goes on.
+    Returns ``(S, X, Y, steps, parents, trials done)`` of the winner."""
+    S2, X2, Y2 = NeighborSet(S.Z, S.kind), X.copy(), Y.copy()
+    fig4 = _Fig4Steps(S.n)
+
+    def uniform(b, S):
+        return rng.integers(0, S.n, size=b), np.zeros(b, np.bool_)
+
+    m1, m2 = np.full(S.n, np.nan), np.full(S.n, np.nan)
+    _one_by_one(space, run, S, X, Y, pool, budget=run.n_submitted + r, rng=rng, parents=parents, steps=steps,
+                counts=counts, msig=m1)
+    _one_by_one(space, run, S2, X2, Y2, pool, budget=run.n_submitted + r, rng=rng, parents=uniform, steps=fig4,
+                counts=counts, msig=m2)
+    won = S2.mean_nn() > _RACE_MARGIN * S.mean_nn()
+    counts["race_mean_nn"] = [S.mean_nn(), S2.mean_nn()]
+    counts["race_won"] = "fig. 4" if won else "every scale"
+    if won:
+        return S2, X2, Y2, fig4, uniform, r, m2
+    return S, X, Y, steps, parents, r, m1
+
+
+#: a crowded member's own step: × _GROW for a child kept, × _SHRINK when not (a 1/5 rule)
+_GROW, _SHRINK = 2.0, 0.84
+
+
+def _one_by_one(space, run, S, X, Y, pool, *, budget, rng, parents, steps, counts, msig, i0=0, block=256):
     """Step 3 at batch 1: one compiled trial per mapping call, random numbers drawn per block."""
     d = space.d
     d_out = S.Z.shape[1]
@@ -217,14 +283,21 @@ def _one_by_one(space, run, S, X, Y, pool, *, budget, rng, parents, steps, count
     bufZ, bufX, bufY = np.empty((block, d_out)), np.empty((block, d)), np.empty((block, Y.shape[1]))
     while run.n_submitted + rows.pending < budget:
         m = int(min(block, budget - run.n_submitted - rows.pending))
-        J = parents(m)
-        bins, sig = steps.draw(m, run.n_submitted + rows.pending - start)
+        J, crowd = parents(m, S)
+        bins, sig = steps.draw(m, i0 + run.n_submitted + rows.pending - start)
         won = np.zeros(m)
         noise, flip, pick = rng.standard_normal((m, d)), rng.random((m, d)), rng.random((m, d))
         got = 0
         for t in range(m):
             j = int(J[t])
+            c = crowd[t]
+            if c and msig[j] == msig[j]:
+                sig[t] = msig[j]
             action, slot, u, y = rows.step(S, X[j], sig[t], noise[t], flip[t], pick[t], j)
+            if action > 0:
+                msig[slot] = min(sig[t] * _GROW, 0.5) if c else sig[t]
+            elif c:
+                msig[j] = max(sig[t] * _SHRINK, 1e-5)
             if action < 0:
                 counts["invalid_trials"] += 1
             else:
@@ -236,7 +309,7 @@ def _one_by_one(space, run, S, X, Y, pool, *, budget, rng, parents, steps, count
                 got += 1
             rows.record(S)
         rows.flush()
-        steps.tell(bins, won)
+        steps.tell(bins[~crowd], won[~crowd])
         pool.add(bufZ[:got], bufX[:got], bufY[:got])
 
 
