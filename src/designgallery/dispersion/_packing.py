@@ -86,7 +86,7 @@ from collections import deque
 import numpy as np
 
 from ._steps import RowTrials
-from ._evolution import apply_batch, in_flight_batches, ramped
+from ._evolution import apply_batch, in_flight_batches, ramped, step_sizes
 from ._neighbors import NeighborSet, Pool, farthest_point, restart_from_pool, swap_refine
 
 __all__ = ["packing"]
@@ -235,13 +235,16 @@ _RACE_MARGIN = 1.1
 
 
 class _Fig4Steps:
-    """Fig. 4's one shrinking step, ``σ₀ n / (n + i)`` at trial i, as :class:`_Steps` draws."""
+    """Fig. 4's one shrinking step (:func:`._evolution.step_sizes`, hyperbolic) as
+    :class:`_Steps` draws. Trial indices here start at 0 (fig. 4's at 1): one trial ahead,
+    a relative difference in σ under 1/n."""
 
     def __init__(self, n, sigma0=0.25):
         self.n, self.sigma0 = n, sigma0
 
     def draw(self, b, i):
-        return np.zeros(b, np.int64), self.sigma0 * self.n / (self.n + i + np.arange(b))
+        sigma = step_sizes(i + np.arange(b), n=self.n, sigma0=self.sigma0, schedule="hyperbolic")
+        return np.zeros(b, np.int64), sigma
 
     def tell(self, bins, success):
         pass
@@ -250,7 +253,8 @@ class _Fig4Steps:
 def _race(space, run, S, X, Y, pool, r, *, rng, parents, steps, counts):
     """Step 3's first ``2 r`` trials: ``r`` with steps of every scale on the set, ``r`` with fig.
     4's step and parents on a copy; the one whose mean NN distance is larger goes on.
-    Returns ``(S, X, Y, steps, parents, trials done)`` of the winner."""
+    Returns ``(S, X, Y, steps, parents, trials done, own steps)`` of the winner (its
+    trials done: ``r``; its crowded members' own steps, NaN where none yet)."""
     S2, X2, Y2 = NeighborSet(S.Z, S.kind), X.copy(), Y.copy()
     fig4 = _Fig4Steps(S.n)
 
