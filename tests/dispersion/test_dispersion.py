@@ -9,6 +9,7 @@ from designgallery.dispersion import NeighborSet, farthest_point
 # the hybrid and packing methods' pool of evaluated points and novelty archive: internals
 # whose bookkeeping disperse() never shows
 from designgallery.dispersion._neighbors import Pool, novelty_add
+from designgallery.dispersion._run import DispersionRun
 from designgallery.evaluation import Evaluator
 from designgallery.metrics import Metric, OutputScaling
 
@@ -286,7 +287,7 @@ def test_bad_arguments_raise_clear_errors(kwargs, match):
 def test_unknown_option_names_the_allowed_ones():
     with pytest.raises(TypeError, match="allowed: edges, schedule, sigma0"):
         dg.disperse(SPACE, curve, n=8, method="evolution", trials=5, sigma_zero=0.1)
-    with pytest.raises(TypeError, match="allowed: adapt_steps, crowded, explore, late, polish, pool_bytes, race, shrink, sigma$"):
+    with pytest.raises(TypeError, match="allowed: adapt_steps, crowded, explore, late, polish, pool_bytes, race, shrink, sigma, top_up$"):
         dg.disperse(SPACE, curve, n=8, trials=5, sigma_zero=0.1)  # the default method's own
 
 
@@ -326,3 +327,48 @@ def test_hybrid_options_are_checked():
         dg.disperse(SPACE, curve, n=8, method="hybrid", trials=40, sources={"novelty": 1.0})
     res = dg.disperse(SPACE, curve, n=8, method="hybrid", trials=80, sources=None, sampler="sobol")
     assert res.n_evaluations == 88 and set(res.info["source_tries"]) == {"crowded", "uniform", "random", "novel"}
+
+
+def _ball(X):
+    """Valid only within 0.4 of the cube's centre (12.6 % of the 4-D cube): NaN elsewhere."""
+    X = np.asarray(X, float)
+    Y = X.copy()
+    Y[np.linalg.norm(X - 0.5, axis=1) > 0.4] = np.nan
+    return Y
+
+
+@pytest.mark.parametrize("near", [None, 0.1])
+def test_exploration_tops_up_to_n_valid_rows_and_counts_every_evaluation(near):
+    space = dg.Space([dg.Real(f"x{i}", 0, 1) for i in range(4)])
+    calls = []
+
+    def f(X):
+        calls.append(len(X))
+        return _ball(X)
+
+    run = DispersionRun(Evaluator(f), total=10_000, metric=Metric("euclidean"), scaling=None, reject=None,
+                      progress=None)
+    rng = np.random.default_rng(0)
+    X, Y = run.explore(space, space.sample(64, rng), 48, rng, chunk=64, near=near)
+    assert len(X) >= 48 and np.all(np.isfinite(Y))
+    assert np.all(np.linalg.norm(X - 0.5, axis=1) <= 0.4)
+    assert np.array_equal(Y, X)  # each valid row with its own output
+    assert run.n_evaluations == sum(calls)
+
+
+def test_topping_up_near_valid_inputs_costs_fewer_evaluations_where_invalid_inputs_form_regions():
+    space = dg.Space([dg.Real(f"x{i}", 0, 1) for i in range(4)])
+    cost = {}
+    for near in (None, 0.1):
+        run = DispersionRun(Evaluator(_ball), total=10_000, metric=Metric("euclidean"), scaling=None, reject=None,
+                      progress=None)
+        rng = np.random.default_rng(1)
+        run.explore(space, space.sample(64, rng), 48, rng, chunk=64, near=near)
+        cost[near] = run.n_evaluations
+    # random inputs: about 48 / 0.126 = 380; of those near valid ones most stay inside the ball
+    assert cost[0.1] < 0.5 * cost[None]
+
+
+def test_packing_rejects_a_top_up_step_outside_0_1():
+    with pytest.raises(ValueError, match="top_up"):
+        dg.disperse(SPACE, curve, n=8, method="packing", trials=50, top_up=1.5)

@@ -5,7 +5,12 @@ that measured best at the paper's scale (n = 256 and 584 entries, 2,000 to 100,0
 evaluations; ``benchmarks/dispersion_scale.py``, table and history in docs/dispersion.md).
 
 1. **Explore.** Map ``explore`` of the budget at uniform random inputs (default 10 %, at
-   least n): the exploration sample.
+   least n): the exploration sample. When fewer than n of them are valid, it is topped up
+   by perturbing valid ones (relative step ``top_up``, 0.1; None: random inputs, as fig.
+   4 does): where the invalid inputs form regions, a neighbour of a valid input is far
+   likelier valid than a random one (the islands at 2,000 evaluations, 78 % invalid:
+   exploring took 550-580 evaluations instead of 1,190-1,260, 3 seeds, and the spread
+   rose 10 %, 4 seeds; a step of 0.05 or 0.2 gained 6 % and 5 %).
 2. **Select.** The initial set is fig. 1's greedy farthest-point choice of n among the
    exploration sample, instead of fig. 4's n random inputs.
 3. **Evolve.** Fig. 4's loop on the rest of the budget: perturb a member, map, replace the
@@ -42,7 +47,16 @@ evaluations; ``benchmarks/dispersion_scale.py``, table and history in docs/dispe
 4. **Repack.** Every valid evaluated output joins a pool (up to ``pool_bytes``). At the
    end, members of the closest pair are swapped for the pool points farthest from the
    other members while that raises the minimum NN distance; fig. 1 is also run afresh on
-   the whole pool and polished the same way, and the better of the two sets is kept.
+   the whole pool and polished the same way; and the pool is *re-selected*: the largest
+   spacing up to 1.3 × the set's at which the pool holds n points pairwise that far apart,
+   by greedy independent sets of its neighbour graph (:mod:`._reselect`; outputs of up to
+   32 values, and a graph of at most 50 edges a pool point, or a random part of the pool
+   when the pool is a chain). The best of the three sets is kept. Re-selection moves every
+   member at once, which single-point moves cannot: n points along a curve get evenly
+   spaced (the helix: +11 % at 2,000 and 20,000 evaluations, +13 % at 100,000), and at
+   2,000 evaluations, where the set is not yet packed tight, it adds 2-6 % on the islands,
+   the protein and the particles. At 20,000 and more on outputs that fill many dimensions
+   it finds nothing better, and the estimate of the graph's size skips it for about 0.1 s.
 
 Every rule only admits a point whose NN distance beats that of the member it evicts, and
 the repacked set is kept only when better, so the minimum NN distance never decreases
@@ -88,6 +102,7 @@ import numpy as np
 from ._steps import RowTrials
 from ._evolution import apply_batch, in_flight_batches, ramped, step_sizes
 from ._neighbors import NeighborSet, Pool, farthest_point, restart_from_pool, swap_refine
+from ._reselect import reselect
 
 __all__ = ["packing"]
 
@@ -155,11 +170,13 @@ def _explore_size(n, budget, explore):
 def packing(space, run, *, n: int, budget: int, batch: int, rng, explore: float | None = None,
             sigma=(0.01, 0.3), crowded: float = 0.5, late: float = 0.25, polish: bool = True,
             pool_bytes: float = 2.5e8, inflight: int | None = None, adapt_steps: bool = True, shrink: bool = True,
-            race: float = 2.0):
+            race: float = 2.0, top_up: float | None = 0.1):
     """Run ``packing`` with ``budget`` evaluations in all; returns ``(inputs, outputs, info)``."""
     lo, hi = (float(s) for s in sigma)
     if not race >= 0:
         raise ValueError(f"race must be >= 0 (trials per member), got {race!r}")
+    if top_up is not None and not 0 < top_up <= 1:
+        raise ValueError(f"top_up must be a relative step in (0, 1] or None, got {top_up!r}")
     if not 0 < lo <= hi:
         raise ValueError(f"sigma must be (low, high) with 0 < low <= high, got {sigma!r}")
     if not 0 <= crowded <= 1 or not 0 <= late <= 1:
@@ -167,7 +184,7 @@ def packing(space, run, *, n: int, budget: int, batch: int, rng, explore: float 
     n_explore = _explore_size(n, budget, explore)
     chunk = max(int(batch), 256)
     X0 = space.sample(n_explore, rng)
-    X1, Y1 = run.explore(space, X0, n, rng, chunk=chunk, inflight=inflight)  # valid rows, at least n
+    X1, Y1 = run.explore(space, X0, n, rng, chunk=chunk, inflight=inflight, near=top_up)  # valid rows, ≥ n
     run.fit_scaling(Y1)
     Z1 = run.transform(Y1)
     chosen, _ = farthest_point(Z1, n, run.metric.code, first=0)
@@ -221,7 +238,7 @@ def packing(space, run, *, n: int, budget: int, batch: int, rng, explore: float 
                 pool.add(Z[ok], U[ok], V[ok])
             run.record(S)
     if polish:
-        S, X, Y, info = _repack(S, X, Y, pool, n, space.d, run.metric.code)
+        S, X, Y, info = _repack(S, X, Y, pool, n, space.d, run.metric.code, rng)
         counts.update(info)
     run.record(S, force=True)
     info = dict(counts, explore_evaluations=n_explore, pool=pool.m, sigma=[lo, hi], crowded=crowded)
@@ -317,11 +334,24 @@ def _one_by_one(space, run, S, X, Y, pool, *, budget, rng, parents, steps, count
         pool.add(bufZ[:got], bufX[:got], bufY[:got])
 
 
-def _repack(S, X, Y, store, n, d_in, kind):
-    """Step 4: swaps from the pool, and fig. 1 afresh on the pool; the better set."""
+def _repack(S, X, Y, store, n, d_in, kind, rng):
+    """Step 4: swaps from the pool, fig. 1 afresh on the pool, and re-selection by
+    independent sets (:func:`._reselect.reselect`); the best set."""
     P, PX, PY = store.arrays()
     pool = Pool(len(P) + 1, P.shape[1], d_in, kind)
     pool.add(P, PX, PY, S)
     info = {"swaps_final": swap_refine(S, pool, X, Y, 4 * n)}
     S, X, Y, info["repacked"] = restart_from_pool(S, pool, X, Y, n, keep_pool=False)
+    got = reselect(P, n, S.min_nn(), kind, rng, max_edges=min(_EDGES_PER_POINT * len(P), _MAX_EDGES),
+                   chain_edges=min(2 * _EDGES_PER_POINT * len(P), _MAX_EDGES))
+    info["reselected"] = False
+    if got is not None:  # (swaps from the pool after it measured no gain: a chain has no hole)
+        S2 = NeighborSet(P[got[0]], kind)
+        if (S2.min_nn(), S2.mean_nn()) > (S.min_nn(), S.mean_nn()):
+            S, X, Y, info["reselected"] = S2, PX[got[0]].copy(), PY[got[0]].copy(), True
     return S, X, Y, info
+
+
+#: re-selection's graph: at most this many edges per pool point (twice as many for a chain;
+#: about 0.3 µs an edge in all), and in all (about 32 bytes an edge at the peak: 320 MB)
+_EDGES_PER_POINT, _MAX_EDGES = 50, 1e7

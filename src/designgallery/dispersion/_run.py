@@ -292,17 +292,37 @@ class DispersionRun:
                 got += int(ok.sum())
         return np.vstack(Xs), np.vstack(Ys)
 
-    def explore(self, space, X0: np.ndarray, n: int, rng, *, chunk: int, inflight: int | None = None):
+    def explore(self, space, X0: np.ndarray, n: int, rng, *, chunk: int, inflight: int | None = None,
+                near: float | None = None):
         """The valid rows ``(X, Y)`` of the exploration sample ``X0``, mapped by
-        :meth:`map_chunks` and topped up by :meth:`first_valid` to at least ``n`` rows when
-        too many were invalid."""
+        :meth:`map_chunks` and topped up to at least ``n`` rows when too many were invalid:
+        by :meth:`first_valid` (random inputs), or, with ``near`` and some rows valid, by
+        perturbing valid rows by the relative step ``near`` (an input near a valid one is
+        likelier valid than a random one where the invalid inputs form regions)."""
         Xs, Ys = [], []
         for s, (Y, ok) in zip(range(0, len(X0), chunk), self.map_chunks(X0, chunk, inflight)):
             if ok.any():
                 Xs.append(X0[s:s + chunk][ok])
                 Ys.append(Y[ok])
         got = sum(len(X) for X in Xs)
-        if got < n:
+        if got < n and near is not None and got > 0:
+            Xs, Ys = [np.vstack(Xs)], [np.vstack(Ys)]
+            drawn, found = 0, 0
+            while got < n:
+                if drawn >= 20 * n:
+                    raise ValueError(f"{self.first_error or 'the mapping gave invalid outputs'}: only {got} "
+                                     f"valid outputs from {len(X0) + drawn} input vectors (need {n})")
+                rate = (found + 1) / (drawn + 2)
+                k = int(min(chunk, max(1, np.ceil((n - got) / rate)), 20 * n - drawn))
+                U = space.perturb(Xs[0][rng.integers(0, len(Xs[0]), size=k)], near, rng, edges="clip")
+                Y, ok = self.evaluate(U)
+                drawn += k
+                if ok.any():
+                    Xs.append(U[ok])
+                    Ys.append(Y[ok])
+                    found += int(ok.sum())
+                    got += int(ok.sum())
+        elif got < n:
             Xa, Ya = self.first_valid(space, n - got, rng, chunk=chunk)
             Xs.append(Xa)
             Ys.append(Ya)
