@@ -53,10 +53,12 @@ evaluations; ``benchmarks/dispersion_scale.py``, table and history in docs/dispe
    32 values, and a graph of at most 50 edges a pool point, or a random part of the pool
    when the pool is a chain). The best of the three sets is kept. Re-selection moves every
    member at once, which single-point moves cannot: n points along a curve get evenly
-   spaced (the helix: +11 % at 2,000 and 20,000 evaluations, +13 % at 100,000), and at
-   2,000 evaluations, where the set is not yet packed tight, it adds 2-6 % on the islands,
-   the protein and the particles. At 20,000 and more on outputs that fill many dimensions
-   it finds nothing better, and the estimate of the graph's size skips it for about 0.1 s.
+   spaced (the helix, min NN ÷ the best peer's: 1.010 → 1.115 at 2,000 evaluations, 1.087
+   → 1.207 at 20,000, 0.975 → 1.152 at 100,000), and at 2,000 evaluations, where the set
+   is not yet packed tight, it added 2-6 % on the islands, the protein and the particles
+   with no cap on the graph (the cap now skips the last two). At 20,000 and more on
+   outputs that fill many dimensions it found nothing better, and the estimate of the
+   graph's size skips it in 10-20 ms.
 
 Every rule only admits a point whose NN distance beats that of the member it evicts, and
 the repacked set is kept only when better, so the minimum NN distance never decreases
