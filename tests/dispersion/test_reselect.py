@@ -31,20 +31,22 @@ def test_independent_set_is_independent_and_maximal(kind):
     assert (D[np.ix_(others, got)].min(axis=1) < radius).all()  # none could be added
 
 
-def test_spacing_along_a_segment_is_nearly_even():
+@pytest.mark.parametrize("kind", [0, 1])
+def test_spacing_along_a_segment_is_nearly_even(kind):
     # n points on a segment of length 1: the best spacing is 1 / (n - 1); fig. 1's greedy
     # farthest-point pick from the same pool halves its spacing each time: 1/64 for n = 40
     rng = np.random.default_rng(0)
     t = np.sort(rng.random(20000))
     P = np.column_stack([t, 0.002 * rng.random(20000)])  # a thin strip
     n = 40
-    fig1, _ = farthest_point(P, n, 0)
-    assert pdist(P[fig1]).min() < 0.7 / (n - 1)
-    got = reselect(P, n, 0.8 / (n - 1), 0, rng)
+    metric = "cityblock" if kind == 1 else "euclidean"
+    fig1, _ = farthest_point(P, n, kind)
+    assert pdist(P[fig1], metric).min() < 0.7 / (n - 1)
+    got = reselect(P, n, 0.8 / (n - 1), kind, rng)
     assert got is not None
     idx, spacing = got
     assert len(idx) == n == len(set(idx.tolist()))
-    assert pdist(P[idx]).min() >= spacing * (1 - 1e-6)
+    assert pdist(P[idx], metric).min() >= spacing * (1 - 1e-6)
     assert spacing >= 0.98 / (n - 1)
 
 
