@@ -12,11 +12,12 @@ the pool (every child ever mapped lies near some member). Re-selection looks for
    outputs of up to 32 values only);
 2. for a radius r, an *independent set* of the graph restricted to distances below r is a
    set of pool points pairwise at least r apart; the greedy minimum-degree rule (take the
-   point with the fewest neighbours left, drop its neighbours, repeat) finds a large one,
-   and on a curve it is optimal: it walks from an end, one spacing at a time;
-3. a search on r in ``[r0, hi · r0]`` (regula falsi on the log of the set's size
-   against log r) finds the largest r whose set has at least n points; n of them are kept by fig. 1's farthest-point rule (any n of them are at least
-   r apart).
+   point with the fewest neighbours left, drop its neighbours, repeat) finds a large one;
+   on a curve it starts at an end and steps about one spacing at a time (98 % of even
+   spacing or more in the tests, where fig. 1 reaches 60 %);
+3. a search on r in ``[r0, hi · r0]`` (regula falsi on the log of the set's size against
+   log r) finds the largest r whose set has at least n points; n of them are kept by fig.
+   1's farthest-point rule (any n of them are at least r apart).
 
 It costs ``steps`` passes over the graph's edges, and the graph is large when the outputs
 fill many dimensions (each point then has thousands of neighbours within 1.3 r0). So
@@ -24,8 +25,8 @@ fill many dimensions (each point then has thousands of neighbours within 1.3 r0)
 random part of the pool small enough if the pool is a chain (its neighbour counts grow
 with the radius as along a curve), and else gives up. Where the outputs fill many
 dimensions, the independent set also gains least (measured at n = 256 on the whole pool of
-one 20,000-evaluation ``packing`` run: +24 % on the thin helix, +4 % on the pendulum's 12
-statistics at 15 s, 0 on the islands case).
+one 20,000-evaluation run: +24 % on the thin helix, fig. 4's pool; on ``packing``'s pools
++4 % on the pendulum's 12 statistics, at 15 s, and 0 on the islands case).
 """
 from __future__ import annotations
 
@@ -34,7 +35,7 @@ from numba import njit
 from scipy.spatial import cKDTree
 
 from .._numba import REDUCTION
-from ._neighbors import farthest_point
+from ._neighbors import _dist, farthest_point
 
 __all__ = ["reselect"]
 
@@ -56,17 +57,7 @@ _SAMPLE = 64
 def _pair_distances(P, I, J, kind):
     out = np.empty(I.shape[0], np.float32)
     for t in range(I.shape[0]):
-        a, b = P[I[t]], P[J[t]]
-        s = 0.0
-        if kind == 1:
-            for k in range(a.shape[0]):
-                s += abs(a[k] - b[k])
-        else:
-            for k in range(a.shape[0]):
-                x = a[k] - b[k]
-                s += x * x
-            s = np.sqrt(s)
-        out[t] = s
+        out[t] = _dist(P[I[t]], P[J[t]], kind)
     return out
 
 
@@ -165,17 +156,12 @@ def _neighbour_counts(P, S, radius, near, kind):
     far_count, near_count = 0.0, 0.0
     for i in S:
         for j in range(P.shape[0]):
-            if j == i:
-                continue
-            s = 0.0
-            for t in range(P.shape[1]):
-                x = P[i, t] - P[j, t]
-                s += abs(x) if kind == 1 else x * x
-            s = s if kind == 1 else np.sqrt(s)
-            if s < radius:
-                far_count += 1.0
-                if s < near:
-                    near_count += 1.0
+            if j != i:
+                s = _dist(P[i], P[j], kind)
+                if s < radius:
+                    far_count += 1.0
+                    if s < near:
+                        near_count += 1.0
     return far_count / S.shape[0], near_count / S.shape[0]
 
 
