@@ -2,12 +2,20 @@
 optimum is known and against brute-force checks of what it returns."""
 from __future__ import annotations
 
+import sys
+from pathlib import Path
+
 import numpy as np
 import pytest
 from scipy.spatial.distance import cdist, pdist
 
+import designgallery as dg
+
 from designgallery.dispersion import farthest_point
 from designgallery.dispersion._reselect import _adjacency, independent_set, reselect
+
+sys.path.insert(0, str(Path(__file__).resolve().parents[2] / "benchmarks"))
+from _dispersion_cases import ThinHelix  # noqa: E402
 
 
 def _graph(P, radius, kind):
@@ -82,3 +90,19 @@ def test_a_graph_too_large_uses_part_of_a_chain_and_skips_a_pool_that_fills_dime
     assert part[1] >= 0.97 * full[1]
     cube = rng.random((30000, 8))  # 8 dimensions: counts grow as the radius⁸
     assert reselect(cube, 256, 0.3, 0, rng, max_edges=2e5) is None
+
+
+def test_packing_spaces_entries_along_the_helix_nearly_evenly():
+    # the helix case of the benchmark: n points evenly spaced along the curve are 0.30 apart
+    # for n = 64 (its turns are 0.67 apart); single-point moves (fig. 4) stall near 0.78 of it
+    helix = ThinHelix()
+    n = 64
+    t = np.array([0.0, 1.0 / (n - 1)])
+    a = 2 * np.pi * helix.turns * t
+    even = np.linalg.norm(np.diff(np.column_stack([np.cos(a), np.sin(a), 2.0 * t]), axis=0))
+    for seed in range(2):
+        got = dg.disperse(helix.space, helix, n=n, seed=seed, method="packing", trials=2000 - n)
+        fig4 = dg.disperse(helix.space, helix, n=n, seed=seed, method="evolution", trials=2000 - n)
+        assert got.info["reselected"]
+        assert pdist(got.outputs).min() >= 0.9 * even
+        assert pdist(got.outputs).min() >= 1.1 * pdist(fig4.outputs).min()
