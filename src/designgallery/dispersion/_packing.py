@@ -54,7 +54,7 @@ evaluations; ``benchmarks/dispersion_scale.py``, table and history in docs/dispe
    when the pool is a chain). The best of the three sets is kept. Re-selection moves every
    member at once, which single-point moves cannot: n points along a curve get evenly
    spaced (the helix, min NN ÷ the best peer's: 1.010 → 1.115 at 2,000 evaluations, 1.087
-   → 1.207 at 20,000, 0.975 → 1.152 at 100,000), and at 2,000 evaluations, where the set
+   → 1.207 at 20,000, 0.975 → 1.142 at 100,000), and at 2,000 evaluations, where the set
    is not yet packed tight, it added 2-6 % on the islands, the protein and the particles
    with no cap on the graph (the cap now skips the last two). At 20,000 and more on
    outputs that fill many dimensions it found nothing better, and the estimate of the
@@ -355,5 +355,5 @@ def _repack(S, X, Y, store, n, d_in, kind, rng):
 
 
 #: re-selection's graph: at most this many edges per pool point (twice as many for a chain;
-#: about 0.3 µs an edge in all), and in all (about 32 bytes an edge at the peak: 320 MB)
-_EDGES_PER_POINT, _MAX_EDGES = 50, 1e7
+#: about 0.3 µs an edge in all), and in all (about 32 bytes an edge at the peak: 160 MB)
+_EDGES_PER_POINT, _MAX_EDGES = 50, 5e6

@@ -70,7 +70,7 @@ def _adjacency(M, I, J, D):
         count[J[t] + 1] += 1
     start = np.cumsum(count)
     fill = start[:-1].copy()
-    nb = np.empty(2 * I.shape[0], np.int32)  # 8 bytes an edge a direction: graphs of ~10⁷ edges
+    nb = np.empty(2 * I.shape[0], np.int32)  # 8 bytes an edge a direction: graphs of millions of edges
     dd = np.empty(2 * I.shape[0], np.float32)
     for t in range(I.shape[0]):
         a, b = I[t], J[t]
@@ -217,7 +217,8 @@ def reselect(P, n: int, r0: float, kind: int, rng, *, hi: float = 1.3, max_edges
     tree = cKDTree(P)
     pairs = tree.query_pairs(radius, p=1 if kind == 1 else 2, output_type="ndarray")
     # number the points in the tree's leaf order, so that neighbours sit near in memory (the
-    # passes over the graph are bound by memory access: twice as fast so on 10⁷ edges)
+    # passes over the graph are bound by memory access: 8 passes over 10⁷ edges took 3.9 s
+    # so numbered, 4.9 s in the pool's order)
     leaf = tree.indices
     label = np.empty(M, np.int32)
     label[leaf] = np.arange(M, dtype=np.int32)
