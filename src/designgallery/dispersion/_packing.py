@@ -9,8 +9,8 @@ evaluations; ``benchmarks/dispersion_scale.py``, table and history in docs/dispe
    by perturbing valid ones (relative step ``top_up``, 0.1; None: random inputs, as fig.
    4 does): where the invalid inputs form regions, a neighbour of a valid input is far
    likelier valid than a random one (the islands at 2,000 evaluations, 78 % invalid:
-   exploring took 550-580 evaluations instead of 1,190-1,260, 3 seeds, and the spread
-   rose 10 %, 4 seeds; a step of 0.05 or 0.2 gained 6 % and 5 %).
+   exploring took 556-616 evaluations instead of 1,190-1,260, 3 seeds, and the spread
+   rose 7.5 %, 4 seeds; a step of 0.05 or 0.2 gained 4.4 % and 4.8 %).
 2. **Select.** The initial set is fig. 1's greedy farthest-point choice of n among the
    exploration sample, instead of fig. 4's n random inputs.
 3. **Evolve.** Fig. 4's loop on the rest of the budget: perturb a member, map, replace the

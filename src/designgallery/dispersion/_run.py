@@ -268,8 +268,10 @@ class DispersionRun:
             self._bar.close()
             self._bar = None
 
-    def first_valid(self, space, n: int, rng, *, chunk: int, max_factor: int = 20):
+    def first_valid(self, space, n: int, rng, *, chunk: int, max_factor: int = 20, draw=None,
+                    what: str = "random input vectors"):
         """Draw random inputs (``chunk`` at a time) until ``n`` valid ones: ``(X, Y)`` of those.
+        ``draw(k)``, when given, draws the ``k`` inputs instead (``what`` names them).
 
         Raises ValueError when ``max_factor · n`` draws gave fewer than ``n`` valid outputs.
         """
@@ -278,12 +280,12 @@ class DispersionRun:
             if drawn >= max_factor * n:
                 # the cause first: it is what the user has to fix
                 raise ValueError(f"{self.first_error or 'the mapping gave invalid outputs'}: only {got} of "
-                                 f"{drawn} random input vectors mapped to valid outputs (need {n})")
+                                 f"{drawn} {what} mapped to valid outputs (need {n})")
             need = n - got
             if drawn:  # top up, expecting the valid fraction seen so far
                 need = int(np.ceil(need * drawn / max(got, 1)))
             k = max(1, min(need, max(chunk, n - got), max_factor * n - drawn))
-            X = space.sample(k, rng)
+            X = space.sample(k, rng) if draw is None else draw(k)
             Y, ok = self.evaluate(X)
             drawn += k
             if ok.any():  # an all-invalid batch may be NaN rows of width 1 (see the class docstring)
@@ -305,25 +307,14 @@ class DispersionRun:
                 Xs.append(X0[s:s + chunk][ok])
                 Ys.append(Y[ok])
         got = sum(len(X) for X in Xs)
-        if got < n and near is not None and got > 0:
-            Xs, Ys = [np.vstack(Xs)], [np.vstack(Ys)]
-            drawn, found = 0, 0
-            while got < n:
-                if drawn >= 20 * n:
-                    raise ValueError(f"{self.first_error or 'the mapping gave invalid outputs'}: only {got} "
-                                     f"valid outputs from {len(X0) + drawn} input vectors (need {n})")
-                rate = (found + 1) / (drawn + 2)
-                k = int(min(chunk, max(1, np.ceil((n - got) / rate)), 20 * n - drawn))
-                U = space.perturb(Xs[0][rng.integers(0, len(Xs[0]), size=k)], near, rng, edges="clip")
-                Y, ok = self.evaluate(U)
-                drawn += k
-                if ok.any():
-                    Xs.append(U[ok])
-                    Ys.append(Y[ok])
-                    found += int(ok.sum())
-                    got += int(ok.sum())
-        elif got < n:
-            Xa, Ya = self.first_valid(space, n - got, rng, chunk=chunk)
+        if got < n:
+            near_valid = {}
+            if near is not None and got > 0:
+                V = np.vstack(Xs)
+                near_valid = dict(what="input vectors near valid ones",
+                                  draw=lambda k: space.perturb(V[rng.integers(0, len(V), size=k)], near, rng,
+                                                               edges="clip"))
+            Xa, Ya = self.first_valid(space, n - got, rng, chunk=chunk, **near_valid)
             Xs.append(Xa)
             Ys.append(Ya)
         return np.vstack(Xs), np.vstack(Ys)
