@@ -162,11 +162,10 @@ class _Steps:
 
 
 def _explore_size(n, budget, explore):
-    if explore is None:
-        return int(min(budget, max(n, round(0.1 * budget))))
-    if not 0 < explore <= 1:
+    share = 0.1 if explore is None else explore
+    if not 0 < share <= 1:
         raise ValueError(f"explore must be in (0, 1], got {explore}")
-    return int(min(budget, max(n, round(explore * budget))))
+    return int(min(budget, max(n, round(share * budget))))
 
 
 def packing(space, run, *, n: int, budget: int, batch: int, rng, explore: float | None = None,
