@@ -287,7 +287,7 @@ def test_bad_arguments_raise_clear_errors(kwargs, match):
 def test_unknown_option_names_the_allowed_ones():
     with pytest.raises(TypeError, match="allowed: edges, schedule, sigma0"):
         dg.disperse(SPACE, curve, n=8, method="evolution", trials=5, sigma_zero=0.1)
-    with pytest.raises(TypeError, match="allowed: adapt_steps, crowded, explore, late, polish, pool_bytes, race, shrink, sigma, top_up$"):
+    with pytest.raises(TypeError, match="allowed: adapt_steps, crowded, explore, late, linear, polish, pool_bytes, race, shrink, sigma, top_up$"):
         dg.disperse(SPACE, curve, n=8, trials=5, sigma_zero=0.1)  # the default method's own
 
 

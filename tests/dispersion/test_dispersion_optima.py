@@ -37,8 +37,9 @@ OPTIMA = {
 }
 
 # mean over 5 seeds of min NN / optimum with 1,000 evaluations must reach this; measured
-# (24 December 2026): selection 0.64-0.77, evolution 0.66-0.98, packing 0.81-1.00
-FLOOR = {"selection": 0.55, "evolution": 0.55, "packing": 0.75}
+# (24 December 2026): selection 0.64-0.77, evolution 0.66-0.98, packing 0.91-1.00 (0.83-1.00 before
+# its linear moves, `dispersion/_linear.py`)
+FLOOR = {"selection": 0.55, "evolution": 0.55, "packing": 0.85}
 
 
 @pytest.mark.parametrize("case", list(OPTIMA))

@@ -18,7 +18,7 @@ _OPTIONS = {
     "hybrid": {"explore", "sigma0", "max_swaps", "crowd", "polish", "sampler", "novel_sigma",
                "novelty", "novelty_k", "archive", "archive_max", "sources", "restarts",
                "pool_bytes"},
-    "packing": {"explore", "sigma", "crowded", "late", "polish", "pool_bytes", "adapt_steps", "shrink", "race", "top_up"},
+    "packing": {"explore", "sigma", "crowded", "late", "polish", "pool_bytes", "adapt_steps", "shrink", "race", "top_up", "linear"},
     "selection": set(),
     "random": set(),
 }

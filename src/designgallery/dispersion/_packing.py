@@ -1,4 +1,4 @@
-"""``packing``: explore, select, evolve with steps of every scale, then repack from the pool.
+"""``packing``: explore, select, evolve with steps of every scale, repack from the pool, polish.
 
 Not in the paper: fig. 1 and fig. 4 (Marks et al. 1997) put together, with the changes
 that measured best at the paper's scale (n = 256 and 584 entries, 2,000 to 100,000
@@ -60,6 +60,22 @@ evaluations; ``benchmarks/dispersion_scale.py``, table and history in docs/dispe
    outputs that fill many dimensions it found nothing better, and the estimate of the
    graph's size skips it in 10-20 ms.
 
+5. **Linear moves** (batch 1, from 20 n trials of step 3 on: 20,000 evaluations at n = 256,
+   not 2,000). The last ``linear`` (a quarter) of the budget: the set is repacked as in
+   step 4, then its crowded members make max-min moves on the linearised mapping
+   (:mod:`._linear`: a forward-difference Jacobian, then the step that a linear program
+   finds best against the member's 12 nearest neighbours, in a trust box). Where the
+   mapping is smooth at the scale of the members' spacing, this beats random perturbation
+   by far: min NN ÷ the best peer's, the islands 1.074 → 1.120 at 20,000 evaluations (2
+   seeds) and 1.076 → 1.112 at 100,000, the helix 1.207 → 1.249 and 1.142 → 1.166. Where
+   it is not (the pendulum, the particles, the protein), the moves keep fewer steps per
+   evaluation than the last 2 n trials of step 3 did, and the phase gives up within 20 (d +
+   1) evaluations: step 3 goes on, and step 4 repacks at the end. At the bounds of a
+   quarter: half the budget gave the islands 0.901 rather than 0.897 at 20,000 (2 seeds)
+   and 0.983 rather than 0.978 at 100,000 (1 seed), within the seed spread; before the
+   repack rather than after it, the helix lost 2.4 % (the repack's even spacing is what
+   the moves should polish).
+
 Every rule only admits a point whose NN distance beats that of the member it evicts, and
 the repacked set is kept only when better, so the minimum NN distance never decreases
 after step 2 (within each of the race's two sets).
@@ -105,6 +121,7 @@ from ._steps import RowTrials
 from ._evolution import apply_batch, in_flight_batches, ramped, step_sizes
 from ._neighbors import NeighborSet, Pool, farthest_point, restart_from_pool, swap_refine
 from ._reselect import reselect
+from ._linear import linear_moves
 
 __all__ = ["packing"]
 
@@ -171,11 +188,13 @@ def _explore_size(n, budget, explore):
 def packing(space, run, *, n: int, budget: int, batch: int, rng, explore: float | None = None,
             sigma=(0.01, 0.3), crowded: float = 0.5, late: float = 0.25, polish: bool = True,
             pool_bytes: float = 2.5e8, inflight: int | None = None, adapt_steps: bool = True, shrink: bool = True,
-            race: float = 2.0, top_up: float | None = 0.1):
+            race: float = 2.0, top_up: float | None = 0.1, linear: float = 0.25):
     """Run ``packing`` with ``budget`` evaluations in all; returns ``(inputs, outputs, info)``."""
     lo, hi = (float(s) for s in sigma)
     if not race >= 0:
         raise ValueError(f"race must be >= 0 (trials per member), got {race!r}")
+    if not 0 <= linear < 1:
+        raise ValueError(f"linear must be a share of the budget in [0, 1), got {linear!r}")
     if top_up is not None and not 0 < top_up <= 1:
         raise ValueError(f"top_up must be a relative step in (0, 1] or None, got {top_up!r}")
     if not 0 < lo <= hi:
@@ -218,8 +237,13 @@ def packing(space, run, *, n: int, budget: int, batch: int, rng, explore: float 
         if r > 0:
             S, X, Y, steps, parents, i0, msig = _race(space, run, S, X, Y, pool, r, rng=rng, parents=parents,
                                                       steps=steps, counts=counts)
-        _one_by_one(space, run, S, X, Y, pool, budget=budget, rng=rng, parents=parents, steps=steps,
-                    counts=counts, i0=i0, msig=msig)
+        loop = dict(rng=rng, parents=parents, steps=steps, counts=counts, msig=msig)
+        start = run.n_submitted - i0  # where the loop's trial index is 0
+        tail = int(linear * budget) if budget - n_explore >= _LINEAR_FROM * n else 0
+        if tail > 0:
+            S, X, Y, polish = _evolve_then_move(space, run, S, X, Y, pool, budget=budget, tail=tail, start=start,
+                                                polish=polish, loop=loop)
+        _one_by_one(space, run, S, X, Y, pool, budget=budget, i0=run.n_submitted - start, **loop)
     else:
         version = np.zeros(n, np.int64)
         pending = deque()
@@ -240,13 +264,44 @@ def packing(space, run, *, n: int, budget: int, batch: int, rng, explore: float 
             run.record(S)
     if polish:
         S, X, Y, info = _repack(S, X, Y, pool, n, space.d, run.metric.code, rng)
-        counts.update(info)
+        _add_repack(counts, info)
     run.record(S, force=True)
     info = dict(counts, explore_evaluations=n_explore, pool=pool.m, sigma=[lo, hi], crowded=crowded)
     if depth > 1:
         info["inflight"] = depth * batch
     return X, Y, info
 
+
+#: the linear moves run when the loop has at least this many trials per member
+_LINEAR_FROM = 20
+
+
+def _evolve_then_move(space, run, S, X, Y, pool, *, budget, tail, start, polish, loop):
+    """Step 3 up to the last ``tail`` evaluations, then step 5 (:func:`._linear.linear_moves`)
+    on the repacked set until the budget is spent or the moves give up. Returns ``(S, X, Y,
+    polish)``: whether step 4 must still repack at the end (not when the moves ran to the end:
+    they polished a repacked set and only raised it since)."""
+    n, counts = S.n, loop["counts"]
+    window = 2 * n  # the evolution's last trials: the rate the linear moves must beat
+    _one_by_one(space, run, S, X, Y, pool, budget=budget - tail - window, i0=run.n_submitted - start, **loop)
+    before, t0, level = counts["replaced_worst"] + counts["replaced_parent"], run.n_submitted, S.mean_nn()
+    _one_by_one(space, run, S, X, Y, pool, budget=budget - tail, i0=run.n_submitted - start, **loop)
+    done = max(run.n_submitted - t0, 1)
+    rate = (counts["replaced_worst"] + counts["replaced_parent"] - before) / done
+    gain = (S.mean_nn() - level) / done
+    moves = dict(budget=budget, rng=loop["rng"], counts=counts, rate=rate, gain=gain)
+    # a probe first, so that on a mapping that is not smooth the moves cost nothing else
+    used, kept, gave_up = linear_moves(space, run, S, X, Y, pool, probe=True, **moves)
+    if not gave_up and run.n_submitted < budget:
+        if polish:  # the moves polish the repacked set (re-selection's even spacing: the helix)
+            S, X, Y, info = _repack(S, X, Y, pool, n, space.d, run.metric.code, loop["rng"])
+            _add_repack(counts, info)
+            loop["msig"] = np.full(n, np.nan)  # the slots hold other members now
+        more = linear_moves(space, run, S, X, Y, pool, **moves)
+        used, kept, gave_up = used + more[0], kept + more[1], more[2]
+    counts["linear"] = {"evaluations": used, "kept": kept, "gave_up": gave_up, "rate_to_beat": rate,
+                        "gain_to_beat": gain}
+    return S, X, Y, polish and gave_up
 
 #: how much larger fig. 4's mean NN distance must be after the race for it to go on
 _RACE_MARGIN = 1.1
@@ -333,6 +388,13 @@ def _one_by_one(space, run, S, X, Y, pool, *, budget, rng, parents, steps, count
         rows.flush()
         steps.tell(bins[~crowd], won[~crowd])
         pool.add(bufZ[:got], bufX[:got], bufY[:got])
+
+
+def _add_repack(counts, info):
+    """Count a repack's swaps, and whether any repack adopted fig. 1 afresh or re-selection."""
+    counts["swaps_final"] = counts.get("swaps_final", 0) + info["swaps_final"]
+    for key in ("repacked", "reselected"):
+        counts[key] = bool(counts.get(key, False) or info[key])
 
 
 def _repack(S, X, Y, store, n, d_in, kind, rng):

@@ -1,0 +1,236 @@
+"""Max-min moves on a linearised mapping: ``packing``'s last phase on smooth mappings.
+
+Late in a run, fig. 4's random perturbations of a crowded member rarely land where its
+nearest-neighbour (NN) distance grows: in d input dimensions, most directions move its
+output towards some neighbour. Where the mapping is smooth, the direction can be computed
+instead:
+
+1. pick a member among the n/16 most crowded (smallest NN distance);
+2. estimate the Jacobian ``J`` (d_out × d, unit input coordinates) of the mapping at its input
+   by forward differences (``d`` evaluations, one mapping call);
+3. solve the linear program of the max-min move: for the member's ``k`` nearest
+   neighbours ``z_j``, with ``g_j`` the gradient of its distance to ``z_j`` (Euclidean: the
+   unit vector from ``z_j``; Manhattan: its signs) times ``J``, find the input step ``Δ``
+   inside a trust box of half-width ``r`` (and the unit cube) maximising
+   ``min_j (d_j + g_j · Δ)`` (:func:`maxmin_step`, a dense simplex compiled by numba);
+4. map the stepped input and apply fig. 4's rules with the member as parent; a kept step
+   doubles the member's ``r``, a lost one halves it; up to ``tries`` steps a Jacobian.
+
+The moves give up, handing the rest of their budget back to the evolution, when they are
+outdone by the evolution's last 2 n trials before them (``packing`` measures those):
+
+- after ``5 (d + 1)`` evaluations or more, when they keep steps less than half as often
+  per evaluation. A mapping that is not smooth at the scale of the members' spacing (the
+  double pendulum's chaotic motion, where a forward difference predicts a step's output
+  change no better than zero) then costs about that many evaluations: measured 90-177 on
+  the pendulum, 115 on the particles at 20,000 evaluations;
+- over any span of 2 n evaluations, when they raise the set's mean NN distance less per
+  evaluation. Where the evolution is climbing (the lighting space: its spread grows
+  tenfold from 2,000 to 20,000 evaluations) that takes one span (556-566 evaluations);
+  on the protein, which passes the first test, 648; the islands at 100,000 gave up after
+  5,724 of 25,000, when the moves had polished what they could.
+
+Measured at n = 256, min NN with the benchmark's scaling (``benchmarks/
+dispersion_scale.py``), the last quarter of the budget in this phase against the same
+evaluations of evolution, in a first prototype (seed 0, the moves after a whole
+``packing`` run of three quarters of the budget): the islands 0.857 → 0.919 at 20,000
+evaluations and 0.949 → 0.968 at 100,000; the helix 0.0724 → 0.0751 at 20,000. At 2,000
+it lost on the helix (0.0608 → 0.0553), so ``packing`` runs it only from 20 n trials of
+evolution on. Variants measured there and dropped: a soft-min gradient step instead of
+the linear program (islands at 20,000: 0.848), a subgradient ascent on the linear model
+(0.889), Broyden updates of ``J`` between steps (0.951-0.955 at 100,000), one step per
+Jacobian (0.964), stopping at a Jacobian's first lost step (0.962), the 24 nearest
+neighbours rather than 12 (within 0.1 %), first trust half-width 0.001 rather than 0.01
+(islands at 10,000: 0.839 against 0.861, 2 seeds). The give-up rules, as first written
+(the rate of kept steps alone, after 20 (d + 1) evaluations), cost the protein 1.7 % at
+10,000 evaluations (8 seeds) and the lighting space 10 % at 20,000; judged by the mean
+of the 16 most crowded NN distances, the lighting space still lost 9 %; as above, it is
+within the seed spread (798 against 808, 2 seeds), and so is the protein.
+"""
+from __future__ import annotations
+
+import numpy as np
+from numba import njit
+
+__all__ = ["linear_moves", "maxmin_step"]
+
+
+@njit(cache=True)
+def maxmin_step(G, b, lo, hi):
+    """The step ``Δ`` maximising ``min_j (b_j + G_j · Δ)`` subject to ``lo ≤ Δ ≤ hi``.
+
+    Parameters
+    ----------
+    G : array (k, d)
+        Gradients of the k distances with respect to the step.
+    b : array (k,)
+        The distances at ``Δ = 0``.
+    lo, hi : arrays (d,)
+        Bounds of the step, ``lo ≤ 0 ≤ hi``.
+
+    Returns
+    -------
+    (Δ, t) : array (d,), float
+        The step and the linear model's minimum distance after it (``t ≥ min b``).
+
+    A dense tableau simplex with Bland's rule on the standard form ``Δ = p − q``,
+    ``t = min b + s``: maximise ``s`` subject to ``s − G_j (p − q) ≤ b_j − min b``,
+    ``p ≤ hi``, ``q ≤ −lo``, ``p, q, s ≥ 0``; the slack basis is feasible at zero, so one
+    phase suffices. Returns ``Δ = 0`` if it has not converged after 50 (k + 2d) pivots.
+    """
+    k, d = G.shape
+    m, nv = k + 2 * d, 2 * d + 1
+    cols = nv + m + 1
+    T = np.zeros((m + 1, cols))
+    b0 = b.min()
+    for j in range(k):
+        for i in range(d):
+            T[j, i] = -G[j, i]
+            T[j, d + i] = G[j, i]
+        T[j, 2 * d] = 1.0
+        T[j, cols - 1] = b[j] - b0
+    for i in range(d):
+        T[k + i, i] = 1.0
+        T[k + i, cols - 1] = hi[i]
+        T[k + d + i, d + i] = 1.0
+        T[k + d + i, cols - 1] = -lo[i]
+    for r in range(m):
+        T[r, nv + r] = 1.0
+    T[m, 2 * d] = -1.0  # objective row: reduced costs of maximising s
+    basis = np.empty(m, np.int64)
+    for r in range(m):
+        basis[r] = nv + r
+    converged = False
+    for _ in range(50 * m):
+        e = -1
+        for c in range(cols - 1):  # Bland: the first column that improves
+            if T[m, c] < -1e-12:
+                e = c
+                break
+        if e < 0:
+            converged = True
+            break
+        leave, best = -1, np.inf
+        for r in range(m):
+            a = T[r, e]
+            if a > 1e-12:
+                q = T[r, cols - 1] / a
+                if q < best - 1e-15 or (abs(q - best) <= 1e-15 and leave >= 0 and basis[r] < basis[leave]):
+                    best, leave = q, r
+        if leave < 0:  # unbounded: impossible with the box, kept as a guard
+            break
+        piv = T[leave, e]
+        for c in range(cols):
+            T[leave, c] /= piv
+        for r in range(m + 1):
+            if r != leave:
+                f = T[r, e]
+                if f != 0.0:
+                    for c in range(cols):
+                        T[r, c] -= f * T[leave, c]
+        basis[leave] = e
+    step = np.zeros(d)
+    if not converged:
+        return step, b0
+    s = 0.0
+    for r in range(m):
+        v = basis[r]
+        if v < d:
+            step[v] += T[r, cols - 1]
+        elif v < 2 * d:
+            step[v - d] -= T[r, cols - 1]
+        elif v == 2 * d:
+            s = T[r, cols - 1]
+    for i in range(d):  # round-off must not leave the box
+        step[i] = min(max(step[i], lo[i]), hi[i])
+    return step, b0 + s
+
+
+#: forward-difference step (unit coordinates), first trust half-width, its ceiling
+_H, _R0, _RMAX = 1e-4, 0.01, 0.3
+
+#: evaluations per input dimension (plus one) before the moves may give up, and the share
+#: of the evolution's rate of kept trials below which they do
+_CHECK, _KEEP = 5, 0.5
+
+
+def linear_moves(space, run, S, X, Y, pool, *, budget, rng, counts, rate, gain=None, probe=False, k=12,
+                 tries=4):
+    """Max-min moves on the linearised mapping until ``run`` has submitted ``budget``
+    evaluations, or until the moves, after ``_CHECK (d + 1)`` evaluations or more, keep fewer
+    steps per evaluation than ``rate`` (they give up); with ``probe``, only until that
+    first test, passed or failed.
+
+    With ``gain``, they also give up when, over any span of 2 n evaluations, they raise the
+    set's mean NN distance by less than ``gain`` per evaluation.
+
+    ``S, X, Y`` (the set, its inputs and raw outputs) are updated in place, every valid
+    output joins ``pool``. Returns ``(evaluations, steps kept, gave_up)``."""
+    n, d = S.n, space.d
+    real = np.array([dm.kind == "real" for dm in space.dimensions])
+    n_crowd = int(min(n, max(2, n // 16)))
+    k = int(min(k, n - 1))
+    radius = np.full(n, _R0)
+    start, kept = run.n_submitted, 0
+    l1 = S.kind == 1
+    eye = np.eye(d)[real]
+    span, mark, level = 2 * n, start, S.mean_nn()
+    while run.n_submitted + (len(eye) + 1) <= budget:
+        used = run.n_submitted - start
+        if used >= _CHECK * (d + 1) and kept < _KEEP * rate * used:
+            return used, kept, True
+        if gain is not None and run.n_submitted - mark >= span:
+            now = S.mean_nn()
+            if now - level < gain * (run.n_submitted - mark):
+                return used, kept, True
+            mark, level = run.n_submitted, now
+        if probe and used >= _CHECK * (d + 1):
+            return used, kept, False
+        order = np.lexsort((S.sums, S.nn))
+        a = int(order[rng.integers(0, n_crowd)])
+        u0 = space.to_unit(X[a][None])[0]
+        sgn = np.where(u0[real] + _H <= 1.0, _H, -_H)
+        P = np.repeat(u0[None], len(eye), axis=0) + eye * sgn[:, None]
+        V, ok = run.evaluate_batch(space.from_unit(P))
+        if not ok.any():
+            continue
+        Zp = run.transform(V[ok])
+        pool.add(Zp, space.from_unit(P[ok]), V[ok])
+        J = np.zeros((S.Z.shape[1], d))
+        J[:, np.flatnonzero(real)[ok]] = ((Zp - S.Z[a]) / sgn[ok][:, None]).T
+        for _ in range(tries):
+            if run.n_submitted >= budget:
+                break
+            near = np.argsort(S.D[a])[1:k + 1]  # the member itself is at distance 0
+            diff = S.Z[a] - S.Z[near]
+            if l1:
+                b, g = np.abs(diff).sum(axis=1), np.sign(diff)
+            else:
+                b = np.sqrt((diff * diff).sum(axis=1))
+                g = diff / np.maximum(b, 1e-300)[:, None]
+            r = radius[a]
+            lo = np.where(real, np.maximum(-r, -u0), 0.0)
+            hi = np.where(real, np.minimum(r, 1.0 - u0), 0.0)
+            step, _ = maxmin_step(np.ascontiguousarray(g @ J), b, lo, hi)
+            u = np.clip(u0 + step, 0.0, 1.0)
+            x = space.from_unit(u[None])
+            V, ok = run.evaluate_batch(x)
+            if not ok[0]:
+                counts["invalid_trials"] += 1
+                radius[a] = max(0.5 * r, 1e-6)
+                continue
+            z = run.transform(V)
+            pool.add(z, x, V)
+            action, slot = S.trial(z[0], a)
+            if action == 0:
+                radius[a] = max(0.5 * r, 1e-6)
+                continue
+            X[slot], Y[slot] = x[0], V[0]
+            counts["replaced_worst" if action == 1 else "replaced_parent"] += 1
+            radius[slot] = min(2.0 * r, _RMAX)
+            kept += 1
+            if slot != a:  # the child took the worst member's place: ``a`` is unchanged
+                break
+            u0 = u
+        run.record(S)
+    return run.n_submitted - start, kept, False

@@ -1,0 +1,140 @@
+"""Max-min moves on a linearised mapping (``dispersion/_linear.py``): the compiled linear
+program against scipy's, and the moves against brute-force checks of what they do."""
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from scipy.optimize import linprog
+from scipy.spatial.distance import pdist
+
+import designgallery as dg
+from designgallery.dispersion import NeighborSet, farthest_point
+from designgallery.dispersion._linear import linear_moves, maxmin_step
+from designgallery.dispersion._packing import _Pool
+from designgallery.dispersion._run import DispersionRun
+from designgallery.evaluation import Evaluator
+from designgallery.metrics import Metric
+
+
+def _scipy_maxmin(G, b, lo, hi):
+    """max t s.t. t <= b_j + G_j·Δ, lo <= Δ <= hi, by HiGHS."""
+    k, d = G.shape
+    c = np.zeros(d + 1)
+    c[-1] = -1.0
+    A = np.hstack([-G, np.ones((k, 1))])
+    res = linprog(c, A_ub=A, b_ub=b, bounds=list(zip(lo, hi)) + [(None, None)], method="highs")
+    assert res.status == 0
+    return -res.fun
+
+
+@pytest.mark.parametrize("seed", range(40))
+def test_maxmin_step_reaches_the_optimum_scipy_finds(seed):
+    rng = np.random.default_rng(seed)
+    k, d = int(rng.integers(1, 16)), int(rng.integers(1, 13))
+    G = rng.normal(size=(k, d)) * rng.choice([0.1, 1.0, 10.0])
+    b = rng.random(k) * rng.choice([1e-3, 1.0, 100.0])
+    if seed % 4 == 0:
+        b[: max(1, k // 2)] = b.min()  # ties at the minimum: a degenerate start
+    r = rng.choice([1e-4, 0.01, 0.3])
+    lo = -r * rng.random(d)
+    hi = r * rng.random(d)
+    lo[rng.random(d) < 0.2] = 0.0  # a coordinate on a bound of the cube
+    step, t = maxmin_step(G, b, lo, hi)
+    assert np.all(step >= lo) and np.all(step <= hi)
+    want = _scipy_maxmin(G, b, lo, hi)
+    assert t == pytest.approx(want, rel=1e-7, abs=1e-10)
+    assert np.min(b + G @ step) == pytest.approx(want, rel=1e-6, abs=1e-9)  # the step achieves it
+
+
+def test_maxmin_step_stays_put_where_no_direction_helps():
+    G = np.array([[1.0, 0.0], [-1.0, 0.0]])  # moving along x brings one neighbour nearer
+    step, t = maxmin_step(G, np.array([2.0, 2.0]), np.full(2, -0.1), np.full(2, 0.1))
+    assert t == pytest.approx(2.0)
+    assert step[0] == pytest.approx(0.0, abs=1e-12)
+
+
+def _run(f, total):
+    return DispersionRun(Evaluator(f), total=total, metric=Metric("euclidean"), scaling=None, reject=None,
+                         progress=None)
+
+
+def _identity(X):
+    return np.asarray(X, float).copy()
+
+
+def test_linear_moves_spread_a_set_under_a_smooth_mapping_and_keep_it_consistent():
+    space = dg.Space([dg.Real(f"x{i}", 0.0, 1.0) for i in range(3)])
+    rng = np.random.default_rng(0)
+    X = 0.3 + 0.4 * rng.random((16, 3))  # crowded in the middle of the cube
+    run = _run(_identity, 10_000)
+    run.fit_scaling(X)
+    Y = X.copy()
+    S = NeighborSet(run.transform(Y), 0)
+    pool = _Pool(10_000)
+    start = S.min_nn()
+    counts = {"replaced_worst": 0, "replaced_parent": 0, "invalid_trials": 0}
+    used, kept, gave_up = linear_moves(space, run, S, X, Y, pool, budget=800, rng=rng, counts=counts, rate=0.0)
+    assert not gave_up and kept > 0
+    assert used == run.n_evaluations <= 800
+    assert S.min_nn() > 1.5 * start
+    assert np.allclose(Y, _identity(X)) and np.allclose(S.Z, run.transform(Y))  # members stay paired
+    assert S.min_nn() == pytest.approx(pdist(S.Z).min())
+    assert np.all((X >= 0) & (X <= 1))
+    assert kept == counts["replaced_worst"] + counts["replaced_parent"]
+
+
+def test_linear_moves_give_up_after_a_span_of_2n_evaluations_that_gains_too_little():
+    space = dg.Space([dg.Real(f"x{i}", 0.0, 1.0) for i in range(3)])
+    rng = np.random.default_rng(2)
+    X = 0.3 + 0.4 * rng.random((16, 3))
+    run = _run(_identity, 10_000)
+    Y = X.copy()
+    S = NeighborSet(run.transform(Y), 0)
+    counts = {"replaced_worst": 0, "replaced_parent": 0, "invalid_trials": 0}
+    used, kept, gave_up = linear_moves(space, run, S, X, Y, _Pool(10_000), budget=5_000, rng=rng, counts=counts,
+                                       rate=0.0, gain=np.inf)
+    assert gave_up and kept > 0
+    assert 2 * 16 <= used <= 2 * 16 + 3 + 4  # checked before each Jacobian
+
+
+def _sawtooth(X):
+    """Not smooth at any useful scale: the output wraps every 0.001 of each input."""
+    return np.mod(np.asarray(X, float) * 1000.0, 1.0)
+
+
+def test_linear_moves_give_up_where_the_mapping_is_not_smooth():
+    space = dg.Space([dg.Real(f"x{i}", 0.0, 1.0) for i in range(3)])
+    rng = np.random.default_rng(1)
+    P = rng.random((2_000, 3))
+    X = P[farthest_point(_sawtooth(P), 16, 0)[0]]  # spread already: a random output rarely beats one
+    run = _run(_sawtooth, 10_000)
+    Y = _sawtooth(X)
+    S = NeighborSet(run.transform(Y), 0)
+    counts = {"replaced_worst": 0, "replaced_parent": 0, "invalid_trials": 0}
+    used, kept, gave_up = linear_moves(space, run, S, X, Y, _Pool(10_000), budget=5_000, rng=rng, counts=counts,
+                                       rate=0.5)
+    assert gave_up
+    # checked before each Jacobian: the first check after 5 (d + 1) evaluations gives up
+    assert 5 * 4 <= used <= 5 * 4 + 3 + 4
+    assert kept < 0.5 * 0.5 * used  # half the rate
+
+
+def test_packing_with_linear_moves_uses_the_whole_budget_and_counts_invalid_rows():
+    space = dg.Space([dg.Real(f"x{i}", 0.0, 1.0) for i in range(4)])
+
+    def ball(X):
+        Y = np.asarray(X, float).copy()
+        Y[np.linalg.norm(Y - 0.5, axis=1) > 0.45] = np.nan
+        return Y
+
+    r = dg.disperse(space, ball, n=16, method="packing", trials=1_500, seed=0)
+    assert r.n_evaluations == 1_516
+    assert r.info["linear"]["evaluations"] > 0
+    assert np.all(np.linalg.norm(r.inputs - 0.5, axis=1) <= 0.45)
+    assert np.allclose(ball(r.inputs), r.outputs)
+
+
+def test_packing_rejects_a_linear_share_outside_0_1():
+    space = dg.Space([dg.Real("a", 0.0, 1.0)])
+    with pytest.raises(ValueError, match="linear"):
+        dg.disperse(space, _identity, n=4, method="packing", trials=50, linear=1.0)
