@@ -138,3 +138,11 @@ def test_packing_rejects_a_linear_share_outside_0_1():
     space = dg.Space([dg.Real("a", 0.0, 1.0)])
     with pytest.raises(ValueError, match="linear"):
         dg.disperse(space, _identity, n=4, method="packing", trials=50, linear=1.0)
+
+
+def test_packing_on_choices_alone_skips_the_linear_moves_and_still_spends_the_budget():
+    space = dg.Space([dg.Choice("a", [0.0, 1.0, 2.0, 3.0]), dg.Integer("b", 0, 9)])
+    r = dg.disperse(space, _identity, n=8, method="packing", trials=992, seed=0)
+    assert r.n_evaluations == 1_000
+    assert r.info["linear"]["evaluations"] == 0 and r.info["linear"]["gave_up"]
+    assert np.allclose(_identity(r.inputs), r.outputs)

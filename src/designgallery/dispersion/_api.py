@@ -97,7 +97,10 @@ def disperse(space: Space, mapping, *, n: int, method: str = DEFAULT_METHOD, tri
         Method options: packing ``explore`` (None: 10 %, at least n),
         ``sigma`` ((0.01, 0.3)), ``crowded`` (0.5), ``late`` (0.25), ``polish`` (True),
         ``pool_bytes`` (2.5e8), ``adapt_steps`` (True), ``shrink`` (True), ``race`` (2.0: trials
-        per member in the race against fig. 4's step; 0: none); evolution
+        per member in the race against fig. 4's step; 0: none), ``top_up`` (0.1: the relative
+        step that tops up a short exploration; None: random inputs), ``linear`` (0.25: the
+        share of a long run's budget for max-min moves on the linearised mapping; 0: none);
+        evolution
         ``sigma0`` (0.25), ``schedule`` ("hyperbolic" | "paper" | "constant"), ``edges``
         ("clip" | "reflect": a step past a bound); hybrid ``explore`` (0.03), ``sources``
         ({"novel": 1.0}; None adapts them), ``novelty`` (1.5), ``archive`` (1/6 of the evaluations; None: fixed threshold),

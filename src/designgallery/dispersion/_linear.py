@@ -157,17 +157,18 @@ _CHECK, _KEEP = 5, 0.5
 def linear_moves(space, run, S, X, Y, pool, *, budget, rng, counts, rate, gain=None, probe=False, k=12,
                  tries=4):
     """Max-min moves on the linearised mapping until ``run`` has submitted ``budget``
-    evaluations, or until the moves, after ``_CHECK (d + 1)`` evaluations or more, keep fewer
-    steps per evaluation than ``rate`` (they give up); with ``probe``, only until that
-    first test, passed or failed.
-
-    With ``gain``, they also give up when, over any span of 2 n evaluations, they raise the
-    set's mean NN distance by less than ``gain`` per evaluation.
+    evaluations, or until they give up: after ``_CHECK (d + 1)`` evaluations or more, when
+    they keep less than ``_KEEP`` (half) of ``rate`` steps per evaluation; with ``gain``,
+    also when, over any span of 2 n evaluations, they raise the set's mean NN distance by
+    less than ``gain`` per evaluation. With ``probe``, they stop after the first test of
+    the rate, passed or failed.
 
     ``S, X, Y`` (the set, its inputs and raw outputs) are updated in place, every valid
     output joins ``pool``. Returns ``(evaluations, steps kept, gave_up)``."""
     n, d = S.n, space.d
     real = np.array([dm.kind == "real" for dm in space.dimensions])
+    if not real.any():  # nothing to differentiate: integers and choices only
+        return 0, 0, True
     n_crowd = int(min(n, max(2, n // 16)))
     k = int(min(k, n - 1))
     radius = np.full(n, _R0)

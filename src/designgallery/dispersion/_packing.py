@@ -60,21 +60,23 @@ evaluations; ``benchmarks/dispersion_scale.py``, table and history in docs/dispe
    outputs that fill many dimensions it found nothing better, and the estimate of the
    graph's size skips it in 10-20 ms.
 
-5. **Linear moves** (batch 1, from 20 n trials of step 3 on: 20,000 evaluations at n = 256,
-   not 2,000). The last ``linear`` (a quarter) of the budget: the set is repacked as in
-   step 4, then its crowded members make max-min moves on the linearised mapping
-   (:mod:`._linear`: a forward-difference Jacobian, then the step that a linear program
-   finds best against the member's 12 nearest neighbours, in a trust box). Where the
-   mapping is smooth at the scale of the members' spacing, this beats random perturbation
-   by far: min NN ÷ the best peer's, the islands 1.074 → 1.120 at 20,000 evaluations (2
-   seeds) and 1.076 → 1.112 at 100,000, the helix 1.207 → 1.249 and 1.142 → 1.166. Where
-   it is not (the pendulum, the particles, the protein), the moves keep fewer steps per
-   evaluation than the last 2 n trials of step 3 did, and the phase gives up within 20 (d +
-   1) evaluations: step 3 goes on, and step 4 repacks at the end. At the bounds of a
-   quarter: half the budget gave the islands 0.901 rather than 0.897 at 20,000 (2 seeds)
-   and 0.983 rather than 0.978 at 100,000 (1 seed), within the seed spread; before the
-   repack rather than after it, the helix lost 2.4 % (the repack's even spacing is what
-   the moves should polish).
+5. **Linear moves** (batch 1, from 20 n trials of step 3 on: at n = 256, 20,000 evaluations
+   and more, not 2,000 or 5,000). The last ``linear`` (a quarter) of the budget: the set is
+   repacked as in step 4, then its crowded members make max-min moves on the linearised
+   mapping (:mod:`._linear`: a forward-difference Jacobian, then the step that a linear
+   program finds best against the member's 12 nearest neighbours, in a trust box). Where
+   the mapping is smooth at the scale of the members' spacing, this beats random
+   perturbation by far: min NN ÷ the best peer's, the islands 1.074 → 1.131 at 20,000
+   evaluations (2 seeds) and 1.076 → 1.108 at 100,000 (1 seed), the helix 1.207 → 1.257
+   and 1.142 → 1.158, blobs 1.395 → 1.553 and 1.420 → 1.648. Where it is not (the
+   pendulum, the particles, the protein, the lighting space), the moves are outdone by the
+   last 2 n trials of step 3, in kept steps or in the gain of mean NN per evaluation, and
+   give up after 90-650 evaluations: step 3 goes on, and step 4 repacks at the end. A
+   probe of ``5 (d + 1)`` evaluations comes before the repack, so that the usual give-up
+   costs nothing else. Half the budget rather than a quarter gave the islands 0.901
+   rather than 0.897 at 20,000 (2 seeds) and 0.983 rather than 0.978 at 100,000 (1 seed),
+   within the seed spread; moving before the repack rather than after it, the helix lost
+   2.4 % (the repack's even spacing is what the moves should polish).
 
 Every rule only admits a point whose NN distance beats that of the member it evicts, and
 the repacked set is kept only when better, so the minimum NN distance never decreases
@@ -302,6 +304,7 @@ def _evolve_then_move(space, run, S, X, Y, pool, *, budget, tail, start, polish,
     counts["linear"] = {"evaluations": used, "kept": kept, "gave_up": gave_up, "rate_to_beat": rate,
                         "gain_to_beat": gain}
     return S, X, Y, polish and gave_up
+
 
 #: how much larger fig. 4's mean NN distance must be after the race for it to go on
 _RACE_MARGIN = 1.1
