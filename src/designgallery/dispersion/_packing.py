@@ -67,8 +67,8 @@ evaluations; ``benchmarks/dispersion_scale.py``, table and history in docs/dispe
    program finds best against the member's 12 nearest neighbours, in a trust box). Where
    the mapping is smooth at the scale of the members' spacing, this beats random
    perturbation by far: min NN ÷ the best peer's, the islands 1.074 → 1.131 at 20,000
-   evaluations (2 seeds) and 1.076 → 1.108 at 100,000 (1 seed), the helix 1.207 → 1.257
-   and 1.142 → 1.158, blobs 1.395 → 1.553 and 1.420 → 1.648. Where it is not (the
+   evaluations and 1.076 → 1.108 at 100,000, the helix 1.207 → 1.257 and 1.142 → 1.204
+   (2 seeds each), blobs 1.395 → 1.553 and 1.420 → 1.648. Where it is not (the
    pendulum, the particles, the protein, the lighting space), the moves are outdone by the
    last 2 n trials of step 3, in kept steps or in the gain of mean NN per evaluation, and
    give up after 90-650 evaluations: step 3 goes on, and step 4 repacks at the end. A
