@@ -73,7 +73,8 @@ def test_linear_moves_spread_a_set_under_a_smooth_mapping_and_keep_it_consistent
     pool = _Pool(10_000)
     start = S.min_nn()
     counts = {"replaced_worst": 0, "replaced_parent": 0, "invalid_trials": 0}
-    used, kept, gave_up = linear_moves(space, run, S, X, Y, pool, budget=800, rng=rng, counts=counts, rate=0.0)
+    used, kept, gave_up = linear_moves(space, run, S, X, Y, pool, budget=800, rng=rng, counts=counts, rate=0.0,
+                                       n_crowd=2)
     assert not gave_up and kept > 0
     assert used == run.n_evaluations <= 800
     assert S.min_nn() > 1.5 * start
@@ -92,7 +93,7 @@ def test_linear_moves_give_up_after_a_span_of_2n_evaluations_that_gains_too_litt
     S = NeighborSet(run.transform(Y), 0)
     counts = {"replaced_worst": 0, "replaced_parent": 0, "invalid_trials": 0}
     used, kept, gave_up = linear_moves(space, run, S, X, Y, _Pool(10_000), budget=5_000, rng=rng, counts=counts,
-                                       rate=0.0, gain=np.inf)
+                                       rate=0.0, gain=np.inf, n_crowd=2)
     assert gave_up and kept > 0
     assert 2 * 16 <= used <= 2 * 16 + 3 + 4  # checked before each Jacobian
 
@@ -112,7 +113,7 @@ def test_linear_moves_give_up_where_the_mapping_is_not_smooth():
     S = NeighborSet(run.transform(Y), 0)
     counts = {"replaced_worst": 0, "replaced_parent": 0, "invalid_trials": 0}
     used, kept, gave_up = linear_moves(space, run, S, X, Y, _Pool(10_000), budget=5_000, rng=rng, counts=counts,
-                                       rate=0.5)
+                                       rate=0.5, n_crowd=2)
     assert gave_up
     # checked before each Jacobian: the first check after 5 (d + 1) evaluations gives up
     assert 5 * 4 <= used <= 5 * 4 + 3 + 4

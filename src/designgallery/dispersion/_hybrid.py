@@ -134,7 +134,7 @@ def hybrid(space, run, *, n: int, budget: int, batch: int, rng, explore: float =
                 p = np.array([float(sources.get(k, 0.0)) for k in _SOURCES])
                 p = p / p.sum()
             src = rng.choice(len(_SOURCES), size=b, p=p / p.sum())
-            order = np.lexsort((S.sums, S.nn))  # most crowded first (ties: smaller mean distance)
+            order = S.by_crowding()
             J = np.where(src == CROWDED, order[rng.integers(0, n_crowd, size=b)], rng.integers(0, n, size=b))
             spread = np.exp(0.5 * rng.standard_normal(b))
             sig = np.where(src == NOVEL, novel_sigma, sigma) * spread

@@ -154,8 +154,8 @@ _H, _R0, _RMAX = 1e-4, 0.01, 0.3
 _CHECK, _KEEP = 5, 0.5
 
 
-def linear_moves(space, run, S, X, Y, pool, *, budget, rng, counts, rate, gain=None, probe=False, k=12,
-                 tries=4):
+def linear_moves(space, run, S, X, Y, pool, *, budget, rng, counts, rate, n_crowd, gain=None, probe=False,
+                 k=12, tries=4):
     """Max-min moves on the linearised mapping until ``run`` has submitted ``budget``
     evaluations, or until they give up: after ``_CHECK (d + 1)`` evaluations or more, when
     they keep less than ``_KEEP`` (half) of ``rate`` steps per evaluation; with ``gain``,
@@ -164,12 +164,12 @@ def linear_moves(space, run, S, X, Y, pool, *, budget, rng, counts, rate, gain=N
     the rate, passed or failed.
 
     ``S, X, Y`` (the set, its inputs and raw outputs) are updated in place, every valid
-    output joins ``pool``. Returns ``(evaluations, steps kept, gave_up)``."""
+    output joins ``pool``; the member moved is one of the ``n_crowd`` most crowded. Returns
+    ``(evaluations, steps kept, gave_up)``."""
     n, d = S.n, space.d
     real = np.array([dm.kind == "real" for dm in space.dimensions])
     if not real.any():  # nothing to differentiate: integers and choices only
         return 0, 0, True
-    n_crowd = int(min(n, max(2, n // 16)))
     k = int(min(k, n - 1))
     radius = np.full(n, _R0)
     start, kept = run.n_submitted, 0
@@ -187,16 +187,16 @@ def linear_moves(space, run, S, X, Y, pool, *, budget, rng, counts, rate, gain=N
             mark, level = run.n_submitted, now
         if probe and used >= _CHECK * (d + 1):
             return used, kept, False
-        order = np.lexsort((S.sums, S.nn))
-        a = int(order[rng.integers(0, n_crowd)])
+        a = int(S.by_crowding()[rng.integers(0, n_crowd)])
         u0 = space.to_unit(X[a][None])[0]
         sgn = np.where(u0[real] + _H <= 1.0, _H, -_H)
         P = np.repeat(u0[None], len(eye), axis=0) + eye * sgn[:, None]
-        V, ok = run.evaluate_batch(space.from_unit(P))
+        XP = space.from_unit(P)
+        V, ok = run.evaluate_batch(XP)
         if not ok.any():
             continue
         Zp = run.transform(V[ok])
-        pool.add(Zp, space.from_unit(P[ok]), V[ok])
+        pool.add(Zp, XP[ok], V[ok])
         J = np.zeros((S.Z.shape[1], d))
         J[:, np.flatnonzero(real)[ok]] = ((Zp - S.Z[a]) / sgn[ok][:, None]).T
         for _ in range(tries):

@@ -221,6 +221,11 @@ class NeighborSet:
     def min_nn(self) -> float:
         return float(self.nn.min())
 
+    def by_crowding(self) -> np.ndarray:
+        """Member indices, most crowded first: smallest NN distance, ties by smaller mean
+        distance (the order of fig. 4's worst member)."""
+        return np.lexsort((self.sums, self.nn))
+
     def mean_nn(self) -> float:
         return float(self.nn.mean())
 

@@ -228,8 +228,7 @@ def packing(space, run, *, n: int, budget: int, batch: int, rng, explore: float 
         if crowded and run.n_submitted >= late_at:
             pick = rng.random(b) < crowded
             if pick.any():
-                order = np.lexsort((S.sums, S.nn))
-                J[pick] = order[rng.integers(0, n_crowd, size=int(pick.sum()))]
+                J[pick] = S.by_crowding()[rng.integers(0, n_crowd, size=int(pick.sum()))]
         return J, pick
 
     if batch == 1 and depth == 1:
@@ -244,7 +243,7 @@ def packing(space, run, *, n: int, budget: int, batch: int, rng, explore: float 
         tail = int(linear * budget) if budget - n_explore >= _LINEAR_FROM * n else 0
         if tail > 0:
             S, X, Y, polish = _evolve_then_move(space, run, S, X, Y, pool, budget=budget, tail=tail, start=start,
-                                                polish=polish, loop=loop)
+                                                polish=polish, loop=loop, n_crowd=n_crowd)
         _one_by_one(space, run, S, X, Y, pool, budget=budget, i0=run.n_submitted - start, **loop)
     else:
         version = np.zeros(n, np.int64)
@@ -278,7 +277,7 @@ def packing(space, run, *, n: int, budget: int, batch: int, rng, explore: float 
 _LINEAR_FROM = 20
 
 
-def _evolve_then_move(space, run, S, X, Y, pool, *, budget, tail, start, polish, loop):
+def _evolve_then_move(space, run, S, X, Y, pool, *, budget, tail, start, polish, loop, n_crowd):
     """Step 3 up to the last ``tail`` evaluations, then step 5 (:func:`._linear.linear_moves`)
     on the repacked set until the budget is spent or the moves give up. Returns ``(S, X, Y,
     polish)``: whether step 4 must still repack at the end (not when the moves ran to the end:
@@ -286,12 +285,15 @@ def _evolve_then_move(space, run, S, X, Y, pool, *, budget, tail, start, polish,
     n, counts = S.n, loop["counts"]
     window = 2 * n  # the evolution's last trials: the rate the linear moves must beat
     _one_by_one(space, run, S, X, Y, pool, budget=budget - tail - window, i0=run.n_submitted - start, **loop)
-    before, t0, level = counts["replaced_worst"] + counts["replaced_parent"], run.n_submitted, S.mean_nn()
+    def accepted():
+        return counts["replaced_worst"] + counts["replaced_parent"]
+
+    before, t0, level = accepted(), run.n_submitted, S.mean_nn()
     _one_by_one(space, run, S, X, Y, pool, budget=budget - tail, i0=run.n_submitted - start, **loop)
     done = max(run.n_submitted - t0, 1)
-    rate = (counts["replaced_worst"] + counts["replaced_parent"] - before) / done
+    rate = (accepted() - before) / done
     gain = (S.mean_nn() - level) / done
-    moves = dict(budget=budget, rng=loop["rng"], counts=counts, rate=rate, gain=gain)
+    moves = dict(budget=budget, rng=loop["rng"], counts=counts, rate=rate, gain=gain, n_crowd=n_crowd)
     # a probe first, so that on a mapping that is not smooth the moves cost nothing else
     used, kept, gave_up = linear_moves(space, run, S, X, Y, pool, probe=True, **moves)
     if not gave_up and run.n_submitted < budget:
