@@ -25,8 +25,10 @@ OUT = HERE / "data" / "golden_renders.npz"
 
 def systems():
     """The systems and the options that built the golden file (the test builds the same)."""
-    return {"room": dg.system("lighting", scene="room", positions=12, seed=3),
-            "photo": dg.system("photo", disparity="ground-truth", positions=12, seed=3)}
+    # clip_white=False: the file holds the linear eq. 1 vectors it was written with (the clip
+    # at white came later, and test_lighting_system checks it against these linear thumbnails)
+    return {"room": dg.system("lighting", scene="room", positions=12, seed=3, clip_white=False),
+            "photo": dg.system("photo", disparity="ground-truth", positions=12, seed=3, clip_white=False)}
 
 
 def pick(system):

@@ -25,7 +25,7 @@ def srgb_to_linear(u8):
     return np.where(c <= 0.04045, c / 12.92, ((c + 0.055) / 1.055) ** 2.4)
 
 
-def _point_lights_on_a_photo(tris, texture, f, cx, cy, lights, bias, thumb_pixels):
+def _point_lights_on_a_photo(tris, texture, f, cx, cy, lights, bias, thumb_pixels, white=np.inf):
     """What the 32 × 25 thumbnail's luminance may be at ``thumb_pixels`` (row-major indices)
     for point lights ``(position, LightType)`` on a proxy seen by the photo's camera (at the
     origin looking down +z, y down: pixel (u, v) along ((u − cx)/f, (v − cy)/f, 1)), its 64 × 50
@@ -36,8 +36,9 @@ def _point_lights_on_a_photo(tris, texture, f, cx, cy, lights, bias, thumb_pixel
     be any mean of its rays' choices. Shadow rays leave at half and twice the offset ``bias`` ×
     the diagonal, and at the offset go to six points 0.1 % of the diagonal around the light; a
     pixel where they disagree is not ``robust``. E = I (r0 / r)^k cos θ, radiance texture · E / π,
-    r0 a quarter of the proxy's diagonal. Returns ``(m, k)`` lists of candidate values and
-    ``(m, k)`` robust."""
+    r0 a quarter of the proxy's diagonal; the thumbnail as shown, each channel of a pixel clipped
+    at ``white`` before its luminance. Returns ``(m, k)`` lists of candidate values and ``(m, k)``
+    robust."""
     import itertools
     caster = _Triangles(tris, block=256)
     fn = np.cross(tris[:, 1] - tris[:, 0], tris[:, 2] - tris[:, 0])
@@ -77,9 +78,10 @@ def _point_lights_on_a_photo(tris, texture, f, cx, cy, lights, bias, thumb_pixel
             answers = seen[pos.tobytes()]
             agree = answers.all(0) | ~answers.any(0) | (E == 0)
             E = np.where(answers[0], 0.0, E)
-        L = (A * (E / np.pi)[:, None] * np.asarray(typ.colour)) @ REC709
-        per_ray = [np.unique(L[(ray == q)]) for q in range(len(d))]
-        values.append([np.array([np.mean(c) for c in itertools.product(*per_ray[4 * p:4 * p + 4])])
+        L = A * (E / np.pi)[:, None] * np.asarray(typ.colour)                  # RGB, per ray and face
+        per_ray = [np.unique(L[(ray == q)], axis=0) for q in range(len(d))]
+        values.append([np.array([np.minimum(np.mean(c, axis=0), white) @ REC709
+                                 for c in itertools.product(*per_ray[4 * p:4 * p + 4])])
                        for p in range(len(thumb_pixels))])
         robust.append(np.array([agree[(ray // 4) == p].all() for p in range(len(thumb_pixels))]))
     return values, np.array(robust)
@@ -289,7 +291,8 @@ def test_motorcycle_demo_needs_no_network(monkeypatch):
     pixels = np.random.default_rng(3).choice(800, 24, replace=False)
     want, robust = _point_lights_on_a_photo(s.scene.vertices[s.scene.faces],
                                             photo.reshape(50, 10, 64, 10, 3).mean(axis=(1, 3)), f, cx, cy,
-                                            [(x[:3], s.types[int(x[6])]) for x in X], s.shadow_bias, pixels)
+                                            [(x[:3], s.types[int(x[6])]) for x in X], s.shadow_bias, pixels,
+                                            white=1.0 / s.exposure)
     assert np.all(robust.mean(1) > 0.8)
     assert all(sum(c.max() > 0 for c in w) >= 10 for w in want)          # lit pixels in every image
     assert sum(c.max() == 0 for c in want[0]) >= 2                       # and dark ones (shadows)

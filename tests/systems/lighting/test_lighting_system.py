@@ -118,9 +118,10 @@ def _check_point_lights(s, X, tris, albedo, eye, axes, vfov):
     got = s.images(X, w, h).reshape(len(X), -1, 3)
     for j in range(len(X)):
         assert np.allclose(got[j][robust[j]], want[j][robust[j]], rtol=1e-4, atol=1e-5 * want[j].max()), j
-    # eq. 1's finest level is the 2 × 2 box-filtered thumbnail's luminance
+    # eq. 1's finest level is the luminance of the 2 × 2 box-filtered thumbnail as shown: each
+    # channel clipped at the exposure's full white
     Y = s.map(X)[:, :tw * th].reshape(len(X), th, tw)
-    thumb = want.reshape(len(X), th, ss, tw, ss, 3).mean(axis=(2, 4)) @ REC709
+    thumb = np.minimum(want.reshape(len(X), th, ss, tw, ss, 3).mean(axis=(2, 4)), 1.0 / s.exposure) @ REC709
     ok = robust.reshape(len(X), th, ss, tw, ss).all(axis=(2, 4))
     assert np.all(ok.mean(axis=(1, 2)) > 0.9)
     for j in range(len(X)):
@@ -187,8 +188,12 @@ def test_map_is_eq1_and_batch_independent(room):
     assert room.d_out == n == len(room.output_names) and Y.shape == (16, n)
     assert MultiResolution(levels=3)(np.zeros((1, th, tw))).shape == (1, n)
     assert np.allclose(room.map(X[5:9]), Y[5:9], rtol=1e-6, atol=1e-9)
-    # Direct eq. 1 on the thumbnails: Σ_ρ f(ρ) Σ_xy |Y_q − Y_r|.
-    thumbs = room.images(X, 32, 25, room.supersample) @ REC709
+    # Direct eq. 1 on the thumbnails as shown (each linear channel clipped at full white, 1 /
+    # exposure): Σ_ρ f(ρ) Σ_xy |Y_q − Y_r|.
+    linear = room.images(X, 32, 25, room.supersample)
+    white = 1.0 / room.exposure
+    assert (linear > white).any(axis=(1, 2, 3)).sum() >= 2      # the clip is exercised
+    thumbs = np.minimum(linear, white) @ REC709
     f = default_level_weights(3)                      # f(ρ) for ρ = 1, 1/16, 1/256
 
     def levels(img):
@@ -208,7 +213,7 @@ def test_map_is_eq1_and_batch_independent(room):
 def test_mean_luminance_and_dim_light_cutoff(room):
     X = room.candidates()[:16]
     Y = room.map(X)
-    thumbs = room.images(X, 32, 25, room.supersample) @ REC709
+    thumbs = np.minimum(room.images(X, 32, 25, room.supersample), 1.0 / room.exposure) @ REC709
     assert np.allclose(room.mean_luminance(Y), thumbs.mean(axis=(1, 2)), rtol=1e-5)
     m = thumbs.mean(axis=(1, 2))
     drop = room.reject(Y)
@@ -220,6 +225,26 @@ def test_mean_luminance_and_dim_light_cutoff(room):
     assert room.reject(Yd)[3]
     Yd[4] = np.nan
     assert room.reject(Yd)[4]
+
+
+def test_hot_spots_are_clipped_at_white_and_the_linear_vector_stays_available(room):
+    # A point light slid along the ray to its aim point on a target surface: its hot spot
+    # grows as 1/r² in linear light, but the thumbnail as shown stops at full white.
+    linear = LightingSystem(positions=6, clip_white=False)
+    assert linear.exposure == room.exposure
+    x = room.candidates()[0]
+    assert room.types[int(x[6])].kind == "point"
+    X = np.repeat(x[None], 4, axis=0)
+    X[:, :3] = x[3:6] + np.array([1.0, 0.3, 0.1, 0.03])[:, None] * (x[:3] - x[3:6])
+    Yc, Yl = room.map(X), linear.map(X)
+    white = 1.0 / room.exposure
+    tw, th = room.THUMB
+    assert Yl[0, :tw * th].max() < white and np.allclose(Yc[0], Yl[0], rtol=1e-6)  # nothing to clip
+    assert Yl[1:, :tw * th].max(axis=1).min() > 5 * white                        # hot spots in linear light
+    assert np.all(Yc[:, :tw * th] <= white * (1 + 1e-6))                         # shown: never past white
+    assert np.all(Yc <= Yl + 1e-6 * white)
+    with pytest.raises(ValueError, match="clip_white"):
+        LightingSystem(positions=6, clip_white="yes")
 
 
 def test_outside_space_gives_nan_row(room):

@@ -200,7 +200,7 @@ class PhotoLightingSystem(LightingSystem):
                  planes: bool = True, block_size: int = 3, plane_tolerance: float = 0.5,
                  step: int = 4, smooth: float = 2.0, hooks=None, targets=None, types=None, positions: int = 500,
                  reference_distance=None, exposure="auto", cutoff: float = 0.02, supersample: int = 2,
-                 hook_offset: float = 0.02, seed: int = 0):
+                 hook_offset: float = 0.02, clip_white: bool = True, seed: int = 0):
         image, Z, cal = self._load(photo, right, depth, disparity, calibration, proxy, smooth,
                                    dict(planes=bool(planes), block_size=block_size,
                                         plane_tolerance=float(plane_tolerance)))
@@ -220,7 +220,8 @@ class PhotoLightingSystem(LightingSystem):
             scene = proxy_scene(V, F, f"{self.geometry} of {photo}")
         super().__init__(scene=scene, hooks=hooks or ["proxy", "front"], targets=targets or ["proxy"], camera=camera,
                          types=types, positions=positions, reference_distance=reference_distance, exposure=exposure,
-                         cutoff=cutoff, supersample=supersample, hook_offset=hook_offset, seed=seed)
+                         cutoff=cutoff, supersample=supersample, hook_offset=hook_offset,
+                         clip_white=clip_white, seed=seed)
         self._options = {"photo": str(photo), "right": right and str(right), "depth": depth and str(depth),
                          "disparity": disparity and str(disparity),
                          "calibration": str(calibration) if isinstance(calibration, Path) else calibration,
@@ -228,7 +229,8 @@ class PhotoLightingSystem(LightingSystem):
                          "plane_tolerance": plane_tolerance, "step": step, "smooth": smooth,
                          "hooks": hooks, "targets": targets, "types": types, "positions": positions,
                          "reference_distance": reference_distance, "exposure": exposure, "cutoff": cutoff,
-                         "supersample": supersample, "hook_offset": hook_offset, "seed": seed}
+                         "supersample": supersample, "hook_offset": hook_offset, "clip_white": clip_white,
+                         "seed": seed}
 
     def _hook_scene(self) -> Scene:
         """The proxy's own surfaces (lights sit just in front of them, like the paper's

@@ -71,6 +71,14 @@ class LightingSystem(System):
         luminance value (the luminance shown as white, 1 / exposure) are dropped.
     supersample : int
         Thumbnail G-buffer supersampling (2 → 64×50 rays box-filtered to 32×25).
+    clip_white : bool
+        Eq. 1 on the thumbnail as it is shown (the default): each linear channel clipped at
+        the exposure's full white (1 / exposure) before the luminance is taken. The paper's
+        output vector summarises what a person perceives, and its cutoff speaks of "the
+        maximum luminance value": past white, a brighter hot spot looks no different.
+        Without the clip the distance grows without bound as a light nears a surface, and
+        a dispersion of the continuous space chases hot spots (docs/dispersion.md).
+        ``False``: eq. 1 on the linear thumbnail, unbounded.
     seed : int
         Seed of the candidate set.
 
@@ -96,12 +104,16 @@ class LightingSystem(System):
     def __init__(self, *, scene="room", hooks: Sequence[str] | None = None, targets: Sequence[str] | None = None,
                  camera: dict | Camera | None = None, types=None, positions: int = 500,
                  reference_distance: float | None = None, exposure="auto", cutoff: float = 0.02,
-                 supersample: int = 2, hook_offset: float = 0.01, seed: int = 0):
+                 supersample: int = 2, hook_offset: float = 0.01, clip_white: bool = True, seed: int = 0):
+        if not isinstance(clip_white, bool):
+            raise ValueError(f"clip_white must be true or false, got {clip_white!r}")
+        self.clip_white = clip_white
         self._options = {"scene": str(scene) if isinstance(scene, Path) else
                          scene if isinstance(scene, (str, list, tuple)) else f"<{type(scene).__name__}>",
                          "hooks": hooks, "targets": targets, "camera": camera, "types": types,
                          "positions": positions, "reference_distance": reference_distance, "exposure": exposure,
-                         "cutoff": cutoff, "supersample": supersample, "hook_offset": hook_offset, "seed": seed}
+                         "cutoff": cutoff, "supersample": supersample, "hook_offset": hook_offset,
+                         "clip_white": clip_white, "seed": seed}
         auto = isinstance(exposure, str) and exposure == "auto"
         if not (auto or isinstance(exposure, numbers.Real) and not isinstance(exposure, bool) and exposure > 0):
             raise ValueError(f'exposure must be "auto" or a positive number, got {exposure!r}')
@@ -242,11 +254,15 @@ class LightingSystem(System):
         return out
 
     def map(self, X):
-        """Eq. 1 output vectors ``(b, k)`` of the lights' thumbnails; NaN rows for input
-        vectors outside the space."""
+        """Eq. 1 output vectors ``(b, k)`` of the lights' thumbnails, as shown (each channel
+        clipped at full white, unless ``clip_white=False``); NaN rows for input vectors
+        outside the space."""
         X = self._check(X)
         tw, th = self.THUMB
-        Y = output_vectors(self.images(X, tw, th, self.supersample), self._levels)
+        thumbs = self.images(X, tw, th, self.supersample)
+        if self.clip_white:
+            np.minimum(thumbs, np.float32(1.0 / self.exposure), out=thumbs)
+        Y = output_vectors(thumbs, self._levels)
         Y[~self.space.contains(X)] = np.nan
         return Y
 
