@@ -25,10 +25,10 @@ class Case:
     label: str
 
 
-def _system_case(name, label, **options):
+def _system_case(name, label, *, case=None, **options):
     def build():
         s = dg.system(name, **options)
-        return Case(name, s.space, s.map, s.metric, s.scale, f"{label} ({s.space.d} → {len(s.output_names)})")
+        return Case(case or name, s.space, s.map, s.metric, s.scale, f"{label} ({s.space.d} → {len(s.output_names)})")
     return build
 
 
@@ -85,10 +85,17 @@ def _synthetic(name, cls, label):
     return build
 
 
+#: Cases run only when named (``--cases lighting-linear``): the lighting system before its
+#: eq. 1 vector was clipped at white, kept to compare with the measurements made on it.
+EXTRA = {
+    "lighting-linear": _system_case("lighting", "lighting thumbnails, eq. 1 vector of the linear image, L1",
+                                    case="lighting-linear", clip_white=False),
+}
+
 CASES = {
     "pendulum": _system_case("pendulum", "double pendulum, motion statistics"),
     "blobs": _system_case("blobs", "blobs, eq. 1 image vector, L1"),
-    "lighting": _system_case("lighting", "lighting thumbnails, eq. 1 vector, L1"),
+    "lighting": _system_case("lighting", "lighting thumbnails as shown (clipped at white), eq. 1 vector, L1"),
     "protein": _system_case("protein", "protein, 8-pixel YUV vector"),
     "particles": _system_case("particles", "particle beam, motion statistics"),
     "islands": _synthetic("islands", InvalidIslands, "synthetic: 78 % of the inputs invalid (8 → 6)"),

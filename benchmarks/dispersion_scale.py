@@ -41,7 +41,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parent))
 import designgallery as dg  # noqa: E402
 from designgallery.metrics import OutputScaling, as_metric  # noqa: E402
 
-from _dispersion_cases import CASES  # noqa: E402
+from _dispersion_cases import CASES, EXTRA  # noqa: E402
 from _dispersion_peers import nn_stats, pool_farthest_point, ribs_novelty, transformed  # noqa: E402
 
 
@@ -137,7 +137,9 @@ def bench(case, *, n, budget, seeds, thresholds, method, match, options=None):
 
 def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
-    ap.add_argument("--cases", nargs="+", choices=sorted(CASES), default=list(CASES))
+    ap.add_argument("--cases", nargs="+", choices=sorted(CASES) + sorted(EXTRA), default=list(CASES),
+                    help="default: every case but the extra ones (lighting-linear: the lighting system with "
+                         "clip_white=False)")
     ap.add_argument("--runs", nargs="+", default=["256:2000", "256:20000", "584:4000"],
                     help="n:budget pairs (default 256:2000 256:20000 584:4000)")
     ap.add_argument("--seeds", type=int, default=3)
@@ -151,7 +153,7 @@ def main(argv=None):
           f"core here (the mappings may use more); times are outside the mapping")
     summary = []
     for name in args.cases:
-        case = CASES[name]()
+        case = {**CASES, **EXTRA}[name]()
         case.map(case.space.sample(4, np.random.default_rng(0)))  # compile outside the timings
         for spec in args.runs:
             n, budget = (int(v) for v in spec.split(":"))
@@ -159,12 +161,12 @@ def main(argv=None):
                                  thresholds=args.ribs_thresholds, method=args.method, match=not args.no_match,
                                  options=args.options))
     print(f"\n== summary: {args.method} against the best peer (mean of {args.seeds} seeds)")
-    print(f"  {'case':10s} {'n':>4s} {'evals':>7s} {'min NN ÷ best':>14s} {'mean NN ÷ best':>15s} "
+    print(f"  {'case':15s} {'n':>4s} {'evals':>7s} {'min NN ÷ best':>14s} {'mean NN ÷ best':>15s} "
           f"{'to match':>9s} {'outside µs/eval CPU':>20s}  best peer")
     for s in summary:
         tm = s.get("to_match", "")
         tm = "> 10,000" if tm is None else (f"{tm:,}" if tm else "")
-        print(f"  {s['case']:10s} {s['n']:4d} {s['budget']:7d} {s['min_ratio']:14.3f} {s['mean_ratio']:15.3f} "
+        print(f"  {s['case']:15s} {s['n']:4d} {s['budget']:7d} {s['min_ratio']:14.3f} {s['mean_ratio']:15.3f} "
               f"{tm:>9s} {s['outside_us']:20.1f}  {s['best_peer']}")
 
 

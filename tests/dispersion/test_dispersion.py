@@ -287,7 +287,7 @@ def test_bad_arguments_raise_clear_errors(kwargs, match):
 def test_unknown_option_names_the_allowed_ones():
     with pytest.raises(TypeError, match="allowed: edges, schedule, sigma0"):
         dg.disperse(SPACE, curve, n=8, method="evolution", trials=5, sigma_zero=0.1)
-    with pytest.raises(TypeError, match="allowed: adapt_steps, crowded, explore, late, linear, polish, pool_bytes, race, shrink, sigma, top_up$"):
+    with pytest.raises(TypeError, match="allowed: adapt_steps, crowded, explore, late, linear, novelty, polish, pool_bytes, race, shrink, sigma, top_up$"):
         dg.disperse(SPACE, curve, n=8, trials=5, sigma_zero=0.1)  # the default method's own
 
 
@@ -306,20 +306,24 @@ def test_progress_bar_goes_to_stderr(capsys):
     assert cap.out == "" and "48/48" in cap.err
 
 
-def test_novelty_archive_insertion_matches_a_direct_rule():
+@pytest.mark.parametrize("kind, d, thr", [(1, 3, 0.35), (1, 40, 13.0), (0, 3, 0.3), (0, 40, 2.5)])
+def test_novelty_archive_insertion_matches_a_direct_rule(kind, d, thr):
+    # d = 40: archive rows' sums stop early once past the k-th nearest (16 coordinates a step);
+    # the first case fills the archive's 60 rows, the others stop short of it
     rng = np.random.default_rng(9)
-    Z = rng.random((200, 3))
-    A = np.empty((50, 3))
+    Z = rng.random((200, d))
+    A = np.empty((60, d))
     acc = np.zeros(200, np.bool_)
-    m = novelty_add(A, 0, Z, 4, 0.35, 1, acc)
+    m = novelty_add(A, 0, Z, 4, thr, kind, acc)
     ref = []
-    for z in Z:  # the rule written out: mean Manhattan distance to the 4 nearest archive rows
-        if len(ref) >= 50:
+    for z in Z:  # the rule written out: mean distance to the 4 nearest archive rows
+        if len(ref) >= 60:
             continue
-        d = np.sort(np.abs(np.array(ref) - z).sum(1))[:4] if ref else np.array([np.inf])
-        if d.mean() > 0.35:
+        diff = np.array(ref) - z if ref else None
+        dist = (np.abs(diff).sum(1) if kind == 1 else np.sqrt((diff ** 2).sum(1))) if ref else np.array([np.inf])
+        if np.sort(dist)[:4].mean() > thr:
             ref.append(z)
-    assert m == len(ref) and np.allclose(A[:m], ref) and acc.sum() == m
+    assert 10 < m == len(ref) <= 60 and np.allclose(A[:m], ref) and acc.sum() == m
 
 
 def test_hybrid_options_are_checked():

@@ -18,7 +18,8 @@ _OPTIONS = {
     "hybrid": {"explore", "sigma0", "max_swaps", "crowd", "polish", "sampler", "novel_sigma",
                "novelty", "novelty_k", "archive", "archive_max", "sources", "restarts",
                "pool_bytes"},
-    "packing": {"explore", "sigma", "crowded", "late", "polish", "pool_bytes", "adapt_steps", "shrink", "race", "top_up", "linear"},
+    "packing": {"explore", "sigma", "crowded", "late", "polish", "pool_bytes", "adapt_steps", "shrink", "race", "top_up", "linear",
+                "novelty"},
     "selection": set(),
     "random": set(),
 }
@@ -99,7 +100,9 @@ def disperse(space: Space, mapping, *, n: int, method: str = DEFAULT_METHOD, tri
         ``pool_bytes`` (2.5e8), ``adapt_steps`` (True), ``shrink`` (True), ``race`` (2.0: trials
         per member in the race against fig. 4's step; 0: none), ``top_up`` (0.1: the relative
         step that tops up a short exploration; None: random inputs), ``linear`` (0.25: the
-        share of a long run's budget for max-min moves on the linearised mapping; 0: none);
+        share of a long run's budget for max-min moves on the linearised mapping; 0: none),
+        ``novelty`` (0.5: the share of a budget of 200 n trials or more explored by novelty
+        search instead of random samples; 0: random samples at every budget);
         evolution
         ``sigma0`` (0.25), ``schedule`` ("hyperbolic" | "paper" | "constant"), ``edges``
         ("clip" | "reflect": a step past a bound); hybrid ``explore`` (0.03), ``sources``

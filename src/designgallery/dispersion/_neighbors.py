@@ -341,12 +341,36 @@ def _pool_best_without(P, pnn, pidx, m, Zs, k, kind):
     return bestp, bests
 
 
+@njit(**REDUCTION)
+def _raw_dist_capped(a, b, kind, cap):
+    """The squared Euclidean (``kind`` 0) or Manhattan distance, summed 16 coordinates at a
+    time; once the partial sum exceeds ``cap`` it is returned as it stands (then > ``cap``)."""
+    s = 0.0
+    d = a.shape[0]
+    t = 0
+    while t < d:
+        e = min(t + 16, d)
+        if kind == 0:
+            for u in range(t, e):
+                x = a[u] - b[u]
+                s += x * x
+        else:
+            for u in range(t, e):
+                s += abs(a[u] - b[u])
+        if s > cap:
+            return s
+        t = e
+    return s
+
+
 @njit(cache=True)
 def novelty_add(A, m, Znew, k, thr, kind, accepted):
     """Sequential novelty-archive insertion (novelty search, Lehman & Stanley 2011): each row
     of ``Znew`` whose mean distance to its ``k`` nearest archive rows ``A[:m]`` exceeds ``thr``
     is appended to ``A`` while there is room; marks ``accepted`` and returns the new count.
-    ``O(m·d)`` per row (the k smallest distances are kept in a k-slot buffer)."""
+    ``O(m·d)`` per row at most: the k smallest (squared, for Euclidean) distances are kept in
+    a k-slot buffer, and an archive row's sum stops once it passes the buffer's largest, which
+    on outputs of hundreds of values skips most of the work."""
     buf = np.empty(max(k, 1))
     for t in range(Znew.shape[0]):
         accepted[t] = False
@@ -358,7 +382,7 @@ def novelty_add(A, m, Znew, k, thr, kind, accepted):
             kk = min(k, m)
             filled = 0
             for i in range(m):
-                x = _dist(A[i], Znew[t], kind)
+                x = _raw_dist_capped(A[i], Znew[t], kind, buf[kk - 1] if filled == kk else np.inf)
                 if filled < kk:  # insertion into the sorted buffer
                     j = filled
                     filled += 1
@@ -370,7 +394,7 @@ def novelty_add(A, m, Znew, k, thr, kind, accepted):
                     buf[j] = buf[j - 1]
                     j -= 1
                 buf[j] = x
-            nov = buf[:kk].mean()
+            nov = (np.sqrt(buf[:kk]) if kind == 0 else buf[:kk]).mean()
         if nov > thr:
             A[m, :] = Znew[t]
             accepted[t] = True

@@ -124,6 +124,7 @@ from ._evolution import apply_batch, in_flight_batches, ramped, step_sizes
 from ._neighbors import NeighborSet, Pool, farthest_point, restart_from_pool, swap_refine
 from ._reselect import reselect
 from ._linear import linear_moves
+from ._novelty import novelty_explore
 
 __all__ = ["packing"]
 
@@ -190,7 +191,7 @@ def _explore_size(n, budget, explore):
 def packing(space, run, *, n: int, budget: int, batch: int, rng, explore: float | None = None,
             sigma=(0.01, 0.3), crowded: float = 0.5, late: float = 0.25, polish: bool = True,
             pool_bytes: float = 2.5e8, inflight: int | None = None, adapt_steps: bool = True, shrink: bool = True,
-            race: float = 2.0, top_up: float | None = 0.1, linear: float = 0.25):
+            race: float = 2.0, top_up: float | None = 0.1, linear: float = 0.25, novelty: float = 0.5):
     """Run ``packing`` with ``budget`` evaluations in all; returns ``(inputs, outputs, info)``."""
     lo, hi = (float(s) for s in sigma)
     if not race >= 0:
@@ -203,10 +204,20 @@ def packing(space, run, *, n: int, budget: int, batch: int, rng, explore: float 
         raise ValueError(f"sigma must be (low, high) with 0 < low <= high, got {sigma!r}")
     if not 0 <= crowded <= 1 or not 0 <= late <= 1:
         raise ValueError(f"crowded and late must lie in [0, 1], got {crowded!r}, {late!r}")
-    n_explore = _explore_size(n, budget, explore)
+    if not 0 <= novelty < 1:
+        raise ValueError(f"novelty must be a share of the budget in [0, 1), got {novelty!r}")
     chunk = max(int(batch), 256)
-    X0 = space.sample(n_explore, rng)
-    X1, Y1 = run.explore(space, X0, n, rng, chunk=chunk, inflight=inflight, near=top_up)  # valid rows, ≥ n
+    extra = {}
+    if novelty and budget - n >= _NOVELTY_FROM * n:  # step 1 as a novelty search
+        n_explore = int(max(2 * n, round(novelty * budget)))
+        X1, Y1, extra["novelty_archive"] = novelty_explore(space, run, space.sample(2 * n, rng), n, rng,
+                                                          evaluations=n_explore, chunk=chunk, inflight=inflight,
+                                                          near=top_up, batch=max(32, int(batch)))
+        n_explore = run.n_submitted
+    else:
+        n_explore = _explore_size(n, budget, explore)
+        X0 = space.sample(n_explore, rng)
+        X1, Y1 = run.explore(space, X0, n, rng, chunk=chunk, inflight=inflight, near=top_up)  # valid rows, ≥ n
     run.fit_scaling(Y1)
     Z1 = run.transform(Y1)
     chosen, _ = farthest_point(Z1, n, run.metric.code, first=0)
@@ -267,7 +278,7 @@ def packing(space, run, *, n: int, budget: int, batch: int, rng, explore: float 
         S, X, Y, info = _repack(S, X, Y, pool, n, space.d, run.metric.code, rng)
         _add_repack(counts, info)
     run.record(S, force=True)
-    info = dict(counts, explore_evaluations=n_explore, pool=pool.m, sigma=[lo, hi], crowded=crowded)
+    info = dict(counts, explore_evaluations=n_explore, pool=pool.m, sigma=[lo, hi], crowded=crowded, **extra)
     if depth > 1:
         info["inflight"] = depth * batch
     return X, Y, info
@@ -275,6 +286,8 @@ def packing(space, run, *, n: int, budget: int, batch: int, rng, explore: float 
 
 #: the linear moves run when the loop has at least this many trials per member
 _LINEAR_FROM = 20
+#: step 1 is a novelty search when the budget has at least this many trials per member
+_NOVELTY_FROM = 200
 
 
 def _evolve_then_move(space, run, S, X, Y, pool, *, budget, tail, start, polish, loop, n_crowd):
