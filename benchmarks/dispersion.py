@@ -241,9 +241,10 @@ def bench_runs(n=256, trials=20000):
         fn(f)
         rows.append((label, (time.process_time() - c0 - f.cpu) / (n + trials) * 1e6))
     space12 = dg.Space([dg.Real(f"x{i}", 0.0, 1.0) for i in range(12)])
-    for d_out, budget, goal in ((12, 20000, 100.0), (1040, 4000, 1000.0)):
+    for d_out, budget, goal in ((12, 20000, 100.0), (12, 100000, 100.0), (1040, 4000, 1000.0)):
         f = _Timed(12, d_out)
-        dg.disperse(space12, _Timed(12, d_out), n=n, trials=6000, seed=1)  # warm-up: compiles every phase
+        dg.disperse(space12, _Timed(12, d_out), n=n, trials=6000, seed=1)  # warm-up: compiles every phase,
+        dg.disperse(space12, _Timed(12, d_out), n=16, trials=4000, seed=1)  # the novelty search's too
         c0 = time.process_time()
         dg.disperse(space12, f, n=n, trials=budget - n, seed=0)
         rows.append((f"product: default method ({dg.dispersion.DEFAULT_METHOD}), d_out = {d_out}, "

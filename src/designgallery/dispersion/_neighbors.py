@@ -342,25 +342,29 @@ def _pool_best_without(P, pnn, pidx, m, Zs, k, kind):
 
 
 @njit(**REDUCTION)
-def _raw_dist_capped(a, b, kind, cap):
-    """The squared Euclidean (``kind`` 0) or Manhattan distance, summed 16 coordinates at a
-    time; once the partial sum exceeds ``cap`` it is returned as it stands (then > ``cap``)."""
-    s = 0.0
-    d = a.shape[0]
-    t = 0
-    while t < d:
-        e = min(t + 16, d)
+def _knn_raw(A, m, z, kk, kind, buf):
+    """The ``kk`` smallest squared Euclidean (``kind`` 0) or Manhattan distances from ``z`` to
+    ``A[:m]``, sorted into ``buf[:kk]``. Each row's sum is one plain loop, which the compiler
+    vectorises: 15-20 × faster than through :func:`_dist`, or than stopping a row's sum early
+    once it passes the buffer's largest (measured at m = 2,000 rows of 12 and 860 values)."""
+    d = A.shape[1]
+    for j in range(kk):
+        buf[j] = np.inf
+    for i in range(m):
+        s = 0.0
         if kind == 0:
-            for u in range(t, e):
-                x = a[u] - b[u]
+            for u in range(d):
+                x = A[i, u] - z[u]
                 s += x * x
         else:
-            for u in range(t, e):
-                s += abs(a[u] - b[u])
-        if s > cap:
-            return s
-        t = e
-    return s
+            for u in range(d):
+                s += abs(A[i, u] - z[u])
+        if s < buf[kk - 1]:  # insertion into the sorted buffer
+            j = kk - 1
+            while j > 0 and buf[j - 1] > s:
+                buf[j] = buf[j - 1]
+                j -= 1
+            buf[j] = s
 
 
 @njit(cache=True)
@@ -368,9 +372,7 @@ def novelty_add(A, m, Znew, k, thr, kind, accepted):
     """Sequential novelty-archive insertion (novelty search, Lehman & Stanley 2011): each row
     of ``Znew`` whose mean distance to its ``k`` nearest archive rows ``A[:m]`` exceeds ``thr``
     is appended to ``A`` while there is room; marks ``accepted`` and returns the new count.
-    ``O(m·d)`` per row at most: the k smallest (squared, for Euclidean) distances are kept in
-    a k-slot buffer, and an archive row's sum stops once it passes the buffer's largest, which
-    on outputs of hundreds of values skips most of the work."""
+    ``O(m·d)`` per row at most (:func:`_knn_raw`)."""
     buf = np.empty(max(k, 1))
     for t in range(Znew.shape[0]):
         accepted[t] = False
@@ -380,20 +382,7 @@ def novelty_add(A, m, Znew, k, thr, kind, accepted):
             nov = np.inf
         else:
             kk = min(k, m)
-            filled = 0
-            for i in range(m):
-                x = _raw_dist_capped(A[i], Znew[t], kind, buf[kk - 1] if filled == kk else np.inf)
-                if filled < kk:  # insertion into the sorted buffer
-                    j = filled
-                    filled += 1
-                elif x < buf[kk - 1]:
-                    j = kk - 1
-                else:
-                    continue
-                while j > 0 and buf[j - 1] > x:
-                    buf[j] = buf[j - 1]
-                    j -= 1
-                buf[j] = x
+            _knn_raw(A, m, Znew[t], kk, kind, buf)
             nov = (np.sqrt(buf[:kk]) if kind == 0 else buf[:kk]).mean()
         if nov > thr:
             A[m, :] = Znew[t]

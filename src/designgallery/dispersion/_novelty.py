@@ -11,7 +11,8 @@ So, when the budget is large, ``packing`` explores that way before it selects:
    is); they start the archive, and fix its threshold: ``threshold`` (2) × their mean NN
    distance, in the run's output scaling;
 2. repeat, ``batch`` (32) inputs a mapping call: perturb archive members chosen at random
-   by a relative step ``sigma`` (0.1, clipped at the bounds); a valid output joins the
+   by a relative step drawn log-uniformly in ``sigma`` ([0.03, 0.3]; a float: that one
+   step) and clipped at the bounds; a valid output joins the
    archive when its mean distance to its ``k`` (10) nearest archive outputs exceeds the
    threshold (novelty search, Lehman & Stanley 2011; :func:`._neighbors.novelty_add`);
 3. every valid output is returned: the exploration sample that fig. 1 selects the initial
@@ -20,11 +21,12 @@ So, when the budget is large, ``packing`` explores that way before it selects:
 The archive holds at most ``capacity`` rows (4,096): the novelty test costs ``O(m · d_out)``
 a row. Once full, members are still drawn from it as parents.
 
-This is pyribs 0.12's ``ProximityArchive`` with a ``GaussianEmitter`` (the benchmark's peer),
-written over the run's compiled kernels so that its time outside the mapping stays under
-``packing``'s. Measured at n = 256, 100,000 evaluations, seed 0, ``packing``'s min NN with
-the benchmark's scaling (``benchmarks/dispersion_scale.py``): see :mod:`._packing` (step 1)
-for the shares of the budget and the thresholds tried.
+This is pyribs 0.12's ``ProximityArchive`` fed by a ``GaussianEmitter`` (the benchmark's
+peer) with steps of every scale instead of one, written over the run's compiled kernels:
+at n = 256 and 100,000 evaluations of a near-free 12-value mapping, ``packing`` spends
+51 µs an evaluation outside the mapping with it and 40 without (``benchmarks/
+dispersion.py --runs-only``). :mod:`._packing` (step 1) has the measurements that chose the
+share of the budget, the steps and the threshold.
 """
 from __future__ import annotations
 

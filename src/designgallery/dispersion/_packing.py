@@ -11,6 +11,20 @@ evaluations; ``benchmarks/dispersion_scale.py``, table and history in docs/dispe
    likelier valid than a random one (the islands at 2,000 evaluations, 78 % invalid:
    exploring took 556-616 evaluations instead of 1,190-1,260, 3 seeds, and the spread
    rose 7.5 %, 4 seeds; a step of 0.05 or 0.2 gained 4.4 % and 4.8 %).
+
+   When the budget holds 200 n trials or more (at n = 256: 51,200), ``novelty`` (half) of
+   it explores by novelty search instead (:mod:`._novelty`: 2 n uniform inputs start an
+   archive, then perturbations of archive members, each kept in the archive when far from
+   its 10 nearest there). Uniform samples and the evolving set both stop reaching new
+   outputs long before 100,000 evaluations, while an archive keeps spreading to the edges
+   of what the mapping can produce. Measured at 100,000 evaluations (seed 0, ``packing``'s
+   min NN): the pendulum 1.699 → 1.858, the particles 1.178 → 1.336. Chosen there: steps
+   log-uniform in [0.03, 0.3] (a step of 0.1: 1.799 and 1.315; 0.2 and 0.3: 1.812 and
+   1.834 on the pendulum; [0.05, 0.5] and [0.01, 0.5] 1.841 and 1.801 on its seed 1,
+   where [0.03, 0.3] gave 1.820), a threshold of 2 × the uniform inputs' mean NN distance
+   (1.5: 1.776, 3: 1.739, with the step 0.1), 10 nearest (3: 1.785), half the budget (0.3:
+   1.733, 0.65: 1.787, 0.7: 1.777). At 20,000 evaluations the same exploration on 30 % of
+   the budget lost 3 % on the pendulum (1.576 → 1.528), hence the gate.
 2. **Select.** The initial set is fig. 1's greedy farthest-point choice of n among the
    exploration sample, instead of fig. 4's n random inputs.
 3. **Evolve.** Fig. 4's loop on the rest of the budget: perturb a member, map, replace the
