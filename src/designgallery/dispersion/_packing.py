@@ -289,7 +289,11 @@ def packing(space, run, *, n: int, budget: int, batch: int, rng, explore: float 
                 pool.add(Z[ok], U[ok], V[ok])
             run.record(S)
     if polish:
-        S, X, Y, info = _repack(S, X, Y, pool, n, space.d, run.metric.code, rng)
+        # after the linear moves' repack, re-selection again found nothing (the helix at
+        # 100,000 evaluations, seeds 0 and 1: the same sets, at 86 rather than 115 µs an
+        # evaluation outside the mapping): swaps and fig. 1 afresh only
+        S, X, Y, info = _repack(S, X, Y, pool, n, space.d, run.metric.code, rng,
+                                reselection="swaps_final" not in counts)
         _add_repack(counts, info)
     run.record(S, force=True)
     info = dict(counts, explore_evaluations=n_explore, pool=pool.m, sigma=[lo, hi], crowded=crowded, **extra)
@@ -429,16 +433,16 @@ def _add_repack(counts, info):
         counts[key] = bool(counts.get(key, False) or info[key])
 
 
-def _repack(S, X, Y, store, n, d_in, kind, rng):
-    """Step 4: swaps from the pool, fig. 1 afresh on the pool, and re-selection by
-    independent sets (:func:`._reselect.reselect`); the best set."""
+def _repack(S, X, Y, store, n, d_in, kind, rng, reselection=True):
+    """Step 4: swaps from the pool, fig. 1 afresh on the pool, and (with ``reselection``)
+    re-selection by independent sets (:func:`._reselect.reselect`); the best set."""
     P, PX, PY = store.arrays()
     pool = Pool(len(P) + 1, P.shape[1], d_in, kind)
     pool.add(P, PX, PY, S)
     info = {"swaps_final": swap_refine(S, pool, X, Y, 4 * n)}
     S, X, Y, info["repacked"] = restart_from_pool(S, pool, X, Y, n, keep_pool=False)
     got = reselect(P, n, S.min_nn(), kind, rng, max_edges=min(_EDGES_PER_POINT * len(P), _MAX_EDGES),
-                   chain_edges=min(2 * _EDGES_PER_POINT * len(P), _MAX_EDGES))
+                   chain_edges=min(2 * _EDGES_PER_POINT * len(P), _MAX_EDGES)) if reselection else None
     info["reselected"] = False
     if got is not None:  # (swaps from the pool after it measured no gain: a chain has no hole)
         S2 = NeighborSet(P[got[0]], kind)
