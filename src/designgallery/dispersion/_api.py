@@ -95,7 +95,8 @@ def disperse(space: Space, mapping, *, n: int, method: str = DEFAULT_METHOD, tri
         executor; selection's candidates are known up front, so its result does not depend
         on it at all.
     **options
-        Method options: packing ``explore`` (None: 10 %, at least n),
+        Method options: packing ``explore`` (None: 10 %, at least n; where the novelty
+        search runs, its share instead),
         ``sigma`` ((0.01, 0.3)), ``crowded`` (0.5), ``late`` (0.25), ``polish`` (True),
         ``pool_bytes`` (2.5e8), ``adapt_steps`` (True), ``shrink`` (True), ``race`` (2.0: trials
         per member in the race against fig. 4's step; 0: none), ``top_up`` (0.1: the relative
