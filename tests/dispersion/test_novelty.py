@@ -34,9 +34,9 @@ def test_novelty_search_reaches_outputs_that_as_many_uniform_samples_miss(seed):
     n, budget = 32, 3_000
     rng = np.random.default_rng(seed)
     run = _run(_sixth_power, budget)
-    X, Y, m = novelty_explore(CUBE, run, CUBE.sample(2 * n, rng), n, rng, evaluations=budget, chunk=256)
+    X, Y, Z, m = novelty_explore(CUBE, run, CUBE.sample(2 * n, rng), n, rng, evaluations=budget, chunk=256)
     assert run.n_evaluations == budget == len(X) and 2 * n <= m <= 4096
-    assert np.allclose(_sixth_power(X), Y)
+    assert np.allclose(_sixth_power(X), Y) and np.array_equal(Z, Y)  # no scaling, Euclidean: Z is Y
     U = CUBE.sample(budget, np.random.default_rng(100 + seed))
     # fig. 1 picks n farther apart from the novelty sample than from uniform samples (measured
     # 0.34-0.37 against 0.28-0.32 over 6 seeds; 32 points in the unit cube: at most about 0.5)
@@ -51,7 +51,7 @@ def test_novelty_search_counts_invalid_rows_and_returns_only_valid_ones():
 
     rng = np.random.default_rng(0)
     run = _run(ball, 2_000)
-    X, Y, m = novelty_explore(CUBE, run, CUBE.sample(32, rng), 16, rng, evaluations=2_000, chunk=256)
+    X, Y, _, m = novelty_explore(CUBE, run, CUBE.sample(32, rng), 16, rng, evaluations=2_000, chunk=256)
     assert run.n_evaluations == 2_000 and run.n_invalid == 2_000 - len(X) > 0
     assert np.all(np.linalg.norm(X - 0.5, axis=1) <= 0.4) and np.allclose(ball(X), Y)
     # near the archive's valid members, far more inputs are valid than at random

@@ -40,10 +40,11 @@ __all__ = ["novelty_explore"]
 def novelty_explore(space, run, X0, n, rng, *, evaluations: int, chunk: int, inflight=None, near=None,
                     threshold: float = 2.0, k: int = 10, sigma=(0.03, 0.3), batch: int = 32,
                     capacity: int = 4096):
-    """The exploration sample of a large budget: ``(X, Y, m)``, every valid row of
+    """The exploration sample of a large budget: ``(X, Y, Z, m)``, every valid row of
     ``evaluations`` mapped inputs (at least ``n``), ``2 n`` of them uniform (``X0``'s first
-    rows), the rest novelty search (module docstring), and ``m``, the archive's size. Fits
-    the run's output scaling on the uniform rows."""
+    rows), the rest novelty search (module docstring), their outputs as the metric measures
+    them (``run.transform``), and ``m``, the archive's size. Fits the run's output scaling
+    on the uniform rows."""
     k0 = int(min(len(X0), 2 * n, evaluations))
     X, Y = run.explore(space, X0[:k0], n, rng, chunk=chunk, inflight=inflight, near=near)
     run.fit_scaling(Y)
@@ -55,8 +56,8 @@ def novelty_explore(space, run, X0, n, rng, *, evaluations: int, chunk: int, inf
     acc = np.zeros(len(Z), np.bool_)
     m = novelty_add(A, 0, Z, int(k), thr, kind, acc)
     AX[:m] = X[acc]
-    Xs, Ys = [X], [Y]
-    end = run.n_submitted + max(int(evaluations) - run.n_submitted, 0)
+    Xs, Ys, Zs = [X], [Y], [Z]
+    end = max(int(evaluations), run.n_submitted)
     while run.n_submitted < end:
         b = int(min(batch, end - run.n_submitted))
         sig = sigma if np.isscalar(sigma) else np.exp(rng.uniform(*np.log(sigma), size=b))
@@ -65,11 +66,13 @@ def novelty_explore(space, run, X0, n, rng, *, evaluations: int, chunk: int, inf
         if not ok.any():
             continue
         U, V = U[ok], V[ok]
+        W = run.transform(V)
         Xs.append(U)
         Ys.append(V)
+        Zs.append(W)
         if m < len(A):
             acc = np.zeros(len(U), np.bool_)
-            m2 = novelty_add(A, m, run.transform(V), int(k), thr, kind, acc)
+            m2 = novelty_add(A, m, W, int(k), thr, kind, acc)
             AX[m:m2] = U[acc]
             m = m2
-    return np.vstack(Xs), np.vstack(Ys), m
+    return np.vstack(Xs), np.vstack(Ys), np.vstack(Zs), m

@@ -222,18 +222,17 @@ def packing(space, run, *, n: int, budget: int, batch: int, rng, explore: float 
         raise ValueError(f"novelty must be a share of the budget in [0, 1), got {novelty!r}")
     chunk = max(int(batch), 256)
     extra = {}
-    if novelty and budget - n >= _NOVELTY_FROM * n:  # step 1 as a novelty search
-        n_explore = int(max(2 * n, round(novelty * budget)))
-        X1, Y1, extra["novelty_archive"] = novelty_explore(space, run, space.sample(2 * n, rng), n, rng,
-                                                          evaluations=n_explore, chunk=chunk, inflight=inflight,
-                                                          near=top_up, batch=max(32, int(batch)))
+    if novelty and budget - n >= _NOVELTY_FROM * n:  # step 1 as a novelty search (it fits the scaling)
+        X1, Y1, Z1, extra["novelty_archive"] = novelty_explore(
+            space, run, space.sample(2 * n, rng), n, rng, evaluations=int(max(2 * n, round(novelty * budget))),
+            chunk=chunk, inflight=inflight, near=top_up, batch=max(32, int(batch)))
         n_explore = run.n_submitted
     else:
         n_explore = _explore_size(n, budget, explore)
         X0 = space.sample(n_explore, rng)
         X1, Y1 = run.explore(space, X0, n, rng, chunk=chunk, inflight=inflight, near=top_up)  # valid rows, ≥ n
-    run.fit_scaling(Y1)
-    Z1 = run.transform(Y1)
+        run.fit_scaling(Y1)
+        Z1 = run.transform(Y1)
     chosen, _ = farthest_point(Z1, n, run.metric.code, first=0)
     X, Y = X1[chosen].copy(), Y1[chosen].copy()
     S = NeighborSet(Z1[chosen], run.metric.code)
