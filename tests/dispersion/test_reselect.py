@@ -92,6 +92,27 @@ def test_a_graph_too_large_uses_part_of_a_chain_and_skips_a_pool_that_fills_dime
     assert reselect(cube, 256, 0.3, 0, rng, max_edges=2e5) is None
 
 
+def test_a_pool_that_fills_dimensions_is_reselected_on_its_latest_rows():
+    # the early rows bunch in the middle (an exploration sample where the mapping's outputs
+    # crowd), the latest ones spread over the cube; the set's members join them
+    rng = np.random.default_rng(4)
+    early = 0.5 + 0.1 * rng.standard_normal((20000, 4))
+    late = rng.random((6000, 4))
+    n = 64
+    chosen, _ = farthest_point(late[:1000], n, 0)
+    members = late[:1000][chosen]
+    P = np.vstack([early, late])
+    r0 = pdist(members).min()
+    assert reselect(P, n, r0, 0, rng, max_edges=2e5) is None  # too large, and not a chain
+    got = reselect(P, n, r0, 0, rng, max_edges=2e5, recent=2e5, members=members)
+    assert got is not None
+    idx, spacing = got
+    assert len(idx) == n == len(set(idx.tolist()))
+    assert idx.min() >= len(early) + 1000  # the latest rows only: fewer than the whole pool
+    assert pdist(np.vstack([P, members])[idx]).min() >= spacing * (1 - 1e-6)
+    assert spacing > 1.02 * r0  # better spread than the set it started from
+
+
 def test_packing_spaces_entries_along_the_helix_nearly_evenly():
     # the helix case of the benchmark: n points evenly spaced along the curve are 0.30 apart
     # for n = 64 (its turns are 0.67 apart); single-point moves (fig. 4) stall near 0.78 of it

@@ -65,14 +65,20 @@ evaluations; ``benchmarks/dispersion_scale.py``, table and history in docs/dispe
    spacing up to 1.3 × the set's at which the pool holds n points pairwise that far apart,
    by greedy independent sets of its neighbour graph (:mod:`._reselect`; outputs of up to
    32 values, and a graph of at most 50 edges a pool point, or a random part of the pool
-   when the pool is a chain). The best of the three sets is kept. Re-selection moves every
+   when the pool is a chain; else, in runs of fewer than 20 n trials of step 3, those too
+   short for step 5, the pool's latest rows with the set, in a graph of at most 25 edges
+   a pool point). The best of the three sets is kept. Re-selection moves every
    member at once, which single-point moves cannot: n points along a curve get evenly
    spaced (the helix, min NN ÷ the best peer's: 1.010 → 1.115 at 2,000 evaluations, 1.087
    → 1.207 at 20,000, 0.975 → 1.142 at 100,000), and at 2,000 evaluations, where the set
    is not yet packed tight, it added 2-6 % on the islands, the protein and the particles
-   with no cap on the graph (the cap now skips the last two). At 20,000 and more on
-   outputs that fill many dimensions it found nothing better, and the estimate of the
-   graph's size skips it in 10-20 ms.
+   with no cap on the graph. Under the cap, the latest rows keep most of that (min NN ÷
+   the best peer's, ``benchmarks/dispersion_scale.py``, 2 seeds): at 2,000 evaluations
+   the pendulum 1.137 → 1.167, the particles 1.184 → 1.238, the protein 1.152 → 1.172.
+   At 20,000 and more on outputs that fill many dimensions the latest rows found nothing
+   better (the benchmark's cases and scaling: the islands −1.4 % and −0.3 %, the protein
+   −0.6 % and 0, the particles +0.5 % and +0.6 %, at 2-4 × the time outside the mapping),
+   hence only in short runs; there the estimate of the graph's size skips it in a few ms.
 
 5. **Linear moves** (batch 1, from 20 n trials of step 3 on: at n = 256, 20,000 evaluations
    and more, not 2,000 or 5,000). The last ``linear`` (a quarter) of the budget: the set is
@@ -292,7 +298,8 @@ def packing(space, run, *, n: int, budget: int, batch: int, rng, explore: float 
         # 100,000 evaluations, seeds 0 and 1: the same sets, at 86 rather than 115 µs an
         # evaluation outside the mapping): swaps and fig. 1 afresh only
         S, X, Y, info = _repack(S, X, Y, pool, n, space.d, run.metric.code, rng,
-                                reselection="swaps_final" not in counts)
+                                reselection="swaps_final" not in counts,
+                                recent=budget - n_explore < _LINEAR_FROM * n)
         _add_repack(counts, info)
     run.record(S, force=True)
     info = dict(counts, explore_evaluations=n_explore, pool=pool.m, sigma=[lo, hi], crowded=crowded, **extra)
@@ -432,16 +439,23 @@ def _add_repack(counts, info):
         counts[key] = bool(counts.get(key, False) or info[key])
 
 
-def _repack(S, X, Y, store, n, d_in, kind, rng, reselection=True):
+def _repack(S, X, Y, store, n, d_in, kind, rng, reselection=True, recent=False):
     """Step 4: swaps from the pool, fig. 1 afresh on the pool, and (with ``reselection``)
-    re-selection by independent sets (:func:`._reselect.reselect`); the best set."""
+    re-selection by independent sets (:func:`._reselect.reselect`; with ``recent``, on the
+    pool's latest rows when the whole pool's graph is too large); the best set."""
     P, PX, PY = store.arrays()
     pool = Pool(len(P) + 1, P.shape[1], d_in, kind)
     pool.add(P, PX, PY, S)
     info = {"swaps_final": swap_refine(S, pool, X, Y, 4 * n)}
     S, X, Y, info["repacked"] = restart_from_pool(S, pool, X, Y, n, keep_pool=False)
-    got = reselect(P, n, S.min_nn(), kind, rng, max_edges=min(_EDGES_PER_POINT * len(P), _MAX_EDGES),
-                   chain_edges=min(2 * _EDGES_PER_POINT * len(P), _MAX_EDGES)) if reselection else None
+    got = None
+    if reselection:
+        got = reselect(P, n, S.min_nn(), kind, rng, max_edges=min(_EDGES_PER_POINT * len(P), _MAX_EDGES),
+                       chain_edges=min(2 * _EDGES_PER_POINT * len(P), _MAX_EDGES),
+                       recent=min(_RECENT_PER_POINT * len(P), _MAX_EDGES) if recent else 0.0,
+                       members=S.Z if recent else None)
+        if got is not None and got[0].max() >= len(P):  # it kept some of the set's own members
+            P, PX, PY = np.vstack([P, S.Z]), np.vstack([PX, X]), np.vstack([PY, Y])
     info["reselected"] = False
     if got is not None:  # (swaps from the pool after it measured no gain: a chain has no hole)
         S2 = NeighborSet(P[got[0]], kind)
@@ -453,3 +467,8 @@ def _repack(S, X, Y, store, n, d_in, kind, rng, reselection=True):
 #: re-selection's graph: at most this many edges per pool point (twice as many for a chain;
 #: about 0.3 µs an edge in all), and in all (about 32 bytes an edge at the peak: 160 MB)
 _EDGES_PER_POINT, _MAX_EDGES = 50, 5e6
+#: re-selection's graph on the latest rows of a pool that is neither small nor a chain, in
+#: runs too short for the linear moves: at most this many edges per pool point (about 0.4
+#: µs an edge in all; 50 gained within the seed spread at 2,000 evaluations, at twice the
+#: time)
+_RECENT_PER_POINT = 25

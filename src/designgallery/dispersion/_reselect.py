@@ -23,7 +23,15 @@ It costs ``steps`` passes over the graph's edges, and the graph is large when th
 fill many dimensions (each point then has thousands of neighbours within 1.3 r0). So
 :func:`reselect` estimates the edges from a sample first; above ``max_edges`` it uses a
 random part of the pool small enough if the pool is a chain (its neighbour counts grow
-with the radius as along a curve), and else gives up. Where the outputs fill many
+with the radius as along a curve), else, with ``recent``, as many of the pool's latest
+rows as a graph of ``recent`` edges at 1.1 r0 holds, with the set's own members, and else
+gives up. The latest rows are the children of the
+evolved set, spread where the set is; the early ones (the exploration) crowd the middle of
+what the mapping reaches, so a random part holds few points where an n-point set can use
+them. Measured on the protein's pools at 10,000 evaluations (3 seeds, the set's min NN
+after the swaps and fig. 1 afresh → re-selected): the whole pool +2.5 %, +2.6 %, +2.7 %
+at 2-3 s; its latest 4,000 rows +2.2 %, +0.9 %, +2.0 % at 0.4 s; a random 70 % of it
+nothing, and neither did the pool points within 0.6 r0 of a member. Where the outputs fill many
 dimensions, the independent set also gains least (measured at n = 256 on the whole pool of
 one 20,000-evaluation run: +24 % on the thin helix, fig. 4's pool; on ``packing``'s pools
 +4 % on the pendulum's 12 statistics, at 15 s, and 0 on the islands case).
@@ -33,6 +41,7 @@ from __future__ import annotations
 import numpy as np
 from numba import njit
 from scipy.spatial import cKDTree
+from scipy.spatial.distance import cdist
 
 from .._numba import REDUCTION
 from ._neighbors import _dist, farthest_point
@@ -49,6 +58,10 @@ _TREE_DIMS = 32
 #: runs: the helix 2.4, the particles 47, the pendulum 1,000). A pool that fills more
 #: dimensions gains least from re-selection, and its graph grows fastest with the radius
 _NEAR, _CHAIN = 0.25, 8.0
+#: the largest spacing sought, as a multiple of r0, on the latest rows of a pool that is not
+#: a chain (such pools re-selected at 1.00-1.04 r0 from the whole pool, the protein's at
+#: 10,000 evaluations, whose graph at 1.1 r0 is about half that at 1.3 r0)
+_RECENT_HI = 1.1
 #: pool points whose neighbours are counted to estimate the graph's size
 _SAMPLE = 64
 
@@ -149,24 +162,37 @@ def independent_set(start, nb, dd, radius, order):
     return out[:k]
 
 
-@njit(**REDUCTION)
-def _neighbour_counts(P, S, radius, near, kind):
-    """Mean numbers of other points of ``P`` within ``radius`` and ``near`` of the points
-    ``S`` (indices): a brute-force scan, which in 12 or 24 dimensions beats a k-d tree."""
-    far_count, near_count = 0.0, 0.0
-    for i in S:
-        for j in range(P.shape[0]):
-            if j != i:
-                s = _dist(P[i], P[j], kind)
-                if s < radius:
-                    far_count += 1.0
-                    if s < near:
-                        near_count += 1.0
-    return far_count / S.shape[0], near_count / S.shape[0]
+def _neighbour_counts(P, S, radii, kind):
+    """Mean numbers of other points of ``P`` within each of ``radii`` of the points ``S``
+    (indices): a brute-force scan (scipy's cdist), which in 12 or 24 dimensions beats a
+    k-d tree."""
+    metric = "cityblock" if kind == 1 else "euclidean"
+    counts = np.zeros(len(radii))
+    rows = max(1, int(2e6 // max(len(P), 1)))  # blocks of about 16 MB of distances
+    for b in range(0, len(S), rows):
+        D = cdist(P[S[b:b + rows]], P, metric)
+        counts += [np.count_nonzero(D < r) for r in radii]
+    return [float(c - len(S)) / len(S) for c in counts]  # less each point itself
+
+
+def _latest_part(P, n, radius, kind, rng, max_edges, degree):
+    """How many of P's last rows make a graph of about ``max_edges`` at ``radius`` (None
+    when under 2 n would). Edges grow as the square of the rows in a part of even density;
+    the latest rows are denser or sparser than the pool, so the size is corrected three
+    times, each on the neighbour counts of the part it gives."""
+    M = len(P)
+    for _ in range(3):
+        M = int(min(len(P), M * np.sqrt(max_edges / max(M * degree / 2, 1.0))))
+        if M < 2 * n:
+            return None
+        sample = rng.choice(M, size=min(_SAMPLE, M), replace=False)
+        degree, = _neighbour_counts(P[len(P) - M:], sample, [radius], kind)
+    M = int(min(M, M * np.sqrt(max_edges / max(M * degree / 2, 1.0))))
+    return M if M >= 2 * n else None
 
 
 def reselect(P, n: int, r0: float, kind: int, rng, *, hi: float = 1.3, max_edges: float = 2e6,
-             chain_edges: float = 0.0, steps: int = 5):
+             chain_edges: float = 0.0, steps: int = 5, recent: float = 0.0, members=None):
     """The n points of ``P`` farthest apart, by independent sets of its neighbour graph.
 
     Parameters
@@ -190,6 +216,13 @@ def reselect(P, n: int, r0: float, kind: int, rng, *, hi: float = 1.3, max_edges
         re-selection gains most there.
     steps : int
         The most passes over the graph in the search on the spacing.
+    recent : float
+        If positive, P's rows are in the order they were evaluated: a graph too large for
+        a pool that is not a chain is then made of its latest rows, as many as a graph of
+        ``recent`` edges holds, and of ``members``.
+    members : array (n, d), optional
+        The current set's outputs, joined to the latest rows (those not among them
+        already); index ``len(P) + i`` in the result is ``members[i]``.
 
     Returns
     -------
@@ -205,14 +238,28 @@ def reselect(P, n: int, r0: float, kind: int, rng, *, hi: float = 1.3, max_edges
         return None
     radius = hi * r0
     sample = rng.choice(M, size=min(_SAMPLE, M), replace=False)
-    degree, near = _neighbour_counts(P, sample, radius, _NEAR * radius, kind)
+    small = min(radius, _RECENT_HI * r0)  # the radius on the latest rows (below)
+    degree, near, close = _neighbour_counts(P, sample, [radius, _NEAR * radius, small], kind)
     take = np.arange(M)
-    if M * degree / 2 > max_edges:  # a random part of the pool, if the pool is a chain
-        if not degree <= _CHAIN * near:
+    if M * degree / 2 > max_edges:  # part of the pool: a random part of a chain, or the latest rows
+        if degree <= _CHAIN * near:
+            part = min(1.0, np.sqrt(max(chain_edges, max_edges) / (M * degree / 2)))  # degrees fall as its size
+            M = max(int(M * part), n + 1)
+            take = np.sort(rng.choice(len(P), size=M, replace=False))
+        elif recent > 0:  # spacings up to 1.1 r0 only: a smaller graph, so more of the latest rows
+            radius, degree = small, close
+            M = _latest_part(P, n, radius, kind, rng, recent, degree)
+            if M is None:
+                return None
+            take = np.arange(len(P) - M, len(P))
+            if members is not None:  # the set itself is in the part, once
+                seen = {row.tobytes() for row in P[take]}
+                extra = [i for i, z in enumerate(np.asarray(members, np.float64)) if z.tobytes() not in seen]
+                P = np.vstack([P, np.asarray(members, np.float64)])
+                take = np.concatenate([take, len(P) - len(members) + np.array(extra, np.int64)])
+                M = len(take)
+        else:
             return None
-        part = min(1.0, np.sqrt(max(chain_edges, max_edges) / (M * degree / 2)))  # degrees fall as its size
-        M = max(int(M * part), n + 1)
-        take = np.sort(rng.choice(len(P), size=M, replace=False))
         P = P[take]
     tree = cKDTree(P)
     pairs = tree.query_pairs(radius, p=1 if kind == 1 else 2, output_type="ndarray")
