@@ -38,7 +38,9 @@ def test_ci_runs_the_readme_test_command(tmp_path):
     # a fake `bash -c CMD` that records CMD and the environment, and exits 5 (no tests)
     (stub / "bash").write_text(f"#!/bin/sh\nif [ \"$1\" = -c ]; then echo \"CMD $2\" >> \"$LOG\"; "
                                f"echo \"REQ $DESIGNGALLERY_REQUIRE_ALL\" >> \"$LOG\"; "
-                               f"echo \"VENV $VIRTUAL_ENV\" >> \"$LOG\"; exit ${{RC:-5}}; fi\n"
+                               f"echo \"VENV $VIRTUAL_ENV\" >> \"$LOG\"; "
+                               f"[ -f \"$VIRTUAL_ENV/bin/activate\" ] && echo ACTIVATE >> \"$LOG\"; "
+                               f"exit ${{RC:-5}}; fi\n"
                                f"exec /bin/bash \"$@\"\n")
     # a fake designgallery that records the demos it is asked to build (and builds none)
     (stub / "designgallery").write_text("#!/bin/sh\necho \"DEMO $*\" >> \"$LOG\"\n")
@@ -53,7 +55,8 @@ def test_ci_runs_the_readme_test_command(tmp_path):
     assert f"CMD {want}" in lines and "REQ 1" in lines
     assert r.returncode == 1 and "collected no tests" in r.stderr   # exit 5 is not a pass
     venv = Path(next(x for x in lines if x.startswith("VENV "))[5:])
-    assert (venv / "bin" / "activate").is_file() and REPO not in venv.parents   # a fresh venv, outside
+    assert "ACTIVATE" in lines and REPO not in venv.parents   # a fresh venv, outside the checkout
+    assert not venv.parent.exists()   # and its temporary folder is gone when the run ends
 
     # the suite passes: then every demo of the README's table is built, and one that does not
     # leave a valid gallery fails the run
