@@ -105,6 +105,30 @@ def test_pool_tracks_nearest_member_like_brute_force():
     assert s == pytest.approx(Dk.max()) and Dk[p] == pytest.approx(s)
 
 
+@pytest.mark.parametrize("kind", [0, 1])
+@pytest.mark.parametrize("d", [3, 12, 40, 100])
+def test_pool_nearest_member_is_the_scans_choice_exactly(kind, d):
+    # the vectorised sums over the members' transpose (up to 64 values) must pick what a
+    # scan with the package's own distance picks: the same member (first of equals) and
+    # the same distance bit for bit, also where members repeat and pool points coincide
+    from designgallery.dispersion._neighbors import _dist
+    rng = np.random.default_rng(d + 7 * kind)
+    members = rng.random((64, d))
+    members[10] = members[3]  # equal members: the first wins
+    pts = np.vstack([rng.random((400, d)), members[[3, 5, 63]], members[5] + 1e-12])
+    S = NeighborSet(members, kind)
+    pool = Pool(1000, d, 1, kind)
+    pool.add(pts[:200], np.zeros((200, 1)), pts[:200], S)
+    pool.add(pts[200:], np.zeros((len(pts) - 200, 1)), pts[200:], S)
+    first = (pool.pnn[:pool.m].copy(), pool.pidx[:pool.m].copy())
+    pool.recompute(S)
+    for pnn, pidx in (first, (pool.pnn[:pool.m], pool.pidx[:pool.m])):
+        for p in range(pool.m):
+            scan = [_dist(pool.P[p], members[i], kind) for i in range(len(members))]
+            j = int(np.argmin(scan))  # the first of equals
+            assert pidx[p] == j and pnn[p] == scan[j]
+
+
 # --------------------------------------------------------------------------------------
 # disperse()
 # --------------------------------------------------------------------------------------

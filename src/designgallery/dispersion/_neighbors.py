@@ -285,21 +285,61 @@ def farthest_point(Z, n: int, kind: int, first: int = 0):
 # ----------------------------------------------------------------------------------------
 # the hybrid method's pool of evaluated points
 # ----------------------------------------------------------------------------------------
-@njit(cache=True)
-def _pool_add(P, pnn, pidx, m, z, Zs, kind):
-    P[m, :] = z
+#: outputs of up to this many values find their nearest member through the members'
+#: transpose (:func:`_nearest`); longer rows vectorise well enough on their own
+_TRANSPOSED_DIMS = 64
+
+
+@njit(**REDUCTION)
+def _nearest(z, Zs, ZsT, kind, acc):
+    """``(distance, index)`` of the member of ``Zs (n, d)`` nearest ``z``, exactly as a scan
+    with :func:`_dist` finds it (the first of equals). With ``ZsT (d, n)``: sums over all
+    members at once, coordinate by coordinate, a loop the compiler vectorises (20 × the
+    scan's speed at 12 values and n = 256), then :func:`_dist` on the members whose sum is
+    within 1e-9 of the least (the two sums differ by ~d·1e-16 relative, so the scan's choice
+    is among them)."""
+    n = Zs.shape[0]
     best, bj = np.inf, -1
-    for i in range(Zs.shape[0]):
-        x = _dist(z, Zs[i], kind)
-        if x < best:
-            best, bj = x, i
-    pnn[m], pidx[m] = best, bj
+    if ZsT.shape[1] != n:  # no transpose: the plain scan
+        for i in range(n):
+            x = _dist(z, Zs[i], kind)
+            if x < best:
+                best, bj = x, i
+        return best, bj
+    for i in range(n):
+        acc[i] = 0.0
+    for t in range(ZsT.shape[0]):
+        v = z[t]
+        row = ZsT[t]
+        if kind == 0:
+            for i in range(n):
+                x = v - row[i]
+                acc[i] += x * x
+        else:
+            for i in range(n):
+                acc[i] += abs(v - row[i])
+    lim = acc.min() * (1.0 + 1e-9)
+    for i in range(n):
+        if acc[i] <= lim:
+            x = _dist(z, Zs[i], kind)
+            if x < best:
+                best, bj = x, i
+    return best, bj
+
+
+def _transposed(Zs):
+    """The members' transpose for :func:`_nearest`, or an empty one for long rows."""
+    if Zs.shape[1] > _TRANSPOSED_DIMS:
+        return np.empty((0, 0))
+    return np.ascontiguousarray(Zs.T)
 
 
 @njit(cache=True)
-def _pool_add_many(P, pnn, pidx, m, Znew, Zs, kind):
+def _pool_add_many(P, pnn, pidx, m, Znew, Zs, ZsT, kind):
+    acc = np.empty(Zs.shape[0])
     for t in range(Znew.shape[0]):
-        _pool_add(P, pnn, pidx, m + t, Znew[t], Zs, kind)
+        P[m + t, :] = Znew[t]
+        pnn[m + t], pidx[m + t] = _nearest(Znew[t], Zs, ZsT, kind, acc)
 
 
 @njit(cache=True)
@@ -392,14 +432,10 @@ def novelty_add(A, m, Znew, k, thr, kind, accepted):
 
 
 @njit(cache=True)
-def _pool_recompute(P, pnn, pidx, m, Zs, kind):
+def _pool_recompute(P, pnn, pidx, m, Zs, ZsT, kind):
+    acc = np.empty(Zs.shape[0])
     for p in range(m):
-        best, bj = np.inf, -1
-        for i in range(Zs.shape[0]):
-            x = _dist(P[p], Zs[i], kind)
-            if x < best:
-                best, bj = x, i
-        pnn[p], pidx[p] = best, bj
+        pnn[p], pidx[p] = _nearest(P[p], Zs, ZsT, kind, acc)
 
 
 class Pool:
@@ -435,7 +471,7 @@ class Pool:
             room = self.capacity - self.m
             Z, X, Y, tag = Z[-room:], X[-room:], Y[-room:], tag[-room:]
             b = Z.shape[0]
-        _pool_add_many(self.P, self.pnn, self.pidx, self.m, Z, members.Z, self.kind)
+        _pool_add_many(self.P, self.pnn, self.pidx, self.m, Z, members.Z, _transposed(members.Z), self.kind)
         self.X[self.m:self.m + b] = X
         self.Y[self.m:self.m + b] = Y
         self.tag[self.m:self.m + b] = tag
@@ -450,7 +486,7 @@ class Pool:
 
     def recompute(self, members: NeighborSet) -> None:
         """Recompute every pool point's nearest member (after the member set was rebuilt)."""
-        _pool_recompute(self.P, self.pnn, self.pidx, self.m, members.Z, self.kind)
+        _pool_recompute(self.P, self.pnn, self.pidx, self.m, members.Z, _transposed(members.Z), self.kind)
 
     def member_replaced(self, members: NeighborSet, k: int) -> None:
         _pool_member_replaced(self.P, self.pnn, self.pidx, self.m, members.Z, int(k), self.kind)
