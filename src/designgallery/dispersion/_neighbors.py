@@ -327,10 +327,14 @@ def _nearest(z, Zs, ZsT, kind, acc):
     return best, bj
 
 
+#: what :func:`_nearest` takes for no transpose (its plain scan)
+_NO_TRANSPOSE = np.empty((0, 0))
+
+
 def _transposed(Zs):
-    """The members' transpose for :func:`_nearest`, or an empty one for long rows."""
+    """The members' transpose for :func:`_nearest`, or none for long rows."""
     if Zs.shape[1] > _TRANSPOSED_DIMS:
-        return np.empty((0, 0))
+        return _NO_TRANSPOSE
     return np.ascontiguousarray(Zs.T)
 
 
@@ -343,21 +347,17 @@ def _pool_add_many(P, pnn, pidx, m, Znew, Zs, ZsT, kind):
 
 
 @njit(cache=True)
-def _pool_member_replaced(P, pnn, pidx, m, Zs, k, kind):
+def _pool_member_replaced(P, pnn, pidx, m, Zs, ZsT, k, kind):
     """Members' row k now holds a new vector: update every pool point's nearest member."""
     zk = Zs[k]
+    acc = np.empty(Zs.shape[0])
     for p in range(m):
         x = _dist(P[p], zk, kind)
         if pidx[p] == k:
             if x <= pnn[p]:
                 pnn[p] = x
             else:
-                best, bj = np.inf, -1
-                for i in range(Zs.shape[0]):
-                    y = x if i == k else _dist(P[p], Zs[i], kind)
-                    if y < best:
-                        best, bj = y, i
-                pnn[p], pidx[p] = best, bj
+                pnn[p], pidx[p] = _nearest(P[p], Zs, ZsT, kind, acc)
         elif x < pnn[p]:
             pnn[p], pidx[p] = x, k
 
@@ -489,7 +489,9 @@ class Pool:
         _pool_recompute(self.P, self.pnn, self.pidx, self.m, members.Z, _transposed(members.Z), self.kind)
 
     def member_replaced(self, members: NeighborSet, k: int) -> None:
-        _pool_member_replaced(self.P, self.pnn, self.pidx, self.m, members.Z, int(k), self.kind)
+        # few points need a full scan here (those whose nearest was k), and this runs after
+        # every replacement: no transpose copy, the plain scan
+        _pool_member_replaced(self.P, self.pnn, self.pidx, self.m, members.Z, _NO_TRANSPOSE, int(k), self.kind)
 
     def best_without(self, members: NeighborSet, k: int) -> tuple[int, float]:
         p, s = _pool_best_without(self.P, self.pnn, self.pidx, self.m, members.Z, int(k), self.kind)

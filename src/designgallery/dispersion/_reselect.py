@@ -246,21 +246,23 @@ def reselect(P, n: int, r0: float, kind: int, rng, *, hi: float = 1.3, max_edges
             part = min(1.0, np.sqrt(max(chain_edges, max_edges) / (M * degree / 2)))  # degrees fall as its size
             M = max(int(M * part), n + 1)
             take = np.sort(rng.choice(len(P), size=M, replace=False))
+            P = P[take]
         elif recent > 0:  # spacings up to 1.1 r0 only: a smaller graph, so more of the latest rows
             radius, degree = small, close
             M = _latest_part(P, n, radius, kind, rng, recent, degree)
             if M is None:
                 return None
             take = np.arange(len(P) - M, len(P))
+            part = P[take]
             if members is not None:  # the set itself is in the part, once
-                seen = {row.tobytes() for row in P[take]}
-                extra = [i for i, z in enumerate(np.asarray(members, np.float64)) if z.tobytes() not in seen]
-                P = np.vstack([P, np.asarray(members, np.float64)])
-                take = np.concatenate([take, len(P) - len(members) + np.array(extra, np.int64)])
+                Zm = np.asarray(members, np.float64)
+                seen = {row.tobytes() for row in part}
+                extra = np.array([i for i, z in enumerate(Zm) if z.tobytes() not in seen], np.int64)
+                part, take = np.vstack([part, Zm[extra]]), np.concatenate([take, len(P) + extra])
                 M = len(take)
+            P = part
         else:
             return None
-        P = P[take]
     tree = cKDTree(P)
     pairs = tree.query_pairs(radius, p=1 if kind == 1 else 2, output_type="ndarray")
     # number the points in the tree's leaf order, so that neighbours sit near in memory (the
