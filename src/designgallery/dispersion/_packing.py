@@ -41,7 +41,7 @@ evaluations; ``benchmarks/dispersion_scale.py``, table and history in docs/dispe
      (:meth:`~designgallery.Space.perturb`'s ``edges="clip"``), since the best spread sets
      put members on the bounds and a mirrored step never lands exactly there;
    - *crowded parents, each with its own step*: after ``late`` (a quarter) of the budget,
-     each parent is, with probability ``crowded`` (0.5), one of the n/16 members with the
+     each parent is, with probability ``crowded`` (0.25; 0.5 below 64 entries), one of the n/16 members with the
      smallest NN distance (ties: smaller mean distance), since only moving those raises the
      minimum. Such a trial uses the member's own step (first the step that made it), doubled
      for the child when the child is kept and × 0.84 for the member when it is not (about
@@ -107,6 +107,14 @@ said, each against the alternatives in the same run; seed-to-seed spread about �
 
 - own steps for crowded parents: helix 1.079 rather than 1.056 at 20,000, islands and
   pendulum within 1 %;
+- ``crowded`` 0.25 rather than 0.5 (2 seeds at 2,000 and 20,000, seed 0 at 100,000, all
+  seven cases; ``packing``'s own min NN): 15 of 20 higher, by 1.1 % on average, the lowest
+  0.995 (the pendulum and the helix at 100,000), the highest 1.055 (the lighting space at
+  2,000); on the protein at 10,000 over 8 seeds 0.443 rather than 0.437. 0.1 and 0 did as
+  well on the protein and worse on the islands and the pendulum at 20,000 (−2 % and −1 %);
+  at n = 64 and 2,000 evaluations (3 seeds) 0.985-1.046, 1.008 on average; at n = 8 on
+  the cube's corners (1,000 evaluations, 5 seeds) 0.820 of the optimum rather than 0.855,
+  hence 0.5 below 64 entries;
 - ``late`` 0.25 rather than 0.5 (with own steps): helix 1.099 rather than 1.079 at 20,000
   and 1.010 rather than 0.965 at 2,000, protein +1.6 % and blobs −1.5 % at 2,000, islands
   and pendulum within 1 %;
@@ -209,7 +217,7 @@ def _explore_size(n, budget, explore):
 
 
 def packing(space, run, *, n: int, budget: int, batch: int, rng, explore: float | None = None,
-            sigma=(0.01, 0.3), crowded: float = 0.5, late: float = 0.25, polish: bool = True,
+            sigma=(0.01, 0.3), crowded: float | None = None, late: float = 0.25, polish: bool = True,
             pool_bytes: float = 2.5e8, inflight: int | None = None, adapt_steps: bool = True, shrink: bool = True,
             race: float = 2.0, top_up: float | None = 0.1, linear: float = 0.25, novelty: float = 0.5):
     """Run ``packing`` with ``budget`` evaluations in all; returns ``(inputs, outputs, info)``."""
@@ -222,6 +230,8 @@ def packing(space, run, *, n: int, budget: int, batch: int, rng, explore: float 
         raise ValueError(f"top_up must be a relative step in (0, 1] or None, got {top_up!r}")
     if not 0 < lo <= hi:
         raise ValueError(f"sigma must be (low, high) with 0 < low <= high, got {sigma!r}")
+    if crowded is None:  # the default: measured at n = 256 and 64 (0.25) and on 8 corners (0.5)
+        crowded = 0.25 if n >= _CROWDED_FROM else 0.5
     if not 0 <= crowded <= 1 or not 0 <= late <= 1:
         raise ValueError(f"crowded and late must lie in [0, 1], got {crowded!r}, {late!r}")
     if not 0 <= novelty < 1:
@@ -389,6 +399,8 @@ def _race(space, run, S, X, Y, pool, r, *, rng, parents, steps, counts):
     return S, X, Y, steps, parents, r, m1
 
 
+#: from this many entries on, ``crowded`` defaults to 0.25 (below it, 0.5)
+_CROWDED_FROM = 64
 #: a crowded member's own step: × _GROW for a child kept, × _SHRINK when not (a 1/5 rule)
 _GROW, _SHRINK = 2.0, 0.84
 
