@@ -400,3 +400,13 @@ def test_topping_up_near_valid_inputs_costs_fewer_evaluations_where_invalid_inpu
 def test_packing_rejects_a_top_up_step_outside_0_1():
     with pytest.raises(ValueError, match="top_up"):
         dg.disperse(SPACE, curve, n=8, method="packing", trials=50, top_up=1.5)
+
+
+def test_packing_picks_crowded_parents_less_often_from_64_entries_on():
+    # the default measured best at the paper's scale (n = 256 and 64) is one trial in four;
+    # with 8 entries (the cube's corners) one in two did better, and a value given is kept
+    share = {n: dg.disperse(SPACE, curve, n=n, method="packing", trials=200, seed=0).info["crowded"]
+             for n in (8, 63, 64)}
+    assert share == {8: 0.5, 63: 0.5, 64: 0.25}
+    kept = dg.disperse(SPACE, curve, n=64, method="packing", trials=200, seed=0, crowded=0.4)
+    assert kept.info["crowded"] == 0.4
