@@ -108,10 +108,13 @@ said, each against the alternatives in the same run; seed-to-seed spread about �
 - own steps for crowded parents: helix 1.079 rather than 1.056 at 20,000, islands and
   pendulum within 1 %;
 - ``crowded`` 0.25 rather than 0.5 (2 seeds at 2,000 and 20,000, seed 0 at 100,000, all
-  seven cases; ``packing``'s own min NN): 15 of 20 higher, by 1.1 % on average, the lowest
+  seven cases; ``packing``'s own min NN): 16 of 21 higher, by 1.1 % on average, the lowest
   0.995 (the pendulum and the helix at 100,000), the highest 1.055 (the lighting space at
-  2,000); on the protein at 10,000 over 8 seeds 0.443 rather than 0.437. 0.1 and 0 did as
-  well on the protein and worse on the islands and the pendulum at 20,000 (−2 % and −1 %);
+  2,000); on the protein at 10,000 over 8 seeds 0.443 rather than 0.437. 0.1 did as well
+  on the protein (0.447) and lost 2 % and 0.8 % on the islands and the pendulum at 20,000;
+  0 (no crowded parents) came within 2 % of 0.25 either way on the islands, the helix,
+  blobs and the pendulum at 2,000 and 20,000 and on the protein (0.445), not measured
+  further;
   at n = 64 and 2,000 evaluations (3 seeds) 0.985-1.046, 1.008 on average; at n = 8 on
   the cube's corners (1,000 evaluations, 5 seeds) 0.820 of the optimum rather than 0.855,
   hence 0.5 below 64 entries;
