@@ -96,9 +96,8 @@ def disperse(space: Space, mapping, *, n: int, method: str = DEFAULT_METHOD, tri
         on it at all.
     **options
         Method options: packing ``explore`` (None: 10 %, at least n; where the novelty
-        search runs, its share instead),
-        ``sigma`` ((0.01, 0.3)), ``crowded`` (0.25, or 0.5 below 64 entries), ``late`` (0.25), ``polish`` (True),
-        ``pool_bytes`` (2.5e8), ``adapt_steps`` (True), ``shrink`` (True), ``race`` (2.0: trials
+        search runs, its share instead), ``sigma`` ((0.01, 0.3)), ``crowded`` (0.25, or 0.5
+        below 64 entries), ``late`` (0.25), ``polish`` (True), ``pool_bytes`` (2.5e8), ``adapt_steps`` (True), ``shrink`` (True), ``race`` (2.0: trials
         per member in the race against fig. 4's step; 0: none), ``top_up`` (0.1: the relative
         step that tops up a short exploration; None: random inputs), ``linear`` (0.25: the
         share of a long run's budget for max-min moves on the linearised mapping; 0: none),

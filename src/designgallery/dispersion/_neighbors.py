@@ -347,17 +347,20 @@ def _pool_add_many(P, pnn, pidx, m, Znew, Zs, ZsT, kind):
 
 
 @njit(cache=True)
-def _pool_member_replaced(P, pnn, pidx, m, Zs, ZsT, k, kind):
-    """Members' row k now holds a new vector: update every pool point's nearest member."""
+def _pool_member_replaced(P, pnn, pidx, m, Zs, k, kind):
+    """Members' row k now holds a new vector: update every pool point's nearest member.
+
+    Few points need a full scan here (those whose nearest was k), and this runs after every
+    replacement: :func:`_nearest`'s plain scan, no transpose to copy."""
     zk = Zs[k]
-    acc = np.empty(Zs.shape[0])
+    noT, acc = np.empty((0, 0)), np.empty(0)
     for p in range(m):
         x = _dist(P[p], zk, kind)
         if pidx[p] == k:
             if x <= pnn[p]:
                 pnn[p] = x
             else:
-                pnn[p], pidx[p] = _nearest(P[p], Zs, ZsT, kind, acc)
+                pnn[p], pidx[p] = _nearest(P[p], Zs, noT, kind, acc)
         elif x < pnn[p]:
             pnn[p], pidx[p] = x, k
 
@@ -489,9 +492,7 @@ class Pool:
         _pool_recompute(self.P, self.pnn, self.pidx, self.m, members.Z, _transposed(members.Z), self.kind)
 
     def member_replaced(self, members: NeighborSet, k: int) -> None:
-        # few points need a full scan here (those whose nearest was k), and this runs after
-        # every replacement: no transpose copy, the plain scan
-        _pool_member_replaced(self.P, self.pnn, self.pidx, self.m, members.Z, _NO_TRANSPOSE, int(k), self.kind)
+        _pool_member_replaced(self.P, self.pnn, self.pidx, self.m, members.Z, int(k), self.kind)
 
     def best_without(self, members: NeighborSet, k: int) -> tuple[int, float]:
         p, s = _pool_best_without(self.P, self.pnn, self.pidx, self.m, members.Z, int(k), self.kind)

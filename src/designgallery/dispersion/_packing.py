@@ -41,9 +41,9 @@ evaluations; ``benchmarks/dispersion_scale.py``, table and history in docs/dispe
      (:meth:`~designgallery.Space.perturb`'s ``edges="clip"``), since the best spread sets
      put members on the bounds and a mirrored step never lands exactly there;
    - *crowded parents, each with its own step*: after ``late`` (a quarter) of the budget,
-     each parent is, with probability ``crowded`` (0.25; 0.5 below 64 entries), one of the n/16 members with the
-     smallest NN distance (ties: smaller mean distance), since only moving those raises the
-     minimum. Such a trial uses the member's own step (first the step that made it), doubled
+     each parent is, with probability ``crowded`` (0.25; 0.5 below 64 entries), one of the
+     n/16 members with the smallest NN distance (ties: smaller mean distance), since only
+     moving those raises the minimum. Such a trial uses the member's own step (first the step that made it), doubled
      for the child when the child is kept and × 0.84 for the member when it is not (about
      a 1/5 success rate at equilibrium): a trust region per crowded member, which finds the
      small relaxing moves a chain of members needs (the helix) without shrinking the other
@@ -114,8 +114,7 @@ said, each against the alternatives in the same run; seed-to-seed spread about �
   on the protein (0.447) and lost 2 % and 0.8 % on the islands and the pendulum at 20,000;
   0 (no crowded parents) came within 2 % of 0.25 either way on the islands, the helix,
   blobs and the pendulum at 2,000 and 20,000 and on the protein (0.445), not measured
-  further;
-  at n = 64 and 2,000 evaluations (3 seeds) 0.985-1.046, 1.008 on average; at n = 8 on
+  further. At n = 64 and 2,000 evaluations (3 seeds) 0.985-1.046, 1.008 on average; at n = 8 on
   the cube's corners (1,000 evaluations, 5 seeds) 0.820 of the optimum rather than 0.855,
   hence 0.5 below 64 entries;
 - ``late`` 0.25 rather than 0.5 (with own steps): helix 1.099 rather than 1.079 at 20,000
@@ -325,6 +324,8 @@ def packing(space, run, *, n: int, budget: int, batch: int, rng, explore: float 
 _LINEAR_FROM = 20
 #: step 1 is a novelty search when the budget has at least this many trials per member
 _NOVELTY_FROM = 200
+#: from this many entries on, ``crowded`` defaults to 0.25 (below it, 0.5)
+_CROWDED_FROM = 64
 
 
 def _evolve_then_move(space, run, S, X, Y, pool, *, budget, tail, start, polish, loop, n_crowd):
@@ -402,8 +403,6 @@ def _race(space, run, S, X, Y, pool, r, *, rng, parents, steps, counts):
     return S, X, Y, steps, parents, r, m1
 
 
-#: from this many entries on, ``crowded`` defaults to 0.25 (below it, 0.5)
-_CROWDED_FROM = 64
 #: a crowded member's own step: × _GROW for a child kept, × _SHRINK when not (a 1/5 rule)
 _GROW, _SHRINK = 2.0, 0.84
 
