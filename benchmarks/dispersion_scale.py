@@ -4,6 +4,7 @@ Run from the repository root::
 
     PYTHONPATH=src python benchmarks/dispersion_scale.py                       # every case, 2k and 20k
     PYTHONPATH=src python benchmarks/dispersion_scale.py --runs 256:100000 --seeds 1 --cases blobs helix
+    PYTHONPATH=src python benchmarks/dispersion_scale.py --runs 256:300000 --seeds 1 --cases lighting --peers fig4 --no-match
 
 For each case (``benchmarks/_dispersion_cases.py``: five of the product's systems and two
 synthetic mappings) and each run ``n:budget`` (default 256 entries at 2,000 and 20,000
@@ -91,12 +92,18 @@ def run_method(kind, case, metric, scaling, *, n, budget, seed, threshold=None, 
     return (*nn_stats(Z, metric), wall, cpu)
 
 
-def bench(case, *, n, budget, seeds, thresholds, method, match, options=None):
+#: the peers by the names ``--peers`` takes
+PEERS = ("fig1", "fig4", "ribs", "pool")
+
+
+def bench(case, *, n, budget, seeds, thresholds, method, match, options=None, peers=PEERS):
     metric = as_metric(case.metric)
     scaling = fitted_scaling(case)
-    contenders = [("fig. 1 (selection)", "selection", None), ("fig. 4 (evolution, b=1)", "evolution", None)]
-    contenders += [(f"pyribs novelty thr={t:g}", "ribs", t) for t in thresholds]
-    contenders += [("large-pool FPS + swaps", "pool", None), (f"{method} (product default)", "ours", None)]
+    contenders = [("fig. 1 (selection)", "selection", None)] if "fig1" in peers else []
+    contenders += [("fig. 4 (evolution, b=1)", "evolution", None)] if "fig4" in peers else []
+    contenders += [(f"pyribs novelty thr={t:g}", "ribs", t) for t in thresholds] if "ribs" in peers else []
+    contenders += [("large-pool FPS + swaps", "pool", None)] if "pool" in peers else []
+    contenders += [(f"{method} (product default)", "ours", None)]
     rows = {}
     for label, kind, thr in contenders:
         res = []
@@ -146,6 +153,9 @@ def main(argv=None):
     ap.add_argument("--method", default="packing", help="the product's method (default: packing)")
     ap.add_argument("--ribs-thresholds", type=float, nargs="+", default=[0.5, 1.0, 2.0])
     ap.add_argument("--no-match", action="store_true", help="skip the evaluations-to-match runs")
+    ap.add_argument("--peers", nargs="+", choices=PEERS, default=list(PEERS),
+                    help="which peers run (default: all; e.g. --peers fig4 for long runs where fig. 4 is the best "
+                         "peer, as on the lighting space)")
     ap.add_argument("--options", type=json.loads, default=None,
                     help='options of the product\'s method, as JSON (e.g. \'{"late": 0.5}\')')
     args = ap.parse_args(argv)
@@ -159,7 +169,7 @@ def main(argv=None):
             n, budget = (int(v) for v in spec.split(":"))
             summary.append(bench(case, n=n, budget=budget, seeds=range(args.seeds),
                                  thresholds=args.ribs_thresholds, method=args.method, match=not args.no_match,
-                                 options=args.options))
+                                 options=args.options, peers=args.peers))
     print(f"\n== summary: {args.method} against the best peer (mean of {args.seeds} seeds)")
     print(f"  {'case':15s} {'n':>4s} {'evals':>7s} {'min NN ÷ best':>14s} {'mean NN ÷ best':>15s} "
           f"{'to match':>9s} {'outside µs/eval CPU':>20s}  best peer")
