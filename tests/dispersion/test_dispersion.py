@@ -75,6 +75,66 @@ def test_trial_never_lowers_min_nn_brute_force_each_step():
     assert accepted > 20  # the test exercised replacements
 
 
+def _is_better_brute(Z, v, k, kind):
+    """The paper's is_better(v, O[k], O) from scratch: NN distances, then means, over O \\ {O[k]}."""
+    rest = np.delete(Z, k, axis=0)
+    r = _distances(np.vstack([v[None], rest]), kind)[0, 1:]
+    Dk = _distances(Z, kind)[k]
+    others = np.delete(Dk, k)
+    return r.min() > others.min() or (r.min() == others.min() and r.sum() > others.sum())
+
+
+def test_nearest_rule_replaces_the_childs_nearest_member_only_where_fig_4_keeps_nothing():
+    # on a line: the pair 2-2.9 is closest (the worst member is 2, its sum the smaller); a
+    # child of member 0 at 3.05 lands beside member 3: fig. 4 keeps nothing (it is 0.15 from
+    # member 3 whichever of 2 or 0 it replaces), the nearest rule moves member 3 there,
+    # which lifts the minimum NN distance from 0.9 to 1
+    Z = np.array([[0.0, 0.0], [1.0, 0.0], [2.0, 0.0], [2.9, 0.0], [10.0, 0.0]])
+    v = np.array([3.05, 0.0])
+    for kind in (0, 1):
+        plain, near = NeighborSet(Z, kind), NeighborSet(Z, kind)
+        assert plain.worst_index() == 2
+        assert not _is_better_brute(Z, v, 2, kind) and not _is_better_brute(Z, v, 0, kind)
+        assert _is_better_brute(Z, v, 3, kind)
+        assert plain.trial(v, 0) == (0, -1)
+        assert np.array_equal(plain.Z, Z)
+        assert near.trial(v, 0, nearest=True) == (3, 3)
+        assert np.array_equal(near.Z[3], v) and np.array_equal(np.delete(near.Z, 3, 0), np.delete(Z, 3, 0))
+        assert _brute_nn(near.Z, kind).min() == pytest.approx(1.0)
+        # a child on the crowded side of member 3 would not be better there: nothing changes
+        w = np.array([2.7, 0.0])
+        again = NeighborSet(Z, kind)
+        assert not _is_better_brute(Z, w, 3, kind)
+        assert again.trial(w, 0, nearest=True) == (0, -1)
+        assert np.array_equal(again.Z, Z)
+
+
+@pytest.mark.parametrize("kind", [0, 1])
+def test_nearest_rule_follows_brute_force_and_never_lowers_min_nn(kind):
+    # large steps in the unit square (mirrored at its edges): children often land beside a
+    # member other than their parent, the case the third rule is for
+    rng = np.random.default_rng(11 + kind)
+    n, d = 60, 2
+    S = NeighborSet(rng.random((n, d)), kind)
+    prev = _brute_nn(S.Z, kind).min()
+    actions = np.zeros(4, int)
+    for _ in range(3000):
+        j = int(rng.integers(n))
+        v = 1.0 - np.abs(1.0 - np.abs(S.Z[j] + rng.normal(scale=0.2, size=d)))  # mirrored, no exact ties
+        Z0 = S.Z.copy()
+        k = int(np.lexsort((_distances(Z0, kind).sum(axis=1), _brute_nn(Z0, kind)))[0])
+        m = int(np.argmin(_distances(np.vstack([v[None], Z0]), kind)[0, 1:]))
+        want = (1, k) if _is_better_brute(Z0, v, k, kind) else (2, j) if j != k and _is_better_brute(
+            Z0, v, j, kind) else (3, m) if m not in (k, j) and _is_better_brute(Z0, v, m, kind) else (0, -1)
+        got = S.trial(v, j, nearest=True)
+        assert got == want
+        actions[got[0]] += 1
+        cur = _brute_nn(S.Z, kind).min()
+        assert cur >= prev - 1e-12
+        prev = cur
+    assert actions[3] > 20 and actions[2] > 5 and actions[1] > 0  # every rule was exercised
+
+
 def test_farthest_point_matches_a_brute_force_greedy():
     rng = np.random.default_rng(3)
     Z = rng.random((300, 4))

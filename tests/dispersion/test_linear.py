@@ -72,7 +72,7 @@ def test_linear_moves_spread_a_set_under_a_smooth_mapping_and_keep_it_consistent
     S = NeighborSet(run.transform(Y), 0)
     pool = _Pool(10_000)
     start = S.min_nn()
-    counts = {"replaced_worst": 0, "replaced_parent": 0, "invalid_trials": 0}
+    counts = {"replaced_worst": 0, "replaced_parent": 0, "replaced_nearest": 0, "invalid_trials": 0}
     used, kept, gave_up = linear_moves(space, run, S, X, Y, pool, budget=800, rng=rng, counts=counts, rate=0.0,
                                        n_crowd=2)
     assert not gave_up and kept > 0
@@ -81,7 +81,7 @@ def test_linear_moves_spread_a_set_under_a_smooth_mapping_and_keep_it_consistent
     assert np.allclose(Y, _identity(X)) and np.allclose(S.Z, run.transform(Y))  # members stay paired
     assert S.min_nn() == pytest.approx(pdist(S.Z).min())
     assert np.all((X >= 0) & (X <= 1))
-    assert kept == counts["replaced_worst"] + counts["replaced_parent"]
+    assert kept == counts["replaced_worst"] + counts["replaced_parent"] + counts["replaced_nearest"]
 
 
 def test_linear_moves_give_up_after_a_span_of_2n_evaluations_that_gains_too_little():
@@ -91,7 +91,7 @@ def test_linear_moves_give_up_after_a_span_of_2n_evaluations_that_gains_too_litt
     run = _run(_identity, 10_000)
     Y = X.copy()
     S = NeighborSet(run.transform(Y), 0)
-    counts = {"replaced_worst": 0, "replaced_parent": 0, "invalid_trials": 0}
+    counts = {"replaced_worst": 0, "replaced_parent": 0, "replaced_nearest": 0, "invalid_trials": 0}
     used, kept, gave_up = linear_moves(space, run, S, X, Y, _Pool(10_000), budget=5_000, rng=rng, counts=counts,
                                        rate=0.0, gain=np.inf, n_crowd=2)
     assert gave_up and kept > 0
@@ -111,7 +111,7 @@ def test_linear_moves_give_up_where_the_mapping_is_not_smooth():
     run = _run(_sawtooth, 10_000)
     Y = _sawtooth(X)
     S = NeighborSet(run.transform(Y), 0)
-    counts = {"replaced_worst": 0, "replaced_parent": 0, "invalid_trials": 0}
+    counts = {"replaced_worst": 0, "replaced_parent": 0, "replaced_nearest": 0, "invalid_trials": 0}
     used, kept, gave_up = linear_moves(space, run, S, X, Y, _Pool(10_000), budget=5_000, rng=rng, counts=counts,
                                        rate=0.5, n_crowd=2)
     assert gave_up

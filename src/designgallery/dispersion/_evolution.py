@@ -70,7 +70,7 @@ from collections import deque
 import numpy as np
 
 from ._steps import RowTrials
-from ._neighbors import NeighborSet
+from ._neighbors import REPLACED, NeighborSet
 
 __all__ = ["evolution", "step_sizes", "in_flight_batches", "ramped", "apply_batch"]
 
@@ -126,25 +126,26 @@ def _evolve_one_by_one(space, run, S, X, Y, *, n, trials, rng, sigma0, schedule,
     rows.flush()
 
 
-def apply_batch(S, X, Y, version, J, seen, U, V, ok, Z, counts) -> np.ndarray:
+def apply_batch(S, X, Y, version, J, seen, U, V, ok, Z, counts, nearest=False) -> np.ndarray:
     """Fig. 4's rules for each child of a collected batch, in order: ``U`` (b, d_in) the
     children, ``V`` their raw outputs, ``ok`` which are valid, ``Z`` the measured outputs,
     ``J`` their parents and ``seen`` the parents' versions when proposed. A child whose
     parent's slot was replaced meanwhile (``version[j] != seen``) is tested against the
-    worst member only. Updates ``X``, ``Y``, ``version`` and ``counts``; returns the mask
-    (b,) of accepted children."""
+    worst member only (and, with ``nearest``, its nearest member: ``packing``'s rule,
+    :func:`._neighbors.trial`). Updates ``X``, ``Y``, ``version`` and ``counts``; returns
+    the mask (b,) of accepted children."""
     won = np.zeros(len(U), np.bool_)
     for t in range(len(U)):
         if not ok[t]:
             counts["invalid_trials"] += 1
             continue
         j = int(J[t]) if version[J[t]] == seen[t] else -1
-        action, slot = S.trial(Z[t], j)
+        action, slot = S.trial(Z[t], j, nearest)
         if action:
             won[t] = True
             X[slot], Y[slot] = U[t], V[t]
             version[slot] += 1
-            counts["replaced_worst" if action == 1 else "replaced_parent"] += 1
+            counts[REPLACED[action]] += 1
     return won
 
 

@@ -52,6 +52,8 @@ from __future__ import annotations
 import numpy as np
 from numba import njit
 
+from ._neighbors import REPLACED
+
 __all__ = ["linear_moves", "maxmin_step"]
 
 
@@ -222,12 +224,12 @@ def linear_moves(space, run, S, X, Y, pool, *, budget, rng, counts, rate, n_crow
                 continue
             z = run.transform(V)
             pool.add(z, x, V)
-            action, slot = S.trial(z[0], a)
+            action, slot = S.trial(z[0], a, nearest=True)
             if action == 0:
                 radius[a] = max(0.5 * r, 1e-6)
                 continue
             X[slot], Y[slot] = x[0], V[0]
-            counts["replaced_worst" if action == 1 else "replaced_parent"] += 1
+            counts[REPLACED[action]] += 1
             radius[slot] = min(2.0 * r, _RMAX)
             kept += 1
             if slot != a:  # the child took the worst member's place: ``a`` is unchanged

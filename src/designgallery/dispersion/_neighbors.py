@@ -152,11 +152,18 @@ def _replace(Z, D, nn, nn_idx, sums, k, v, r):
 
 
 @njit(cache=True)
-def trial(Z, D, nn, nn_idx, sums, v, j, kind):
-    """One step of fig. 4 after ``map(u, v)``: returns ``(action, slot, r)``.
+def trial(Z, D, nn, nn_idx, sums, v, j, kind, nearest=False):
+    """One step of fig. 4 after ``map(u, v)``: returns ``(action, slot)``.
 
     ``k = worst_index(O)``; if ``is_better(v, O[k], O)`` replace ``k`` (action 1); else if
     ``j >= 0`` and ``is_better(v, O[j], O)`` replace the parent ``j`` (action 2); else 0.
+
+    With ``nearest`` (``packing``'s rule, not the paper's), a third chance: the member ``m``
+    nearest to ``v``, when it is neither, is replaced if ``is_better(v, O[m], O)`` (action
+    3). In a set packed tight a child mostly lands beside some member other than its
+    parent; taking that member's place moves it in one trial where fig. 4 needs the member
+    itself to be drawn as parent. Like the other two, it admits ``v`` only when ``v``'s NN
+    distance beats that of the member it evicts, so the minimum NN distance never drops.
     """
     r = distance_row(Z, v, kind)
     k = _worst(nn, sums)
@@ -166,7 +173,16 @@ def trial(Z, D, nn, nn_idx, sums, v, j, kind):
     if j >= 0 and j != k and _is_better(r, j, nn, sums):
         _replace(Z, D, nn, nn_idx, sums, j, v, r)
         return 2, j
+    if nearest:
+        m = np.argmin(r)
+        if m != k and m != j and _is_better(r, m, nn, sums):
+            _replace(Z, D, nn, nn_idx, sums, m, v, r)
+            return 3, m
     return 0, -1
+
+
+#: the count in a run's info that each kept trial's action (:func:`trial`) adds to
+REPLACED = {1: "replaced_worst", 2: "replaced_parent", 3: "replaced_nearest"}
 
 
 class NeighborSet:
@@ -212,10 +228,11 @@ class NeighborSet:
             r = self.distances_to(v)
         _replace(self.Z, self.D, self.nn, self.nn_idx, self.sums, int(k), v, np.asarray(r, float))
 
-    def trial(self, v, j: int = -1) -> tuple[int, int]:
-        """Fig. 4's accept rules for a new vector ``v`` perturbed from member ``j``."""
+    def trial(self, v, j: int = -1, nearest: bool = False) -> tuple[int, int]:
+        """Fig. 4's accept rules for a new vector ``v`` perturbed from member ``j`` (with
+        ``nearest``, also ``packing``'s: see :func:`trial`)."""
         a, s = trial(self.Z, self.D, self.nn, self.nn_idx, self.sums,
-                     np.ascontiguousarray(v, dtype=np.float64), int(j), self.kind)
+                     np.ascontiguousarray(v, dtype=np.float64), int(j), self.kind, bool(nearest))
         return int(a), int(s)
 
     def min_nn(self) -> float:

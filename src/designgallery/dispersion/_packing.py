@@ -151,7 +151,7 @@ import numpy as np
 
 from ._steps import RowTrials
 from ._evolution import apply_batch, in_flight_batches, ramped, step_sizes
-from ._neighbors import NeighborSet, Pool, farthest_point, restart_from_pool, swap_refine
+from ._neighbors import REPLACED, NeighborSet, Pool, farthest_point, restart_from_pool, swap_refine
 from ._reselect import reselect
 from ._linear import linear_moves
 from ._novelty import novelty_explore
@@ -258,7 +258,7 @@ def packing(space, run, *, n: int, budget: int, batch: int, rng, explore: float 
     d_out = Z1.shape[1]
     pool = _Pool(max(4 * n, min(budget + 1, pool_bytes / (8 * (2 * d_out + space.d + 2)))))
     pool.add(Z1, X1, Y1)
-    counts = {"replaced_worst": 0, "replaced_parent": 0, "invalid_trials": 0}
+    counts = {"replaced_worst": 0, "replaced_parent": 0, "replaced_nearest": 0, "invalid_trials": 0}
     n_crowd = int(min(n, max(2, n // 16)))
     late_at = n_explore + late * (budget - n_explore)
     steps = _Steps(lo, hi, rng, n=n, sigma0=0.25 if shrink else 0.0, adapt=adapt_steps)
@@ -301,7 +301,7 @@ def packing(space, run, *, n: int, budget: int, batch: int, rng, explore: float 
             J, seen, bins, U, ticket = pending.popleft()
             V, ok = run.collect(ticket)
             Z = run.transform(V)
-            steps.tell(bins, apply_batch(S, X, Y, version, J, seen, U, V, ok, Z, counts))
+            steps.tell(bins, apply_batch(S, X, Y, version, J, seen, U, V, ok, Z, counts, nearest=True))
             if ok.any():
                 pool.add(Z[ok], U[ok], V[ok])
             run.record(S)
@@ -337,7 +337,7 @@ def _evolve_then_move(space, run, S, X, Y, pool, *, budget, tail, start, polish,
     window = 2 * n  # the evolution's last trials: the rate the linear moves must beat
     _one_by_one(space, run, S, X, Y, pool, budget=budget - tail - window, i0=run.n_submitted - start, **loop)
     def accepted():
-        return counts["replaced_worst"] + counts["replaced_parent"]
+        return counts["replaced_worst"] + counts["replaced_parent"] + counts["replaced_nearest"]
 
     before, t0, level = accepted(), run.n_submitted, S.mean_nn()
     _one_by_one(space, run, S, X, Y, pool, budget=budget - tail, i0=run.n_submitted - start, **loop)
@@ -411,7 +411,7 @@ def _one_by_one(space, run, S, X, Y, pool, *, budget, rng, parents, steps, count
     """Step 3 at batch 1: one compiled trial per mapping call, random numbers drawn per block."""
     d = space.d
     d_out = S.Z.shape[1]
-    rows = RowTrials(space, run, d_out, clip=True)
+    rows = RowTrials(space, run, d_out, clip=True, nearest=True)
     start = run.n_submitted
     bufZ, bufX, bufY = np.empty((block, d_out)), np.empty((block, d)), np.empty((block, Y.shape[1]))
     while run.n_submitted + rows.pending < budget:
@@ -437,7 +437,7 @@ def _one_by_one(space, run, S, X, Y, pool, *, budget, rng, parents, steps, count
                 if action:
                     won[t] = 1
                     X[slot], Y[slot] = u, y
-                    counts["replaced_worst" if action == 1 else "replaced_parent"] += 1
+                    counts[REPLACED[action]] += 1
                 bufZ[got], bufX[got], bufY[got] = rows.z, u, y
                 got += 1
             rows.record(S)

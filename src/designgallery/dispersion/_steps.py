@@ -111,12 +111,12 @@ def transform_row(y, center, spread, weights, logs, floor, z):
 
 
 @njit(cache=True)
-def measured_trial(Z, D, nn, nn_idx, sums, y, j, kind, center, spread, weights, logs, floor, z):
+def measured_trial(Z, D, nn, nn_idx, sums, y, j, kind, nearest, center, spread, weights, logs, floor, z):
     """:func:`transform_row` then fig. 4's rules (:func:`.neighbors.trial`) in one call:
     ``(action, slot)``, action -1 when ``y`` is invalid."""
     if not transform_row(y, center, spread, weights, logs, floor, z):
         return -1, -1
-    return trial(Z, D, nn, nn_idx, sums, z, j, kind)
+    return trial(Z, D, nn, nn_idx, sums, z, j, kind, nearest)
 
 
 class RowTrials:
@@ -130,8 +130,9 @@ class RowTrials:
     what you keep.
     """
 
-    def __init__(self, space, run, d_out: int, clip: bool = False):
+    def __init__(self, space, run, d_out: int, clip: bool = False, nearest: bool = False):
         self.clip = bool(clip)
+        self.nearest = bool(nearest)  # packing's third rule (:func:`.neighbors.trial`)
         codec = UnitCodec(space)
         self._args = (codec.kinds, codec.lo, codec.hi, codec.allowed, codec.nallowed)
         self.run = run
@@ -147,8 +148,9 @@ class RowTrials:
 
     def step(self, S, x, s, noise, flip, pick, j):
         """Perturb ``x``, map it and apply fig. 4's rules to the set ``S`` with parent ``j``:
-        ``(action, slot, u, y)`` (action 0 none, 1 worst replaced, 2 parent replaced, -1
-        invalid output); the measured output is left in ``self.z``."""
+        ``(action, slot, u, y)`` (action 0 none, 1 worst replaced, 2 parent replaced, 3 the
+        child's nearest member replaced (with ``nearest``), -1 invalid output); the measured
+        output is left in ``self.z``."""
         perturb_row(x, s, noise, flip, pick, *self._args, self.u, self.clip)
         call = self._call
         if call is not None:
@@ -159,7 +161,8 @@ class RowTrials:
             except Exception:  # the evaluator's way below isolates and reports it
                 V = None
             if V is not None and V.shape == self._shape:
-                a, slot = measured_trial(S.Z, S.D, S.nn, S.nn_idx, S.sums, V[0], j, S.kind, *self._tf, self.z)
+                a, slot = measured_trial(S.Z, S.D, S.nn, S.nn_idx, S.sums, V[0], j, S.kind, self.nearest, *self._tf,
+                                         self.z)
                 self.evaluations += 1
                 if a >= 0:
                     self.pending += 1
@@ -173,7 +176,7 @@ class RowTrials:
         if not ok[0]:
             return -1, -1, self.u, V[0]
         self.z[:] = self.run.transform(V)[0]
-        a, slot = trial(S.Z, S.D, S.nn, S.nn_idx, S.sums, self.z, j, S.kind)
+        a, slot = trial(S.Z, S.D, S.nn, S.nn_idx, S.sums, self.z, j, S.kind, self.nearest)
         return a, slot, self.u, V[0]
 
     def flush(self) -> None:
