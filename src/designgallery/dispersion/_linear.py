@@ -13,7 +13,8 @@ instead:
    unit vector from ``z_j``; Manhattan: its signs) times ``J``, find the input step ``Δ``
    inside a trust box of half-width ``r`` (and the unit cube) maximising
    ``min_j (d_j + g_j · Δ)`` (:func:`maxmin_step`, a dense simplex compiled by numba);
-4. map the stepped input and apply fig. 4's rules with the member as parent; a kept step
+4. map the stepped input and apply ``packing``'s rules (fig. 4's and the nearest member's,
+   :func:`._neighbors.trial`) with the member as parent; a kept step
    doubles the member's ``r``, a lost one halves it; up to ``tries`` steps a Jacobian.
 
 The moves give up, handing the rest of their budget back to the evolution, when they are

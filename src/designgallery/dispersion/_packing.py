@@ -30,6 +30,18 @@ evaluations; ``benchmarks/dispersion_scale.py``, table and history in docs/dispe
 3. **Evolve.** Fig. 4's loop on the rest of the budget: perturb a member, map, replace the
    worst member if ``is_better``, else the parent if ``is_better``. Departures:
 
+   - *a third rule*: else the member nearest to the child, if ``is_better``
+     (:func:`._neighbors.trial` with ``nearest``). In a set packed tight, a child of a
+     large step mostly lands beside some member other than its parent, where fig. 4 keeps
+     nothing; taking that member's place moves it in one trial. It admits the child only
+     when the child's NN distance beats the evicted member's, as the other two rules do.
+     Measured at 20,000 evaluations (n = 256, seeds 0-1, ``packing``'s min NN with the
+     benchmark's scaling, with the rule against without): the pendulum 1.555 → 1.598, the
+     islands 0.906 → 0.921, the protein 0.554 → 0.587, the particles 1.079 → 1.120, blobs
+     475 → 488, the lighting space 42.54 → 42.99, the helix 0.0756 either way; at 2,000
+     within ±0.7 % (the final repack decides most there); the lighting space at 100,000
+     (seed 0) 44.19 → 45.13;
+
    - *steps of every scale*: each perturbation's relative step (unit coordinates) is drawn
      log-uniformly within one of 8 equal bins of log σ between a floor and 0.3, the bin in
      proportion to its success rate so far (accepted over tried, Laplace-smoothed, each
@@ -50,9 +62,10 @@ evaluations; ``benchmarks/dispersion_scale.py``, table and history in docs/dispe
      trials' steps;
    - *a race against fig. 4's step*, when the loop has at least 10 × ``race`` n trials
      (``race`` = 2: from about 5,000 trials at n = 256): its first ``race`` n trials run as
-     above, the next ``race`` n run fig. 4 exactly (its step, random parents) on a copy of
+     above, the next ``race`` n run fig. 4's step and random parents on a copy of
      the initial set; if the copy's mean NN distance is then more than 1.1 × the set's, the
-     copy goes on with fig. 4's loop for the rest of the budget, else the set goes on. Some
+     copy goes on with that step and those parents for the rest of the budget, else the
+     set goes on (both sides keep the third rule). Some
      mappings reward only a slow climb (the lighting system's continuous space: its spread
      grows tenfold from 2,000 to 20,000 evaluations under fig. 4, and any step above fig.
      4's, even 4 × it, halves it); the race finds them, and costs the others ``race`` n
@@ -140,7 +153,7 @@ half the budget, the Riesz-energy move) are in docs/dispersion.md.
 
 Batches (``batch`` > 1) are proposed from the set as it stands and applied in order, as in
 :mod:`._evolution`; a child whose parent was replaced meanwhile is tested against the worst
-member only; the race and the crowded members' own steps are for ``batch = 1`` only, which
+member and its own nearest member only; the race and the crowded members' own steps are for ``batch = 1`` only, which
 runs one compiled trial per mapping call (:mod:`._steps`).
 """
 from __future__ import annotations
