@@ -153,8 +153,8 @@ half the budget, the Riesz-energy move) are in docs/dispersion.md.
 
 Batches (``batch`` > 1) are proposed from the set as it stands and applied in order, as in
 :mod:`._evolution`; a child whose parent was replaced meanwhile is tested against the worst
-member and its own nearest member only; the race and the crowded members' own steps are for ``batch = 1`` only, which
-runs one compiled trial per mapping call (:mod:`._steps`).
+member and its own nearest member only; the race and the crowded members' own steps are
+for ``batch = 1`` only, which runs one compiled trial per mapping call (:mod:`._steps`).
 """
 from __future__ import annotations
 
@@ -271,7 +271,7 @@ def packing(space, run, *, n: int, budget: int, batch: int, rng, explore: float 
     d_out = Z1.shape[1]
     pool = _Pool(max(4 * n, min(budget + 1, pool_bytes / (8 * (2 * d_out + space.d + 2)))))
     pool.add(Z1, X1, Y1)
-    counts = {"replaced_worst": 0, "replaced_parent": 0, "replaced_nearest": 0, "invalid_trials": 0}
+    counts = {**dict.fromkeys(REPLACED.values(), 0), "invalid_trials": 0}
     n_crowd = int(min(n, max(2, n // 16)))
     late_at = n_explore + late * (budget - n_explore)
     steps = _Steps(lo, hi, rng, n=n, sigma0=0.25 if shrink else 0.0, adapt=adapt_steps)
@@ -350,7 +350,7 @@ def _evolve_then_move(space, run, S, X, Y, pool, *, budget, tail, start, polish,
     window = 2 * n  # the evolution's last trials: the rate the linear moves must beat
     _one_by_one(space, run, S, X, Y, pool, budget=budget - tail - window, i0=run.n_submitted - start, **loop)
     def accepted():
-        return counts["replaced_worst"] + counts["replaced_parent"] + counts["replaced_nearest"]
+        return sum(counts[key] for key in REPLACED.values())
 
     before, t0, level = accepted(), run.n_submitted, S.mean_nn()
     _one_by_one(space, run, S, X, Y, pool, budget=budget - tail, i0=run.n_submitted - start, **loop)
