@@ -98,6 +98,48 @@ def test_linear_moves_give_up_after_a_span_of_2n_evaluations_that_gains_too_litt
     assert 2 * 16 <= used <= 2 * 16 + 3 + 4  # checked before each Jacobian
 
 
+def _plateau(X):
+    """Flat below 0.2 in every input: two members there share one output that no move changes."""
+    return np.clip(np.asarray(X, float), 0.2, 1.0)
+
+
+@pytest.mark.parametrize("stall", [False, True])
+def test_linear_moves_with_stall_give_up_after_a_span_that_leaves_the_minimum_where_it_was(stall):
+    space = dg.Space([dg.Real(f"x{i}", 0.0, 1.0) for i in range(3)])
+    rng = np.random.default_rng(3)
+    X = np.vstack([[0.05, 0.1, 0.1], [0.1, 0.05, 0.1], 0.3 + 0.6 * rng.random((14, 3))])
+    run = _run(_plateau, 10_000)
+    Y = _plateau(X)
+    S = NeighborSet(run.transform(Y), 0)
+    assert S.min_nn() == 0.0  # the two plateau members: the most crowded, and stuck
+    counts = {"replaced_worst": 0, "replaced_parent": 0, "replaced_nearest": 0, "invalid_trials": 0}
+    used, kept, gave_up = linear_moves(space, run, S, X, Y, _Pool(10_000), budget=2_000, rng=rng, counts=counts,
+                                       rate=0.0, n_crowd=2, stall=stall)
+    assert S.min_nn() == 0.0
+    if stall:
+        assert gave_up
+        assert 2 * 16 <= used <= 2 * 16 + 3 + 4  # checked before each Jacobian
+    else:  # nothing else makes them give up: the rate to beat is 0, and no gain is asked for
+        assert not gave_up and used > 2_000 - 3 - 4
+
+
+def _smooth3(X):
+    X = np.asarray(X, float)
+    return np.c_[np.sin(3 * X[:, 0]) + X[:, 1] ** 2, X[:, 1] * X[:, 2], np.cos(2 * X[:, 2]) + X[:, 0]]
+
+
+def test_packing_alternates_the_linear_moves_with_the_evolution_only_in_long_runs():
+    space = dg.Space([dg.Real(f"x{i}", 0.0, 1.0) for i in range(3)])
+    n = 8
+    long = dg.disperse(space, _smooth3, n=n, method="packing", trials=200 * n, seed=0)
+    short = dg.disperse(space, _smooth3, n=n, method="packing", trials=200 * n - 1, seed=0)
+    assert long.info["linear"]["rounds"] >= 2  # the moves gave up, the evolution ran, the moves came back
+    assert short.info["linear"]["rounds"] <= 1
+    for r, trials in ((long, 200 * n), (short, 200 * n - 1)):
+        assert r.n_evaluations == n + trials
+        assert np.allclose(_smooth3(r.inputs), r.outputs)
+
+
 def _sawtooth(X):
     """Not smooth at any useful scale: the output wraps every 0.001 of each input."""
     return np.mod(np.asarray(X, float) * 1000.0, 1.0)

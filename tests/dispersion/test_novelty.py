@@ -63,7 +63,7 @@ def test_packing_explores_by_novelty_only_at_large_budgets_and_spends_the_budget
     small = dg.disperse(CUBE, _sixth_power, n=8, method="packing", trials=1_599, seed=0)
     off = dg.disperse(CUBE, _sixth_power, n=8, method="packing", trials=1_600, seed=0, novelty=0)
     assert "novelty_archive" in big.info and "novelty_archive" not in small.info | off.info
-    assert big.info["explore_evaluations"] == 804     # half the budget
+    assert big.info["explore_evaluations"] == round(0.3 * 1_608)  # the default share, 30 % of the budget
     for r, total in ((big, 1_608), (small, 1_607), (off, 1_608)):
         assert r.n_evaluations == total
         assert np.allclose(_sixth_power(r.inputs), r.outputs)

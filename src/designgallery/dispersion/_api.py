@@ -101,7 +101,7 @@ def disperse(space: Space, mapping, *, n: int, method: str = DEFAULT_METHOD, tri
         per member in the race against fig. 4's step; 0: none), ``top_up`` (0.1: the relative
         step that tops up a short exploration; None: random inputs), ``linear`` (0.25: the
         share of a long run's budget for max-min moves on the linearised mapping; 0: none),
-        ``novelty`` (0.5: the share of a budget of 200 n trials or more explored by novelty
+        ``novelty`` (0.3: the share of a budget of 200 n trials or more explored by novelty
         search instead of random samples; 0: random samples at every budget);
         evolution
         ``sigma0`` (0.25), ``schedule`` ("hyperbolic" | "paper" | "constant"), ``edges``

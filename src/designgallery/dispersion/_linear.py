@@ -29,7 +29,10 @@ outdone by the evolution's last 2 n trials before them (``packing`` measures tho
   evaluation. Where the evolution is climbing (the lighting space: its spread grows
   tenfold from 2,000 to 20,000 evaluations) that takes one span (556-566 evaluations);
   on the protein, which passes the first test, 648; the islands at 100,000 gave up after
-  5,724 of 25,000, when the moves had polished what they could.
+  5,724 of 25,000, when the moves had polished what they could;
+- in runs of 200 n trials or more, also over any span of 2 n evaluations that does not
+  raise the set's minimum NN distance; ``packing`` then lets its evolution run for a while
+  and calls the moves again (its step 5).
 
 Measured at n = 256, min NN with the benchmark's scaling (``benchmarks/
 dispersion_scale.py``), the last quarter of the budget in this phase against the same
@@ -157,14 +160,15 @@ _H, _R0, _RMAX = 1e-4, 0.01, 0.3
 _CHECK, _KEEP = 5, 0.5
 
 
-def linear_moves(space, run, S, X, Y, pool, *, budget, rng, counts, rate, n_crowd, gain=None, probe=False,
-                 k=12, tries=4):
+def linear_moves(space, run, S, X, Y, pool, *, budget, rng, counts, rate, n_crowd, gain=None, stall=False,
+                 probe=False, k=12, tries=4):
     """Max-min moves on the linearised mapping until ``run`` has submitted ``budget``
     evaluations, or until they give up: after ``_CHECK (d + 1)`` evaluations or more, when
     they keep less than ``_KEEP`` (half) of ``rate`` steps per evaluation; with ``gain``,
     also when, over any span of 2 n evaluations, they raise the set's mean NN distance by
-    less than ``gain`` per evaluation. With ``probe``, they stop after the first test of
-    the rate, passed or failed.
+    less than ``gain`` per evaluation; with ``stall``, also when such a span does not raise
+    its minimum NN distance at all. With ``probe``, they stop after the first test of the
+    rate, passed or failed.
 
     ``S, X, Y`` (the set, its inputs and raw outputs) are updated in place, every valid
     output joins ``pool``; the member moved is one of the ``n_crowd`` most crowded. Returns
@@ -178,16 +182,16 @@ def linear_moves(space, run, S, X, Y, pool, *, budget, rng, counts, rate, n_crow
     start, kept = run.n_submitted, 0
     l1 = S.kind == 1
     eye = np.eye(d)[real]
-    span, mark, level = 2 * n, start, S.mean_nn()
+    span, mark, level, low = 2 * n, start, S.mean_nn(), S.min_nn()
     while run.n_submitted + (len(eye) + 1) <= budget:
         used = run.n_submitted - start
         if used >= _CHECK * (d + 1) and kept < _KEEP * rate * used:
             return used, kept, True
-        if gain is not None and run.n_submitted - mark >= span:
-            now = S.mean_nn()
-            if now - level < gain * (run.n_submitted - mark):
+        if (gain is not None or stall) and run.n_submitted - mark >= span:
+            now, least = S.mean_nn(), S.min_nn()
+            if gain is not None and now - level < gain * (run.n_submitted - mark) or stall and least <= low:
                 return used, kept, True
-            mark, level = run.n_submitted, now
+            mark, level, low = run.n_submitted, now, least
         if probe and used >= _CHECK * (d + 1):
             return used, kept, False
         a = int(S.by_crowding()[rng.integers(0, n_crowd)])

@@ -12,7 +12,7 @@ evaluations; ``benchmarks/dispersion_scale.py``, table and history in docs/dispe
    exploring took 556-616 evaluations instead of 1,190-1,260, 3 seeds, and the spread
    rose 7.5 %, 4 seeds; a step of 0.05 or 0.2 gained 4.4 % and 4.8 %).
 
-   When the budget holds 200 n trials or more (at n = 256: 51,200), ``novelty`` (half) of
+   When the budget holds 200 n trials or more (at n = 256: 51,200), ``novelty`` (0.3) of
    it explores by novelty search instead (:mod:`._novelty`: 2 n uniform inputs start an
    archive, then perturbations of archive members, each kept in the archive when far from
    its 10 nearest there). Uniform samples and the evolving set both stop reaching new
@@ -22,9 +22,15 @@ evaluations; ``benchmarks/dispersion_scale.py``, table and history in docs/dispe
    log-uniform in [0.03, 0.3] (a step of 0.1: 1.799 and 1.315; 0.2 and 0.3: 1.812 and
    1.834 on the pendulum; [0.05, 0.5] and [0.01, 0.5] 1.841 and 1.801 on its seed 1,
    where [0.03, 0.3] gave 1.820), a threshold of 2 × the uniform inputs' mean NN distance
-   (1.5: 1.776, 3: 1.739, with the step 0.1), 10 nearest (3: 1.785), half the budget (0.3:
-   1.733, 0.65: 1.787, 0.7: 1.777). At 20,000 evaluations the same exploration on 30 % of
-   the budget lost 3 % on the pendulum (1.576 → 1.528), hence the gate.
+   (1.5: 1.776, 3: 1.739, with the step 0.1), 10 nearest (3: 1.785). The share was half
+   the budget at first (on the pendulum then, 0.3: 1.733, 0.65: 1.787, 0.7: 1.777); with
+   the third rule of step 3 and the rounds of step 5 it is 0.3 (100,000 evaluations, seeds
+   0-1, half → 0.3: the lighting space 45.66 → 45.83, the pendulum 1.842 → 1.880, the
+   protein 0.847 → 0.863, the particles 1.344 → 1.335, the islands 1.005 → 0.995, blobs
+   567.9 → 568.2, the helix 0.0778 either way; 0.2 lost 4 % on the particles and 0.6 % on
+   the pendulum, and gave the lighting space 45.45). At 20,000 evaluations the same
+   exploration on 30 % of the budget lost 3 % on the pendulum (1.576 → 1.528), hence the
+   gate.
 2. **Select.** The initial set is fig. 1's greedy farthest-point choice of n among the
    exploration sample, instead of fig. 4's n random inputs.
 3. **Evolve.** Fig. 4's loop on the rest of the budget: perturb a member, map, replace the
@@ -110,6 +116,23 @@ evaluations; ``benchmarks/dispersion_scale.py``, table and history in docs/dispe
    rather than 0.897 at 20,000 (2 seeds) and 0.983 rather than 0.978 at 100,000 (1 seed),
    within the seed spread; moving before the repack rather than after it, the helix lost
    2.4 % (the repack's even spacing is what the moves should polish).
+
+   In runs of 200 n trials or more, the moves and step 3 take turns: the moves also give
+   up when a span of 2 n evaluations leaves the set's minimum NN distance where it was,
+   and a round that kept steps at least as often per evaluation as step 3 did before it
+   earns another, after step 3 has run for half that round's evaluations (at least 2 n)
+   and measured the rates to beat afresh. The moves raise the mean NN distance but cannot
+   move a member to a hole elsewhere, which fig. 4's first rule does: in the lighting
+   space at 100,000 evaluations the minimum stood still through the last 7,000 evaluations
+   of the moves and then rose 1.7 % within 50 trials of step 3. Measured at 100,000
+   (seed 0, half the budget explored by novelty, one round → rounds): the lighting space
+   45.13 → 45.55, blobs 551.9 → 569.9, the islands 0.997 → 1.002, the helix and the
+   protein unchanged (the protein's moves keep steps less often than step 3, so it gets
+   one round). Dropped: step 3 for a whole round's evaluations between rounds (the
+   lighting space 45.38) or a quarter (45.60 and 45.49 on seeds 0-1, against 45.55 and
+   45.78), each member's trust half-width kept from round to round (44.96 and 45.28),
+   rounds without the test of the rate (the protein −2.3 %), and rounds in runs of 20,000
+   evaluations (the lighting space −0.2 %, blobs −0.4 %, 2 seeds).
 
 Every rule only admits a point whose NN distance beats that of the member it evicts, and
 the repacked set is kept only when better, so the minimum NN distance never decreases
@@ -234,7 +257,7 @@ def _explore_size(n, budget, explore):
 def packing(space, run, *, n: int, budget: int, batch: int, rng, explore: float | None = None,
             sigma=(0.01, 0.3), crowded: float | None = None, late: float = 0.25, polish: bool = True,
             pool_bytes: float = 2.5e8, inflight: int | None = None, adapt_steps: bool = True, shrink: bool = True,
-            race: float = 2.0, top_up: float | None = 0.1, linear: float = 0.25, novelty: float = 0.5):
+            race: float = 2.0, top_up: float | None = 0.1, linear: float = 0.25, novelty: float = 0.3):
     """Run ``packing`` with ``budget`` evaluations in all; returns ``(inputs, outputs, info)``."""
     lo, hi = (float(s) for s in sigma)
     if not race >= 0:
@@ -298,7 +321,8 @@ def packing(space, run, *, n: int, budget: int, batch: int, rng, explore: float 
         tail = int(linear * budget) if budget - n_explore >= _LINEAR_FROM * n else 0
         if tail > 0:
             S, X, Y, polish = _evolve_then_move(space, run, S, X, Y, pool, budget=budget, tail=tail, start=start,
-                                                polish=polish, loop=loop, n_crowd=n_crowd)
+                                                polish=polish, loop=loop, n_crowd=n_crowd,
+                                                rounds=budget - n >= _ROUNDS_FROM * n)
         _one_by_one(space, run, S, X, Y, pool, budget=budget, i0=run.n_submitted - start, **loop)
     else:
         version = np.zeros(n, np.int64)
@@ -337,39 +361,61 @@ def packing(space, run, *, n: int, budget: int, batch: int, rng, explore: float 
 _LINEAR_FROM = 20
 #: step 1 is a novelty search when the budget has at least this many trials per member
 _NOVELTY_FROM = 200
+#: the linear moves and the evolution alternate (step 5) when the budget has at least this
+#: many trials per member
+_ROUNDS_FROM = 200
 #: from this many entries on, ``crowded`` defaults to 0.25 (below it, 0.5)
 _CROWDED_FROM = 64
 
 
-def _evolve_then_move(space, run, S, X, Y, pool, *, budget, tail, start, polish, loop, n_crowd):
+def _evolve_then_move(space, run, S, X, Y, pool, *, budget, tail, start, polish, loop, n_crowd, rounds=False):
     """Step 3 up to the last ``tail`` evaluations, then step 5 (:func:`._linear.linear_moves`)
-    on the repacked set until the budget is spent or the moves give up. Returns ``(S, X, Y,
-    polish)``: whether step 4 must still repack at the end (not when the moves ran to the end:
-    they polished a repacked set and only raised it since)."""
+    on the repacked set until the budget is spent or the moves give up; with ``rounds``, the
+    two alternate after such a give-up (see step 5). Returns ``(S, X, Y, polish)``: whether
+    step 4 must still repack at the end (not when the moves ran to the end: they polished a
+    repacked set and only raised it since)."""
     n, counts = S.n, loop["counts"]
-    window = 2 * n  # the evolution's last trials: the rate the linear moves must beat
-    _one_by_one(space, run, S, X, Y, pool, budget=budget - tail - window, i0=run.n_submitted - start, **loop)
-    def accepted():
-        return sum(counts[key] for key in REPLACED.values())
-
-    before, t0, level = accepted(), run.n_submitted, S.mean_nn()
-    _one_by_one(space, run, S, X, Y, pool, budget=budget - tail, i0=run.n_submitted - start, **loop)
-    done = max(run.n_submitted - t0, 1)
-    rate = (accepted() - before) / done
-    gain = (S.mean_nn() - level) / done
-    moves = dict(budget=budget, rng=loop["rng"], counts=counts, rate=rate, gain=gain, n_crowd=n_crowd)
+    rate, gain = _evolve_measured(space, run, S, X, Y, pool, stop=budget - tail, start=start, loop=loop)
+    moves = dict(budget=budget, rng=loop["rng"], counts=counts, rate=rate, gain=gain, n_crowd=n_crowd, stall=rounds)
     # a probe first, so that on a mapping that is not smooth the moves cost nothing else
     used, kept, gave_up = linear_moves(space, run, S, X, Y, pool, probe=True, **moves)
+    done = 0
     if not gave_up and run.n_submitted < budget:
         if polish:  # the moves polish the repacked set (re-selection's even spacing: the helix)
             S, X, Y, info = _repack(S, X, Y, pool, n, space.d, run.metric.code, loop["rng"])
             _add_repack(counts, info)
             loop["msig"] = np.full(n, np.nan)  # the slots hold other members now
-        more = linear_moves(space, run, S, X, Y, pool, **moves)
-        used, kept, gave_up = used + more[0], kept + more[1], more[2]
-    counts["linear"] = {"evaluations": used, "kept": kept, "gave_up": gave_up, "rate_to_beat": rate,
-                        "gain_to_beat": gain}
+        last = linear_moves(space, run, S, X, Y, pool, **moves)
+        used, kept, gave_up, done = used + last[0], kept + last[1], last[2], 1
+        # a round that kept steps at least as often as the evolution did earns another,
+        # after the evolution has moved the members the moves could not
+        while rounds and gave_up and last[1] >= moves["rate"] * last[0] and run.n_submitted < budget:
+            stop = min(budget, run.n_submitted + max(2 * n, last[0] // 2))
+            moves["rate"], moves["gain"] = _evolve_measured(space, run, S, X, Y, pool, stop=stop, start=start,
+                                                            loop=loop)
+            if run.n_submitted >= budget:
+                break
+            last = linear_moves(space, run, S, X, Y, pool, **moves)
+            used, kept, gave_up, done = used + last[0], kept + last[1], last[2], done + 1
+    counts["linear"] = {"evaluations": used, "kept": kept, "gave_up": gave_up, "rounds": done,
+                        "rate_to_beat": rate, "gain_to_beat": gain}
     return S, X, Y, polish and gave_up
+
+
+def _evolve_measured(space, run, S, X, Y, pool, *, stop, start, loop):
+    """Step 3 until ``run`` has submitted ``stop`` evaluations; returns the rate of kept trials
+    and the gain of mean NN distance per evaluation over its last 2 n trials (the figures
+    the linear moves must beat)."""
+    counts = loop["counts"]
+    _one_by_one(space, run, S, X, Y, pool, budget=stop - 2 * S.n, i0=run.n_submitted - start, **loop)
+    before, t0, level = _accepted(counts), run.n_submitted, S.mean_nn()
+    _one_by_one(space, run, S, X, Y, pool, budget=stop, i0=run.n_submitted - start, **loop)
+    done = max(run.n_submitted - t0, 1)
+    return (_accepted(counts) - before) / done, (S.mean_nn() - level) / done
+
+
+def _accepted(counts):
+    return sum(counts[key] for key in REPLACED.values())
 
 
 #: how much larger fig. 4's mean NN distance must be after the race for it to go on
