@@ -118,7 +118,7 @@ def _evolve_one_by_one(space, run, S, X, Y, *, n, trials, rng, sigma0, schedule,
             action, slot, u, y = rows.step(S, X[j], sig[t], noise[t], flip[t], pick[t], j)
             if action > 0:
                 X[slot], Y[slot] = u, y
-                counts["replaced_worst" if action == 1 else "replaced_parent"] += 1
+                counts[REPLACED[action]] += 1
             else:
                 counts["invalid_trials" if action < 0 else "rejected_trials"] += 1
             rows.record(S)

@@ -43,7 +43,7 @@ from collections import deque
 import numpy as np
 
 from ._evolution import in_flight_batches, ramped
-from ._neighbors import NeighborSet, Pool, farthest_point, novelty_add, restart_from_pool, swap_refine
+from ._neighbors import REPLACED, NeighborSet, Pool, farthest_point, novelty_add, restart_from_pool, swap_refine
 
 __all__ = ["hybrid"]
 
@@ -161,7 +161,7 @@ def hybrid(space, run, *, n: int, budget: int, batch: int, rng, explore: float =
                 wins[src[t]] += 1
                 X[slot], Y[slot] = U[t], V[t]
                 pool.member_replaced(S, slot)
-                counts["replaced_worst" if action == 1 else "replaced_parent"] += 1
+                counts[REPLACED[action]] += 1
             if src[t] in (CROWDED, UNIFORM):
                 sigma = float(np.clip(sigma * np.exp(1 / 3 if action else -1 / 12), 1e-4, 0.5))
         if ok.any():
