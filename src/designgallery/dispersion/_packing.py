@@ -385,18 +385,18 @@ def _evolve_then_move(space, run, S, X, Y, pool, *, budget, tail, start, polish,
             S, X, Y, info = _repack(S, X, Y, pool, n, space.d, run.metric.code, loop["rng"])
             _add_repack(counts, info)
             loop["msig"] = np.full(n, np.nan)  # the slots hold other members now
-        last = linear_moves(space, run, S, X, Y, pool, **moves)
-        used, kept, gave_up, done = used + last[0], kept + last[1], last[2], 1
-        # a round that kept steps at least as often as the evolution did earns another,
-        # after the evolution has moved the members the moves could not
-        while rounds and gave_up and last[1] >= moves["rate"] * last[0] and run.n_submitted < budget:
+        while True:
+            last = linear_moves(space, run, S, X, Y, pool, **moves)
+            used, kept, gave_up, done = used + last[0], kept + last[1], last[2], done + 1
+            # a round that kept steps at least as often as the evolution did earns another,
+            # after the evolution has moved the members the moves could not
+            if not (rounds and gave_up and last[1] >= moves["rate"] * last[0] and run.n_submitted < budget):
+                break
             stop = min(budget, run.n_submitted + max(2 * n, last[0] // 2))
             moves["rate"], moves["gain"] = _evolve_measured(space, run, S, X, Y, pool, stop=stop, start=start,
                                                             loop=loop)
             if run.n_submitted >= budget:
                 break
-            last = linear_moves(space, run, S, X, Y, pool, **moves)
-            used, kept, gave_up, done = used + last[0], kept + last[1], last[2], done + 1
     counts["linear"] = {"evaluations": used, "kept": kept, "gave_up": gave_up, "rounds": done,
                         "rate_to_beat": rate, "gain_to_beat": gain}
     return S, X, Y, polish and gave_up
