@@ -129,6 +129,27 @@ def test_an_exported_blend_reopened_holds_the_chosen_values(tmp_path):
     _same(_read_back(s.blend, paths), s.current)             # and the original was not changed
 
 
+def test_renders_share_one_scratch_folder_that_is_gone_after_the_process(tmp_path):
+    """Three renders in a fresh interpreter whose temporary folder is ``tmp_path``: one
+    folder of ours exists while it runs, none once it has exited."""
+    code = textwrap.dedent("""
+        import os, sys, tempfile
+        import numpy as np
+        import designgallery as dg
+        s = dg.system("blender", thumbnail=[16, 12], samples=1)
+        for x in s.space.sample(3, np.random.default_rng(0)):
+            s.image(x)
+        print("DURING=" + ",".join(sorted(n for n in os.listdir(sys.argv[1]) if n.startswith("dg-blender-"))))
+    """)
+    env = dict(os.environ, TMPDIR=str(tmp_path))
+    r = subprocess.run([sys.executable, "-c", code, str(tmp_path)], capture_output=True, text=True,
+                       timeout=300, env=env)
+    line = [x for x in r.stdout.splitlines() if x.startswith("DURING=")]
+    assert line, r.stderr[-2000:]
+    assert len(line[0][7:].split(",")) == 1 and line[0][7:]
+    assert not [n for n in os.listdir(tmp_path) if n.startswith("dg-blender-")]
+
+
 @pytest.mark.slow
 def test_the_palette_sum_of_two_lone_lights_is_cycles_rendering_both(tmp_path):
     """Linear light adds: the palette's composite of two entries' linear media equals

@@ -12,8 +12,10 @@ in linear light.
 """
 from __future__ import annotations
 
+import atexit
 import contextlib
 import os
+import shutil
 import tempfile
 from pathlib import Path
 
@@ -85,8 +87,18 @@ def session(path, stage=None, stage_key=None) -> object:
         if stage is not None:
             stage(bpy)
         _SESSION["key"] = key
-        _SESSION.setdefault("tmp", tempfile.mkdtemp(prefix="dg-blender-"))
     return bpy
+
+
+def _scratch() -> str:
+    """This process's private folder for render output: made on first use, then reused,
+    and removed with what the renders wrote there when the process exits (a worker killed
+    outright leaves it behind; it holds one ``render.exr``)."""
+    if "tmp" not in _SESSION:
+        # made once: one folder per render had left thousands in /tmp after a test run
+        _SESSION["tmp"] = tempfile.mkdtemp(prefix="dg-blender-")
+        atexit.register(shutil.rmtree, _SESSION["tmp"], ignore_errors=True)
+    return _SESSION["tmp"]
 
 
 def reopen() -> None:
@@ -131,7 +143,7 @@ def render(bpy, width: int, height: int, samples: int, denoise: bool, seed: int,
     to bottom."""
     scene = bpy.context.scene
     configure(scene, width, height, samples, denoise, seed, threads, cycles)
-    out = os.path.join(_SESSION.setdefault("tmp", tempfile.mkdtemp(prefix="dg-blender-")), "render.exr")
+    out = os.path.join(_scratch(), "render.exr")
     scene.render.filepath = out
     with quiet():
         bpy.ops.render.render(write_still=True)
