@@ -159,6 +159,15 @@ class Gate:
                    proc=proc, limit=limit)
         assert proc.poll() is None
 
+    def watch(self, pid: int) -> None:
+        """Name the run that gated programs wait for (``python _waiting.py GATE ...``): they
+        give up as soon as ``pid`` is gone. Without it they take their parent at start-up,
+        which is the run only if it still ran when they got that far: one forked just
+        before a kill took init instead, and waited out ``ABANDONED``."""
+        tmp = self.path.with_name(self.path.name + ".owner.tmp")
+        tmp.write_text(str(int(pid)))
+        os.replace(tmp, self.path.with_name(self.path.name + ".owner"))
+
     def pids(self) -> list[int]:
         """The processes the wrapper ran (``python _waiting.py GATE ...``)."""
         d = self.path.with_name(self.path.name + ".pids")
@@ -169,8 +178,8 @@ def pass_gate(path, passed: int, owner: int) -> None:
     """Return once the gate at ``path`` lets a process that passed ``passed`` times pass.
 
     While blocked, create the marker of ``owner`` (the run's process id). Exit at once
-    (status 4) if ``owner`` is not this process and it stops being our parent (the run was
-    killed), and give up (status 3) after ``ABANDONED`` seconds.
+    (status 4) if ``owner`` is not this process and no longer runs (the run was killed),
+    and give up (status 3) after ``ABANDONED`` seconds.
     """
     path = Path(path)
     marker = path.with_name(f"{path.name}.blocked-{owner}")
@@ -184,7 +193,7 @@ def pass_gate(path, passed: int, owner: int) -> None:
             return
         if not marker.exists():
             marker.write_text(str(passed))
-        if owner != os.getpid() and os.getppid() != owner:
+        if owner != os.getpid() and not alive(owner):
             os._exit(4)
         if time.monotonic() - t0 > ABANDONED:
             print(f"_waiting: gate {path} not released within {ABANDONED:g} s; giving up", file=sys.stderr)
@@ -231,5 +240,9 @@ if __name__ == "__main__":  # python _waiting.py GATE PROGRAM ARGS...: a gated e
         pids = gate.with_name(gate.name + ".pids")
         pids.mkdir(exist_ok=True)
         (pids / str(os.getpid())).touch()
-        pass_gate(gate, _ticket(gate), os.getppid())
+        owner = os.getppid()                 # first: the file below, if any, was written before
+        watched = gate.with_name(gate.name + ".owner")
+        if watched.exists():
+            owner = int(watched.read_text())
+        pass_gate(gate, _ticket(gate), owner)
     os.execv(sys.executable, [sys.executable, *argv])

@@ -168,6 +168,7 @@ def test_command_run_resumes_after_a_kill(tmp_path):
     cmd = [sys.executable, "-m", "designgallery", "run", str(config("run")), "--out", str(tmp_path / "run"), "--quiet"]
     gate.hold(24)
     with running(cmd, env=env, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True) as p:
+        gate.watch(p.pid)
         gate.wait_blocked(p)
         # a batch takes ≥ 2 program starts and the store commits every 0.25 s: ≥ 4 of the 7 are recorded
         assert 4 <= _batches(tmp_path / "run") <= 7 < total
