@@ -103,13 +103,21 @@ def _plateau(X):
     return np.clip(np.asarray(X, float), 0.2, 1.0)
 
 
+def _rippled_plateau(X):
+    """``_plateau`` with a ripple of 1e-9 that is 0 on multiples of 0.05: two members there
+    share one output, and every forward difference moves it, by a jump (the output moves
+    further than their NN distance, 0)."""
+    X = np.asarray(X, float)
+    return _plateau(X) + 1e-9 * np.mod(np.round(X * 1e6), 5e4) / 5e4
+
+
 @pytest.mark.parametrize("stall", [False, True])
 def test_linear_moves_with_stall_give_up_after_a_span_that_leaves_the_minimum_where_it_was(stall):
     space = dg.Space([dg.Real(f"x{i}", 0.0, 1.0) for i in range(3)])
     rng = np.random.default_rng(3)
     X = np.vstack([[0.05, 0.1, 0.1], [0.1, 0.05, 0.1], 0.3 + 0.6 * rng.random((14, 3))])
-    run = _run(_plateau, 10_000)
-    Y = _plateau(X)
+    run = _run(_rippled_plateau, 10_000)
+    Y = _rippled_plateau(X)
     S = NeighborSet(run.transform(Y), 0)
     assert S.min_nn() == 0.0  # the two plateau members: the most crowded, and stuck
     counts = {"replaced_worst": 0, "replaced_parent": 0, "replaced_nearest": 0, "invalid_trials": 0}
@@ -121,6 +129,49 @@ def test_linear_moves_with_stall_give_up_after_a_span_that_leaves_the_minimum_wh
         assert 2 * 16 <= used <= 2 * 16 + 3 + 4  # checked before each Jacobian
     else:  # nothing else makes them give up: the rate to beat is 0, and no gain is asked for
         assert not gave_up and used > 2_000 - 3 - 4
+
+
+def test_members_that_no_input_moves_cost_one_forward_difference_each_then_the_moves_give_up():
+    space = dg.Space([dg.Real(f"x{i}", 0.0, 1.0) for i in range(3)])
+    rng = np.random.default_rng(3)
+    X = np.vstack([[0.05, 0.1, 0.1], [0.1, 0.05, 0.1], 0.3 + 0.6 * rng.random((14, 3))])
+    run = _run(_plateau, 10_000)
+    Y = _plateau(X)
+    S = NeighborSet(run.transform(Y), 0)
+    counts = {"replaced_worst": 0, "replaced_parent": 0, "replaced_nearest": 0, "invalid_trials": 0}
+    used, kept, gave_up = linear_moves(space, run, S, X, Y, _Pool(10_000), budget=2_000, rng=rng, counts=counts,
+                                       rate=0.0, n_crowd=2)  # the two plateau members only
+    assert gave_up and kept == 0
+    assert used == 2 * 3  # each differenced once in its 3 inputs, and no step mapped
+
+
+class _Batches:
+    """The identity on x0 and x1, blind to x2, recording the size of every mapping call."""
+
+    def __init__(self):
+        self.sizes = []
+
+    def __call__(self, X):
+        self.sizes.append(len(X))
+        X = np.asarray(X, float)
+        return X[:, :2].copy()
+
+
+def test_an_input_that_never_changes_the_output_is_differenced_once_per_member():
+    space = dg.Space([dg.Real(f"x{i}", 0.0, 1.0) for i in range(3)])
+    rng = np.random.default_rng(5)
+    X = 0.3 + 0.4 * rng.random((16, 3))
+    f = _Batches()
+    run = _run(f, 10_000)
+    Y = f(X)
+    f.sizes.clear()
+    S = NeighborSet(run.transform(Y), 0)
+    counts = {"replaced_worst": 0, "replaced_parent": 0, "replaced_nearest": 0, "invalid_trials": 0}
+    linear_moves(space, run, S, X, Y, _Pool(10_000), budget=600, rng=rng, counts=counts, rate=0.0, n_crowd=4)
+    # steps are one row a call; a Jacobian is 3 rows the first time a member is differenced
+    # (or a slot taken by a child, which inherits nothing here but its parent's mask), then 2
+    assert set(f.sizes) <= {1, 2, 3}
+    assert f.sizes.count(2) > 4 * f.sizes.count(3) > 0
 
 
 def _smooth3(X):
@@ -140,9 +191,38 @@ def test_packing_alternates_the_linear_moves_with_the_evolution_only_in_long_run
         assert np.allclose(_smooth3(r.inputs), r.outputs)
 
 
+def _knife(X):
+    """The identity in x0 and x1 on the plane x2 = 0.5 only; off it every output falls into
+    a small patch at the centre, as a light leaving a slit goes dark."""
+    X = np.asarray(X, float)
+    on = np.abs(X[:, 2] - 0.5) < 1e-9
+    Z = np.c_[X[:, :2], np.zeros(len(X))]
+    Z[~on, :2] = 0.5 + 0.01 * (X[~on, :2] - 0.5)
+    return Z
+
+
+def test_linear_moves_leave_out_an_input_whose_forward_difference_jumps():
+    """A forward difference across a jump predicts a huge gain that no step realises; left
+    out, the moves spread the members along the inputs that are smooth."""
+    space = dg.Space([dg.Real(f"x{i}", 0.0, 1.0) for i in range(3)])
+    rng = np.random.default_rng(4)
+    X = np.c_[0.3 + 0.4 * rng.random((16, 2)), np.full(16, 0.5)]  # all on the plane, crowded
+    run = _run(_knife, 10_000)
+    Y = _knife(X)
+    S = NeighborSet(run.transform(Y), 0)
+    start = S.min_nn()
+    counts = {"replaced_worst": 0, "replaced_parent": 0, "replaced_nearest": 0, "invalid_trials": 0}
+    used, kept, gave_up = linear_moves(space, run, S, X, Y, _Pool(10_000), budget=800, rng=rng, counts=counts,
+                                       rate=0.0, n_crowd=2)
+    assert not gave_up and kept > 0
+    assert np.all(X[:, 2] == 0.5)  # no member left the plane
+    assert S.min_nn() > 1.5 * start
+
+
 def _sawtooth(X):
-    """Not smooth at any useful scale: the output wraps every 0.001 of each input."""
-    return np.mod(np.asarray(X, float) * 1000.0, 1.0)
+    """Not smooth at any useful scale: the output wraps every 0.0007 of each input (not a
+    divisor of the forward difference, which would see no change at all)."""
+    return np.mod(np.asarray(X, float) / 7e-4, 1.0)
 
 
 def test_linear_moves_give_up_where_the_mapping_is_not_smooth():

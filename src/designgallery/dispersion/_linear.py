@@ -7,7 +7,17 @@ instead:
 
 1. pick a member among the n/16 most crowded (smallest NN distance);
 2. estimate the Jacobian ``J`` (d_out × d, unit input coordinates) of the mapping at its input
-   by forward differences (``d`` evaluations, one mapping call);
+   by forward differences of 0.001 (at most ``d`` evaluations, one mapping call), a tenth of
+   the first trust half-width: a secant at the scale of the steps rather than a tangent,
+   which on a rendered image is steeper than any step's effect where shadow edges cross
+   pixels. Two kinds of input are left out:
+
+   - one whose difference left the member's output exactly as it was (a spot's aim on a
+     point light) is not differenced again for that member, nor for a child that takes a
+     slot from it, in this call of the moves;
+   - one whose difference moved the output by more than a tenth of the member's NN
+     distance: a jump, not a slope (a light on the edge of a slit), where a linear program
+     would promise a gain that no step gets;
 3. solve the linear program of the max-min move: for the member's ``k`` nearest
    neighbours ``z_j``, with ``g_j`` the gradient of its distance to ``z_j`` (Euclidean: the
    unit vector from ``z_j``; Manhattan: its signs) times ``J``, find the input step ``Δ``
@@ -15,7 +25,17 @@ instead:
    ``min_j (d_j + g_j · Δ)`` (:func:`maxmin_step`, a dense simplex compiled by numba);
 4. map the stepped input and apply ``packing``'s rules (fig. 4's and the nearest member's,
    :func:`._neighbors.trial`) with the member as parent; a kept step
-   doubles the member's ``r``, a lost one halves it; up to ``tries`` steps a Jacobian.
+   doubles the member's ``r``, a lost one halves it; up to ``tries`` steps a Jacobian, none
+   once the program finds no step at all.
+
+Measured at n = 256 (``packing``'s min NN, the benchmark's scaling, against the same code
+before these three rules): the difference of 0.001 rather than 0.0001 and the inputs left
+out gave the lighting space at 100,000 evaluations 45.68 → 46.02 (3 seeds; the two kinds
+of input left out and no zero steps 45.81 of that, the difference 0.001 the rest) and
+42.99 → 43.49 at 20,000 (2 seeds); the difference alone, against 0.0001 (2 seeds): at 20,000 the islands
++0.8 %, the protein +1.1 %, blobs +0.4 %, the pendulum 0, the helix and the particles
+−0.6 %; at 100,000 the islands +0.9 %, the protein +0.4 %, blobs −0.1 %, the helix −0.6 %.
+A difference of 0.003 did as well on the lighting space (46.05) and lost 0.5 % on blobs.
 
 The moves give up, handing the rest of their budget back to the evolution, when they are
 outdone by the evolution's last 2 n trials before them (``packing`` measures those):
@@ -153,11 +173,15 @@ def maxmin_step(G, b, lo, hi):
 
 
 #: forward-difference step (unit coordinates), first trust half-width, its ceiling
-_H, _R0, _RMAX = 1e-4, 0.01, 0.3
+_H, _R0, _RMAX = 1e-3, 0.01, 0.3
 
 #: evaluations per input dimension (plus one) before the moves may give up, and the share
 #: of the evolution's rate of kept trials below which they do
 _CHECK, _KEEP = 5, 0.5
+
+#: a forward difference that moves the output by more than this share of the member's NN
+#: distance is a jump, not a slope: that input is left out of the linear program
+_JUMP = 0.1
 
 
 def linear_moves(space, run, S, X, Y, pool, *, budget, rng, counts, rate, n_crowd, gain=None, stall=False,
@@ -179,7 +203,10 @@ def linear_moves(space, run, S, X, Y, pool, *, budget, rng, counts, rate, n_crow
         return 0, 0, True
     k = int(min(k, n - 1))
     radius = np.full(n, _R0)
-    start, kept = run.n_submitted, 0
+    # inputs whose forward difference left a member's output exactly as it was (a spot's aim
+    # on a point light): not differenced again for that member in this call
+    dead = np.zeros((n, d), np.bool_)
+    start, kept, idle = run.n_submitted, 0, 0
     l1 = S.kind == 1
     eye = np.eye(d)[real]
     span, mark, level, low = 2 * n, start, S.mean_nn(), S.min_nn()
@@ -195,17 +222,35 @@ def linear_moves(space, run, S, X, Y, pool, *, budget, rng, counts, rate, n_crow
         if probe and used >= _CHECK * (d + 1):
             return used, kept, False
         a = int(S.by_crowding()[rng.integers(0, n_crowd)])
+        live = ~dead[a][real]
+        if not live.any():
+            idle += 1
+            if idle > 4 * n_crowd:  # every crowded member is one no input moves
+                return run.n_submitted - start, kept, True
+            continue
+        idle = 0
         u0 = space.to_unit(X[a][None])[0]
-        sgn = np.where(u0[real] + _H <= 1.0, _H, -_H)
-        P = np.repeat(u0[None], len(eye), axis=0) + eye * sgn[:, None]
+        sgn = np.where(u0[real] + _H <= 1.0, _H, -_H)[live]
+        at = np.flatnonzero(real)[live]
+        P = np.repeat(u0[None], len(at), axis=0)
+        P[np.arange(len(at)), at] += sgn
         XP = space.from_unit(P)
         V, ok = run.evaluate_batch(XP)
         if not ok.any():
             continue
         Zp = run.transform(V[ok])
         pool.add(Zp, XP[ok], V[ok])
+        dZ = Zp - S.Z[a]
+        moved = np.abs(dZ).sum(axis=1) if l1 else np.sqrt((dZ * dZ).sum(axis=1))
+        dead[a, at[ok][moved == 0.0]] = True
+        smooth = moved <= _JUMP * S.nn[a]
+        if not smooth.any():
+            continue
+        cols = at[ok][smooth]
         J = np.zeros((S.Z.shape[1], d))
-        J[:, np.flatnonzero(real)[ok]] = ((Zp - S.Z[a]) / sgn[ok][:, None]).T
+        J[:, cols] = (dZ[smooth] / sgn[ok][smooth][:, None]).T
+        free = np.zeros(d, np.bool_)
+        free[cols] = True
         for _ in range(tries):
             if run.n_submitted >= budget:
                 break
@@ -217,9 +262,11 @@ def linear_moves(space, run, S, X, Y, pool, *, budget, rng, counts, rate, n_crow
                 b = np.sqrt((diff * diff).sum(axis=1))
                 g = diff / np.maximum(b, 1e-300)[:, None]
             r = radius[a]
-            lo = np.where(real, np.maximum(-r, -u0), 0.0)
-            hi = np.where(real, np.minimum(r, 1.0 - u0), 0.0)
+            lo = np.where(free, np.maximum(-r, -u0), 0.0)
+            hi = np.where(free, np.minimum(r, 1.0 - u0), 0.0)
             step, _ = maxmin_step(np.ascontiguousarray(g @ J), b, lo, hi)
+            if not step.any():  # the model sees no way up: mapping the member again tells nothing
+                break
             u = np.clip(u0 + step, 0.0, 1.0)
             x = space.from_unit(u[None])
             V, ok = run.evaluate_batch(x)
@@ -236,6 +283,7 @@ def linear_moves(space, run, S, X, Y, pool, *, budget, rng, counts, rate, n_crow
             X[slot], Y[slot] = x[0], V[0]
             counts[REPLACED[action]] += 1
             radius[slot] = min(2.0 * r, _RMAX)
+            dead[slot] = dead[a]  # a's step: the same inputs are idle there
             kept += 1
             if slot != a:  # the child took the worst member's place: ``a`` is unchanged
                 break
