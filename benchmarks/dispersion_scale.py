@@ -122,7 +122,7 @@ def bench(case, *, n, budget, seeds, thresholds, method, match, options=None, pe
     print(f"  {'method':28s} {'min NN':>10s} {'÷ best':>7s} {'mean NN':>10s} {'÷ best':>7s} "
           f"{'outside µs/eval wall':>21s} {'CPU':>8s}")
     for label, (kind, (a, b, w, c)) in rows.items():
-        print(f"  {label:28s} {a:10.4g} {a / bmin:7.3f} {b:10.4g} {b / bmean:7.3f} {w / budget * 1e6:21.1f} "
+        print(f"  {label:28s} {a:10.4g} {a / bmin:7.4f} {b:10.4g} {b / bmean:7.4f} {w / budget * 1e6:21.1f} "
               f"{c / budget * 1e6:8.1f}")
     ours = rows[f"{method} (product default)"][1]
     out = {"case": case.name, "n": n, "budget": budget, "best_peer": best, "min_ratio": ours[0] / bmin,
@@ -176,7 +176,7 @@ def main(argv=None):
     for s in summary:
         tm = s.get("to_match", "")
         tm = "> 10,000" if tm is None else (f"{tm:,}" if tm else "")
-        print(f"  {s['case']:15s} {s['n']:4d} {s['budget']:7d} {s['min_ratio']:14.3f} {s['mean_ratio']:15.3f} "
+        print(f"  {s['case']:15s} {s['n']:4d} {s['budget']:7d} {s['min_ratio']:14.4f} {s['mean_ratio']:15.4f} "
               f"{tm:>9s} {s['outside_us']:20.1f}  {s['best_peer']}")
 
 

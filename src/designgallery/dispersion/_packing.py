@@ -102,8 +102,9 @@ evaluations; ``benchmarks/dispersion_scale.py``, table and history in docs/dispe
 5. **Linear moves** (batch 1, from 20 n trials of step 3 on: at n = 256, 20,000 evaluations
    and more, not 2,000 or 5,000). The last ``linear`` (a quarter) of the budget: the set is
    repacked as in step 4, then its crowded members make max-min moves on the linearised
-   mapping (:mod:`._linear`: a forward-difference Jacobian, then the step that a linear
-   program finds best against the member's 12 nearest neighbours, in a trust box). Where
+   mapping (:mod:`._linear`: a forward-difference Jacobian of the inputs that move the
+   output smoothly, then the step that a linear program finds best against the member's 12
+   nearest neighbours, in a trust box). Where
    the mapping is smooth at the scale of the members' spacing, this beats random
    perturbation by far: min NN ÷ the best peer's, the islands 1.074 → 1.131 at 20,000
    evaluations and 1.076 → 1.108 at 100,000, the helix 1.207 → 1.257 and 1.142 → 1.204
