@@ -111,18 +111,24 @@ def _rippled_plateau(X):
     return _plateau(X) + 1e-9 * np.mod(np.round(X * 1e6), 5e4) / 5e4
 
 
-@pytest.mark.parametrize("stall", [False, True])
-def test_linear_moves_with_stall_give_up_after_a_span_that_leaves_the_minimum_where_it_was(stall):
+def _on_plateau(f, **kw):
+    """Linear moves of the two most crowded of 16 members, two of them on the plateau of
+    ``f`` (sharing one output), for up to 2,000 evaluations: ``(S, used, kept, gave_up)``."""
     space = dg.Space([dg.Real(f"x{i}", 0.0, 1.0) for i in range(3)])
     rng = np.random.default_rng(3)
     X = np.vstack([[0.05, 0.1, 0.1], [0.1, 0.05, 0.1], 0.3 + 0.6 * rng.random((14, 3))])
-    run = _run(_rippled_plateau, 10_000)
-    Y = _rippled_plateau(X)
+    run = _run(f, 10_000)
+    Y = f(X)
     S = NeighborSet(run.transform(Y), 0)
     assert S.min_nn() == 0.0  # the two plateau members: the most crowded, and stuck
     counts = {"replaced_worst": 0, "replaced_parent": 0, "replaced_nearest": 0, "invalid_trials": 0}
-    used, kept, gave_up = linear_moves(space, run, S, X, Y, _Pool(10_000), budget=2_000, rng=rng, counts=counts,
-                                       rate=0.0, n_crowd=2, stall=stall)
+    return (S, *linear_moves(space, run, S, X, Y, _Pool(10_000), budget=2_000, rng=rng, counts=counts, rate=0.0,
+                             n_crowd=2, **kw))
+
+
+@pytest.mark.parametrize("stall", [False, True])
+def test_linear_moves_with_stall_give_up_after_a_span_that_leaves_the_minimum_where_it_was(stall):
+    S, used, kept, gave_up = _on_plateau(_rippled_plateau, stall=stall)
     assert S.min_nn() == 0.0
     if stall:
         assert gave_up
@@ -132,16 +138,8 @@ def test_linear_moves_with_stall_give_up_after_a_span_that_leaves_the_minimum_wh
 
 
 def test_members_that_no_input_moves_cost_one_forward_difference_each_then_the_moves_give_up():
-    space = dg.Space([dg.Real(f"x{i}", 0.0, 1.0) for i in range(3)])
-    rng = np.random.default_rng(3)
-    X = np.vstack([[0.05, 0.1, 0.1], [0.1, 0.05, 0.1], 0.3 + 0.6 * rng.random((14, 3))])
-    run = _run(_plateau, 10_000)
-    Y = _plateau(X)
-    S = NeighborSet(run.transform(Y), 0)
-    counts = {"replaced_worst": 0, "replaced_parent": 0, "replaced_nearest": 0, "invalid_trials": 0}
-    used, kept, gave_up = linear_moves(space, run, S, X, Y, _Pool(10_000), budget=2_000, rng=rng, counts=counts,
-                                       rate=0.0, n_crowd=2)  # the two plateau members only
-    assert gave_up and kept == 0
+    S, used, kept, gave_up = _on_plateau(_plateau)
+    assert gave_up and kept == 0 and S.min_nn() == 0.0
     assert used == 2 * 3  # each differenced once in its 3 inputs, and no step mapped
 
 
