@@ -29,12 +29,12 @@ instead:
    once the program finds no step at all.
 
 Measured at n = 256 (``packing``'s min NN, the benchmark's scaling, against the same code
-before these three rules): the difference of 0.001 rather than 0.0001 and the inputs left
-out gave the lighting space at 100,000 evaluations 45.68 → 46.02 (3 seeds; the two kinds
-of input left out and no zero steps 45.81 of that, the difference 0.001 the rest) and
-42.99 → 43.49 at 20,000 (2 seeds); the difference alone, against 0.0001 (2 seeds): at 20,000 the islands
-+0.8 %, the protein +1.1 %, blobs +0.4 %, the pendulum 0, the helix and the particles
-−0.6 %; at 100,000 the islands +0.9 %, the protein +0.4 %, blobs −0.1 %, the helix −0.6 %.
+without the difference of 0.001, the two kinds of input left out and the rule on zero
+steps): the lighting space at 100,000 evaluations 45.68 → 46.02 (3 seeds; 45.81 without
+the difference of 0.001) and 42.99 → 43.49 at 20,000 (2 seeds); the difference alone,
+against 0.0001 (2 seeds): at 20,000 the islands +0.8 %, the protein +1.1 %, blobs +0.4 %,
+the pendulum 0, the helix and the particles −0.6 %; at 100,000 the islands +0.9 %, the
+protein +0.4 %, blobs −0.1 %, the helix −0.6 %.
 A difference of 0.003 did as well on the lighting space (46.05) and lost 0.5 % on blobs.
 
 The moves give up, handing the rest of their budget back to the evolution, when they are
@@ -76,7 +76,7 @@ from __future__ import annotations
 import numpy as np
 from numba import njit
 
-from ._neighbors import REPLACED
+from ._neighbors import REPLACED, distance_row
 
 __all__ = ["linear_moves", "maxmin_step"]
 
@@ -208,9 +208,9 @@ def linear_moves(space, run, S, X, Y, pool, *, budget, rng, counts, rate, n_crow
     dead = np.zeros((n, d), np.bool_)
     start, kept, idle = run.n_submitted, 0, 0
     l1 = S.kind == 1
-    eye = np.eye(d)[real]
+    n_real = int(real.sum())
     span, mark, level, low = 2 * n, start, S.mean_nn(), S.min_nn()
-    while run.n_submitted + (len(eye) + 1) <= budget:
+    while run.n_submitted + (n_real + 1) <= budget:
         used = run.n_submitted - start
         if used >= _CHECK * (d + 1) and kept < _KEEP * rate * used:
             return used, kept, True
@@ -241,7 +241,7 @@ def linear_moves(space, run, S, X, Y, pool, *, budget, rng, counts, rate, n_crow
         Zp = run.transform(V[ok])
         pool.add(Zp, XP[ok], V[ok])
         dZ = Zp - S.Z[a]
-        moved = np.abs(dZ).sum(axis=1) if l1 else np.sqrt((dZ * dZ).sum(axis=1))
+        moved = distance_row(np.ascontiguousarray(Zp, dtype=np.float64), S.Z[a], S.kind)
         dead[a, at[ok][moved == 0.0]] = True
         smooth = moved <= _JUMP * S.nn[a]
         if not smooth.any():
