@@ -144,9 +144,7 @@ class Gate:
         self.path = Path(path)
 
     def hold(self, k: int) -> None:
-        tmp = self.path.with_name(self.path.name + ".tmp")
-        tmp.write_text(str(int(k)))
-        os.replace(tmp, self.path)   # atomic: a reader never sees a half-written number
+        _write_number(self.path, k)
 
     def release(self) -> None:
         self.path.unlink(missing_ok=True)
@@ -164,14 +162,23 @@ class Gate:
         give up as soon as ``pid`` is gone. Without it they take their parent at start-up,
         which is the run only if it still ran when they got that far: one forked just
         before a kill took init instead, and waited out ``ABANDONED``."""
-        tmp = self.path.with_name(self.path.name + ".owner.tmp")
-        tmp.write_text(str(int(pid)))
-        os.replace(tmp, self.path.with_name(self.path.name + ".owner"))
+        _write_number(_owner_file(self.path), pid)
 
     def pids(self) -> list[int]:
         """The processes the wrapper ran (``python _waiting.py GATE ...``)."""
         d = self.path.with_name(self.path.name + ".pids")
         return [int(p.name) for p in d.iterdir()] if d.is_dir() else []
+
+
+def _write_number(path: Path, k: int) -> None:
+    tmp = path.with_name(path.name + ".tmp")
+    tmp.write_text(str(int(k)))
+    os.replace(tmp, path)   # atomic: a reader never sees a half-written number
+
+
+def _owner_file(gate: Path) -> Path:
+    """Where :meth:`Gate.watch` names the run."""
+    return gate.with_name(gate.name + ".owner")
 
 
 def pass_gate(path, passed: int, owner: int) -> None:
@@ -241,7 +248,7 @@ if __name__ == "__main__":  # python _waiting.py GATE PROGRAM ARGS...: a gated e
         pids.mkdir(exist_ok=True)
         (pids / str(os.getpid())).touch()
         owner = os.getppid()                 # first: the file below, if any, was written before
-        watched = gate.with_name(gate.name + ".owner")
+        watched = _owner_file(gate)
         if watched.exists():
             owner = int(watched.read_text())
         pass_gate(gate, _ticket(gate), owner)

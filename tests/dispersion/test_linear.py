@@ -166,8 +166,8 @@ def test_an_input_that_never_changes_the_output_is_differenced_once_per_member()
     S = NeighborSet(run.transform(Y), 0)
     counts = {"replaced_worst": 0, "replaced_parent": 0, "replaced_nearest": 0, "invalid_trials": 0}
     linear_moves(space, run, S, X, Y, _Pool(10_000), budget=600, rng=rng, counts=counts, rate=0.0, n_crowd=4)
-    # steps are one row a call; a Jacobian is 3 rows the first time a member is differenced
-    # (or a slot taken by a child, which inherits nothing here but its parent's mask), then 2
+    # steps are one row a call; a Jacobian is 3 rows the first time a member is differenced,
+    # then 2 (a child that takes another member's slot carries its parent's mask there)
     assert set(f.sizes) <= {1, 2, 3}
     assert f.sizes.count(2) > 4 * f.sizes.count(3) > 0
 

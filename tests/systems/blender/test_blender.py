@@ -133,7 +133,7 @@ def test_renders_share_one_scratch_folder_that_is_gone_after_the_process(tmp_pat
     """Three renders in a fresh interpreter whose temporary folder is ``tmp_path``: one
     folder of ours exists while it runs, none once it has exited."""
     code = textwrap.dedent("""
-        import os, sys, tempfile
+        import os, sys
         import numpy as np
         import designgallery as dg
         s = dg.system("blender", thumbnail=[16, 12], samples=1)
