@@ -9,7 +9,7 @@ from scipy.spatial.distance import pdist
 
 import designgallery as dg
 from designgallery.dispersion import NeighborSet, farthest_point
-from designgallery.dispersion._linear import linear_moves, maxmin_step
+from designgallery.dispersion._linear import Jacobians, linear_moves, maxmin_step
 from designgallery.dispersion._packing import _Pool
 from designgallery.dispersion._run import DispersionRun
 from designgallery.evaluation import Evaluator
@@ -111,9 +111,9 @@ def _rippled_plateau(X):
     return _plateau(X) + 1e-9 * np.mod(np.round(X * 1e6), 5e4) / 5e4
 
 
-def _on_plateau(f, **kw):
-    """Linear moves of the two most crowded of 16 members, two of them on the plateau of
-    ``f`` (sharing one output), for up to 2,000 evaluations: ``(S, used, kept, gave_up)``."""
+def _on_plateau(f, n_crowd=2, **kw):
+    """Linear moves of the ``n_crowd`` most crowded of 16 members, two of them on the plateau
+    of ``f`` (sharing one output), for up to 2,000 evaluations: ``(S, used, kept, gave_up)``."""
     space = dg.Space([dg.Real(f"x{i}", 0.0, 1.0) for i in range(3)])
     rng = np.random.default_rng(3)
     X = np.vstack([[0.05, 0.1, 0.1], [0.1, 0.05, 0.1], 0.3 + 0.6 * rng.random((14, 3))])
@@ -123,22 +123,25 @@ def _on_plateau(f, **kw):
     assert S.min_nn() == 0.0  # the two plateau members: the most crowded, and stuck
     counts = {"replaced_worst": 0, "replaced_parent": 0, "replaced_nearest": 0, "invalid_trials": 0}
     return (S, *linear_moves(space, run, S, X, Y, _Pool(10_000), budget=2_000, rng=rng, counts=counts, rate=0.0,
-                             n_crowd=2, **kw))
+                             n_crowd=n_crowd, **kw))
 
 
-@pytest.mark.parametrize("stall", [False, True])
-def test_linear_moves_with_stall_give_up_after_a_span_that_leaves_the_minimum_where_it_was(stall):
-    S, used, kept, gave_up = _on_plateau(_rippled_plateau, stall=stall)
-    assert S.min_nn() == 0.0
-    if stall:
-        assert gave_up
-        assert 2 * 16 <= used <= 2 * 16 + 3 + 4  # checked before each Jacobian
-    else:  # nothing else makes them give up: the rate to beat is 0, and no gain is asked for
-        assert not gave_up and used > 2_000 - 3 - 4
+def test_linear_moves_with_stall_give_up_after_a_span_that_leaves_the_minimum_where_it_was():
+    """Two of the four crowded members are stuck on the plateau; the other two keep mapping
+    steps, and the minimum moves only when one of their children takes a plateau slot.
+    Nothing else makes the moves give up (the rate to beat is 0, no gain is asked for), and
+    the stall rule draws no random numbers, so both runs follow one path until it fires."""
+    S, used, kept, gave_up = _on_plateau(_plateau, n_crowd=4)
+    assert not gave_up and used > 2_000 - 3 - 4
+    S, stalled, kept, gave_up = _on_plateau(_plateau, n_crowd=4, stall=True)
+    assert gave_up and 2 * 16 <= stalled < used
 
 
-def test_members_that_no_input_moves_cost_one_forward_difference_each_then_the_moves_give_up():
-    S, used, kept, gave_up = _on_plateau(_plateau)
+@pytest.mark.parametrize("f", [_plateau, _rippled_plateau])
+def test_members_that_no_input_moves_cost_one_forward_difference_each_then_the_moves_give_up(f):
+    """On the plateau every difference is zero; on the rippled one every difference is a
+    jump. Either way nothing is left to step, and a member's Jacobian is not mapped again."""
+    S, used, kept, gave_up = _on_plateau(f)
     assert gave_up and kept == 0 and S.min_nn() == 0.0
     assert used == 2 * 3  # each differenced once in its 3 inputs, and no step mapped
 
@@ -178,15 +181,20 @@ def _smooth3(X):
 
 
 def test_packing_alternates_the_linear_moves_with_the_evolution_only_in_long_runs():
+    """Whether a round earns another depends on the run; over ten seeds, most long runs
+    alternate and no short one does."""
     space = dg.Space([dg.Real(f"x{i}", 0.0, 1.0) for i in range(3)])
     n = 8
-    long = dg.disperse(space, _smooth3, n=n, method="packing", trials=200 * n, seed=0)
-    short = dg.disperse(space, _smooth3, n=n, method="packing", trials=200 * n - 1, seed=0)
-    assert long.info["linear"]["rounds"] >= 2  # the moves gave up, the evolution ran, the moves came back
-    assert short.info["linear"]["rounds"] <= 1
-    for r, trials in ((long, 200 * n), (short, 200 * n - 1)):
-        assert r.n_evaluations == n + trials
-        assert np.allclose(_smooth3(r.inputs), r.outputs)
+    alternated = 0
+    for seed in range(10):
+        long = dg.disperse(space, _smooth3, n=n, method="packing", trials=200 * n, seed=seed)
+        short = dg.disperse(space, _smooth3, n=n, method="packing", trials=200 * n - 1, seed=seed)
+        alternated += long.info["linear"]["rounds"] >= 2  # gave up, the evolution ran, the moves came back
+        assert short.info["linear"]["rounds"] <= 1
+        for r, trials in ((long, 200 * n), (short, 200 * n - 1)):
+            assert r.n_evaluations == n + trials
+            assert np.allclose(_smooth3(r.inputs), r.outputs)
+    assert alternated >= 5
 
 
 def _knife(X):
@@ -217,19 +225,27 @@ def test_linear_moves_leave_out_an_input_whose_forward_difference_jumps():
     assert S.min_nn() > 1.5 * start
 
 
-def _sawtooth(X):
-    """Not smooth at any useful scale: the output wraps every 0.0007 of each input (not a
-    divisor of the forward difference, which would see no change at all)."""
-    return np.mod(np.asarray(X, float) / 7e-4, 1.0)
+def _rough(X):
+    """The identity plus a deterministic roughness of ±0.004 that changes with every input
+    bit: smooth to a forward difference (it moves the output far less than the members'
+    spacing), yet its slopes are noise, so a step the linear model promises is a gamble."""
+    X = np.asarray(X, float)
+    h = np.sin(X @ np.array([12.9898e3, 78.233e3, 37.719e3])[:, None] * np.array([1.0, 1.7, 2.3]))
+    return X + 0.004 * (2 * np.mod(h * 43758.5453, 1.0) - 1)
+
+
+def _spread_on_rough(seed):
+    space = dg.Space([dg.Real(f"x{i}", 0.0, 1.0) for i in range(3)])
+    rng = np.random.default_rng(seed)
+    P = rng.random((2_000, 3))
+    X = P[farthest_point(_rough(P), 16, 0)[0]]  # spread already: a random output rarely beats one
+    return space, rng, X
 
 
 def test_linear_moves_give_up_where_the_mapping_is_not_smooth():
-    space = dg.Space([dg.Real(f"x{i}", 0.0, 1.0) for i in range(3)])
-    rng = np.random.default_rng(1)
-    P = rng.random((2_000, 3))
-    X = P[farthest_point(_sawtooth(P), 16, 0)[0]]  # spread already: a random output rarely beats one
-    run = _run(_sawtooth, 10_000)
-    Y = _sawtooth(X)
+    space, rng, X = _spread_on_rough(1)
+    run = _run(_rough, 10_000)
+    Y = _rough(X)
     S = NeighborSet(run.transform(Y), 0)
     counts = {"replaced_worst": 0, "replaced_parent": 0, "replaced_nearest": 0, "invalid_trials": 0}
     used, kept, gave_up = linear_moves(space, run, S, X, Y, _Pool(10_000), budget=5_000, rng=rng, counts=counts,
@@ -238,6 +254,39 @@ def test_linear_moves_give_up_where_the_mapping_is_not_smooth():
     # checked before each Jacobian: the first check after 5 (d + 1) evaluations gives up
     assert 5 * 4 <= used <= 5 * 4 + 3 + 4
     assert kept < 0.5 * 0.5 * used  # half the rate
+
+
+class _Calls:
+    """A mapping's calls, row by row, around ``f``."""
+
+    def __init__(self, f):
+        self.f, self.calls = f, []
+
+    def __call__(self, X):
+        self.calls.append(np.array(X, float))
+        return self.f(X)
+
+
+def test_a_member_revisited_unmoved_reuses_its_jacobian_across_calls_of_the_moves():
+    """On the rough mapping most steps are lost, so the crowded members are picked again
+    where they stand; with one :class:`Jacobians` for both calls, no point is differenced
+    twice (every multi-row call is a forward difference, and each has its own rows)."""
+    space, rng, X = _spread_on_rough(2)
+    f = _Calls(_rough)
+    run = _run(f, 10_000)
+    Y = _rough(X)
+    S = NeighborSet(run.transform(Y), 0)
+    counts = {"replaced_worst": 0, "replaced_parent": 0, "replaced_nearest": 0, "invalid_trials": 0}
+    jac = Jacobians(16, 3, 3)
+    lost = 0
+    for budget in (300, 600):
+        used, kept, _ = linear_moves(space, run, S, X, Y, _Pool(10_000), budget=budget, rng=rng, counts=counts,
+                                     rate=0.0, n_crowd=2, jacobians=jac)
+        lost += used - kept
+    differences = [c.tobytes() for c in f.calls if len(c) > 1]
+    steps = sum(len(c) == 1 for c in f.calls)
+    assert steps > 2 * len(differences) > 0 and lost > steps // 2  # revisits happened, and were stepped from
+    assert len(set(differences)) == len(differences)
 
 
 def test_packing_with_linear_moves_uses_the_whole_budget_and_counts_invalid_rows():

@@ -17,7 +17,12 @@ instead:
      slot from it, in this call of the moves;
    - one whose difference moved the output by more than a tenth of the member's NN
      distance: a jump, not a slope (a light on the edge of a slit), where a linear program
-     would promise a gain that no step gets;
+     would promise a gain that no step gets.
+
+   A member picked again where it stands (its steps were lost) reuses its last Jacobian
+   (:class:`Jacobians`, kept through all of ``packing``'s rounds of moves) rather than
+   mapping the same differences again: on the lighting space at 100,000 evaluations a
+   quarter of them (499 of 1,954, seed 0) had been such repeats;
 3. solve the linear program of the max-min move: for the member's ``k`` nearest
    neighbours ``z_j``, with ``g_j`` the gradient of its distance to ``z_j`` (Euclidean: the
    unit vector from ``z_j``; Manhattan: its signs) times ``J``, find the input step ``Δ``
@@ -36,6 +41,12 @@ against 0.0001 (2 seeds): at 20,000 the islands +0.8 %, the protein +1.1 %, blob
 the pendulum 0, the helix and the particles −0.6 %; at 100,000 the islands +0.9 %, the
 protein +0.4 %, blobs −0.1 %, the helix −0.6 %.
 A difference of 0.003 did as well on the lighting space (46.05) and lost 0.5 % on blobs.
+Reusing the Jacobians, at 100,000 evaluations: the protein 0.872 → 0.877 (6 seeds), the
+islands +0.4 %, blobs +0.2 %, the helix +0.1 %, the particles +0.2 %, the pendulum −0.8 %
+(its chaotic mapping: another path from the probe on; 2 seeds), the lighting space 45.98
+→ 45.99 (5 seeds; 46.02 → 46.13 on seeds 0-2); at 20,000 within 0.1 % but for the protein's
+seed 0 (−1.1 %) and the pendulum's (+0.6 %). Reusing a member's Jacobian after its own
+kept steps too, as a secant, lost 0.5 % on the lighting space (2 seeds).
 
 The moves give up, handing the rest of their budget back to the evolution, when they are
 outdone by the evolution's last 2 n trials before them (``packing`` measures those):
@@ -50,6 +61,8 @@ outdone by the evolution's last 2 n trials before them (``packing`` measures tho
   tenfold from 2,000 to 20,000 evaluations) that takes one span (556-566 evaluations);
   on the protein, which passes the first test, 648; the islands at 100,000 gave up after
   5,724 of 25,000, when the moves had polished what they could;
+- when the crowded members picked ``4 n_crowd`` times in a row mapped nothing: every input
+  left out, or a model that sees no step up;
 - in runs of 200 n trials or more, also over any span of 2 n evaluations that does not
   raise the set's minimum NN distance; ``packing`` then lets its evolution run for a while
   and calls the moves again (its step 5).
@@ -78,7 +91,7 @@ from numba import njit
 
 from ._neighbors import REPLACED, distance_row
 
-__all__ = ["linear_moves", "maxmin_step"]
+__all__ = ["Jacobians", "linear_moves", "maxmin_step"]
 
 
 @njit(cache=True)
@@ -185,7 +198,7 @@ _JUMP = 0.1
 
 
 def linear_moves(space, run, S, X, Y, pool, *, budget, rng, counts, rate, n_crowd, gain=None, stall=False,
-                 probe=False, k=12, tries=4):
+                 probe=False, k=12, tries=4, jacobians=None):
     """Max-min moves on the linearised mapping until ``run`` has submitted ``budget``
     evaluations, or until they give up: after ``_CHECK (d + 1)`` evaluations or more, when
     they keep less than ``_KEEP`` (half) of ``rate`` steps per evaluation; with ``gain``,
@@ -204,12 +217,12 @@ def linear_moves(space, run, S, X, Y, pool, *, budget, rng, counts, rate, n_crow
     k = int(min(k, n - 1))
     radius = np.full(n, _R0)
     # inputs whose forward difference left a member's output exactly as it was (a spot's aim
-    # on a point light): not differenced again for that member in this call
+    # on a point light): not differenced again for that member, nor its children, in this call
     dead = np.zeros((n, d), np.bool_)
     start, kept, idle = run.n_submitted, 0, 0
-    l1 = S.kind == 1
     n_real = int(real.sum())
     span, mark, level, low = 2 * n, start, S.mean_nn(), S.min_nn()
+    jac = jacobians if jacobians is not None else Jacobians(n, S.Z.shape[1], d)
     while run.n_submitted + (n_real + 1) <= budget:
         used = run.n_submitted - start
         if used >= _CHECK * (d + 1) and kept < _KEEP * rate * used:
@@ -222,71 +235,114 @@ def linear_moves(space, run, S, X, Y, pool, *, budget, rng, counts, rate, n_crow
         if probe and used >= _CHECK * (d + 1):
             return used, kept, False
         a = int(S.by_crowding()[rng.integers(0, n_crowd)])
-        live = ~dead[a][real]
-        if not live.any():
+        before = run.n_submitted
+        if not dead[a][real].all():
+            u0 = space.to_unit(X[a][None])[0]
+            got = jac.get(a, X[a])
+            if got is None:
+                got = _difference(space, run, S, pool, a, u0, real, dead)
+                jac.put(a, X[a], *got)
+            J, free = got
+            if free.any():
+                kept += _steps(space, run, S, X, Y, pool, a, u0, J, free, radius, dead, counts, budget=budget, k=k,
+                               tries=tries)
+        if run.n_submitted == before:  # nothing mapped: no input moves it, or none its model trusts
             idle += 1
-            if idle > 4 * n_crowd:  # every crowded member is one no input moves
+            if idle > 4 * n_crowd:  # every crowded member is stuck where it is
                 return run.n_submitted - start, kept, True
             continue
         idle = 0
-        u0 = space.to_unit(X[a][None])[0]
-        sgn = np.where(u0[real] + _H <= 1.0, _H, -_H)[live]
-        at = np.flatnonzero(real)[live]
-        P = np.repeat(u0[None], len(at), axis=0)
-        P[np.arange(len(at)), at] += sgn
-        XP = space.from_unit(P)
-        V, ok = run.evaluate_batch(XP)
-        if not ok.any():
-            continue
-        Zp = run.transform(V[ok])
-        pool.add(Zp, XP[ok], V[ok])
-        dZ = Zp - S.Z[a]
-        moved = distance_row(np.ascontiguousarray(Zp, dtype=np.float64), S.Z[a], S.kind)
-        dead[a, at[ok][moved == 0.0]] = True
-        smooth = moved <= _JUMP * S.nn[a]
-        if not smooth.any():
-            continue
-        cols = at[ok][smooth]
-        J = np.zeros((S.Z.shape[1], d))
-        J[:, cols] = (dZ[smooth] / sgn[ok][smooth][:, None]).T
-        free = np.zeros(d, np.bool_)
-        free[cols] = True
-        for _ in range(tries):
-            if run.n_submitted >= budget:
-                break
-            near = np.argsort(S.D[a])[1:k + 1]  # the member itself is at distance 0
-            diff = S.Z[a] - S.Z[near]
-            if l1:
-                b, g = np.abs(diff).sum(axis=1), np.sign(diff)
-            else:
-                b = np.sqrt((diff * diff).sum(axis=1))
-                g = diff / np.maximum(b, 1e-300)[:, None]
-            r = radius[a]
-            lo = np.where(free, np.maximum(-r, -u0), 0.0)
-            hi = np.where(free, np.minimum(r, 1.0 - u0), 0.0)
-            step, _ = maxmin_step(np.ascontiguousarray(g @ J), b, lo, hi)
-            if not step.any():  # the model sees no way up: mapping the member again tells nothing
-                break
-            u = np.clip(u0 + step, 0.0, 1.0)
-            x = space.from_unit(u[None])
-            V, ok = run.evaluate_batch(x)
-            if not ok[0]:
-                counts["invalid_trials"] += 1
-                radius[a] = max(0.5 * r, 1e-6)
-                continue
-            z = run.transform(V)
-            pool.add(z, x, V)
-            action, slot = S.trial(z[0], a, nearest=True)
-            if action == 0:
-                radius[a] = max(0.5 * r, 1e-6)
-                continue
-            X[slot], Y[slot] = x[0], V[0]
-            counts[REPLACED[action]] += 1
-            radius[slot] = min(2.0 * r, _RMAX)
-            dead[slot] = dead[a]  # a's step: the same inputs are idle there
-            kept += 1
-            if slot != a:  # the child took the worst member's place: ``a`` is unchanged
-                break
-            u0 = u
         run.record(S)
     return run.n_submitted - start, kept, False
+
+
+def _steps(space, run, S, X, Y, pool, a, u0, J, free, radius, dead, counts, *, budget, k, tries):
+    """Up to ``tries`` max-min steps of member ``a`` on the linear model ``J``; returns the
+    number kept."""
+    kept = 0
+    l1 = S.kind == 1
+    for _ in range(tries):
+        if run.n_submitted >= budget:
+            break
+        near = np.argsort(S.D[a])[1:k + 1]  # the member itself is at distance 0
+        diff = S.Z[a] - S.Z[near]
+        if l1:
+            b, g = np.abs(diff).sum(axis=1), np.sign(diff)
+        else:
+            b = np.sqrt((diff * diff).sum(axis=1))
+            g = diff / np.maximum(b, 1e-300)[:, None]
+        r = radius[a]
+        lo = np.where(free, np.maximum(-r, -u0), 0.0)
+        hi = np.where(free, np.minimum(r, 1.0 - u0), 0.0)
+        step, _ = maxmin_step(np.ascontiguousarray(g @ J), b, lo, hi)
+        if not step.any():  # the model sees no way up: mapping the member again tells nothing
+            break
+        u = np.clip(u0 + step, 0.0, 1.0)
+        x = space.from_unit(u[None])
+        V, ok = run.evaluate_batch(x)
+        if not ok[0]:
+            counts["invalid_trials"] += 1
+            radius[a] = max(0.5 * r, 1e-6)
+            continue
+        z = run.transform(V)
+        pool.add(z, x, V)
+        action, slot = S.trial(z[0], a, nearest=True)
+        if action == 0:
+            radius[a] = max(0.5 * r, 1e-6)
+            continue
+        X[slot], Y[slot] = x[0], V[0]
+        counts[REPLACED[action]] += 1
+        radius[slot] = min(2.0 * r, _RMAX)
+        dead[slot] = dead[a]  # a's step: the same inputs are idle there
+        kept += 1
+        if slot != a:  # the child took the worst member's place: ``a`` is unchanged
+            break
+        u0 = u
+    return kept
+
+
+class Jacobians:
+    """Each slot's last forward-difference Jacobian and the inputs it frees, kept with the
+    member's input: a crowded member revisited unmoved (its steps were lost, or it was
+    not picked) reuses them instead of mapping its differences again (on the lighting
+    space at 100,000 evaluations, a quarter of the differences were such repeats)."""
+
+    def __init__(self, n, d_out, d):
+        self.key = np.full((n, d), np.nan)
+        self.J = np.zeros((n, d_out, d))
+        self.free = np.zeros((n, d), np.bool_)
+
+    def get(self, a, x):
+        if np.array_equal(self.key[a], x):
+            return self.J[a], self.free[a]
+        return None
+
+    def put(self, a, x, J, free):
+        self.key[a], self.J[a], self.free[a] = x, J, free
+
+
+def _difference(space, run, S, pool, a, u0, real, dead):
+    """Forward differences of member ``a`` at unit input ``u0``: ``(J, free)``, ``free`` the
+    inputs whose difference was valid and smooth (``dead`` marks those that left its output
+    exactly as it was)."""
+    live = ~dead[a][real]
+    sgn = np.where(u0[real] + _H <= 1.0, _H, -_H)[live]
+    at = np.flatnonzero(real)[live]
+    P = np.repeat(u0[None], len(at), axis=0)
+    P[np.arange(len(at)), at] += sgn
+    XP = space.from_unit(P)
+    J = np.zeros((S.Z.shape[1], space.d))
+    free = np.zeros(space.d, np.bool_)
+    V, ok = run.evaluate_batch(XP)
+    if not ok.any():
+        return J, free
+    Zp = run.transform(V[ok])
+    pool.add(Zp, XP[ok], V[ok])
+    dZ = Zp - S.Z[a]
+    moved = distance_row(np.ascontiguousarray(Zp, dtype=np.float64), S.Z[a], S.kind)
+    dead[a, at[ok][moved == 0.0]] = True
+    smooth = moved <= _JUMP * S.nn[a]
+    cols = at[ok][smooth]
+    J[:, cols] = (dZ[smooth] / sgn[ok][smooth][:, None]).T
+    free[cols] = True
+    return J, free

@@ -190,7 +190,7 @@ from ._steps import RowTrials
 from ._evolution import apply_batch, in_flight_batches, ramped, step_sizes
 from ._neighbors import REPLACED, NeighborSet, Pool, farthest_point, restart_from_pool, swap_refine
 from ._reselect import reselect
-from ._linear import linear_moves
+from ._linear import Jacobians, linear_moves
 from ._novelty import novelty_explore
 
 __all__ = ["packing"]
@@ -377,7 +377,8 @@ def _evolve_then_move(space, run, S, X, Y, pool, *, budget, tail, start, polish,
     repacked set and only raised it since)."""
     n, counts = S.n, loop["counts"]
     rate, gain = _evolve_measured(space, run, S, X, Y, pool, stop=budget - tail, start=start, loop=loop)
-    moves = dict(budget=budget, rng=loop["rng"], counts=counts, rate=rate, gain=gain, n_crowd=n_crowd, stall=rounds)
+    moves = dict(budget=budget, rng=loop["rng"], counts=counts, rate=rate, gain=gain, n_crowd=n_crowd, stall=rounds,
+                 jacobians=Jacobians(n, S.Z.shape[1], space.d))
     # a probe first, so that on a mapping that is not smooth the moves cost nothing else
     used, kept, gave_up = linear_moves(space, run, S, X, Y, pool, probe=True, **moves)
     done = 0
